@@ -1,0 +1,40 @@
+cmake_minimum_required(VERSION 3.25)
+project(msvs VERSION 0.1.0 LANGUAGES C CXX)
+
+# Folders are the architecture (DEVELOPERS.md): hal <- {control, fusion} <- drivers <- firmware.
+# control/ and fusion/ never link drivers/; only firmware/ (and the host tools) link everything.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(MSVS_WERROR "Treat warnings as errors" ON)
+option(MSVS_BUILD_TESTS "Build the unit and CLI tests" ON)
+set(MSVS_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
+# Every executable of a cross build is static so qemu-aarch64-static runs it without a sysroot.
+if(CMAKE_CROSSCOMPILING)
+  set(_static_default ON)
+else()
+  set(_static_default OFF)
+endif()
+option(MSVS_STATIC_TESTS "Link test executables statically" ${_static_default})
+option(MSVS_HOST_TOOLS "Build msvs-lab / msvs-bench / msvs-train when their libraries exist" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(Warnings)
+include(Deps)
+
+add_subdirectory(hal)
+add_subdirectory(control)
+add_subdirectory(fusion)
+add_subdirectory(drivers)
+add_subdirectory(firmware)
+
+if(MSVS_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,9 @@
+# Implementations of hal interfaces, file formats, protocol codecs and simulated hardware.
+add_library(msvs_drivers STATIC
+  src/quantise.cpp
+  src/tiff_io.cpp
+  src/envi_io.cpp
+  src/image_io.cpp
+  src/scene.cpp)
+target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(msvs_drivers PUBLIC msvs_hal PRIVATE msvs_warnings msvs_tiff msvs_png)

@@ -1,0 +1,22 @@
+# GoogleTest from Debian's sources (/usr/src/googletest) so host and cross builds use the same.
+set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+set(BUILD_GMOCK ON CACHE BOOL "" FORCE)
+add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL SYSTEM)
+include(GoogleTest)
+
+set(MSVS_DATA_DIR "${CMAKE_SOURCE_DIR}/.cache/data" CACHE PATH "Fetched third-party data (scripts/fetch-data.sh)")
+
+function(msvs_unit_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE GTest::gtest_main GTest::gmock msvs_warnings)
+  target_compile_definitions(${name} PRIVATE MSVS_DATA_DIR="${MSVS_DATA_DIR}"
+                             MSVS_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+  if(MSVS_STATIC_TESTS)
+    msvs_static_executable(${name})
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS unit)
+endfunction()
+
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+add_subdirectory(unit)
+add_subdirectory(cli)

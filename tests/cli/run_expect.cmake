@@ -1,0 +1,15 @@
+# cmake -DEMU= -DRC= -DREGEX= -DARGS=prog;args -P run_expect.cmake
+# Runs the command, then checks its exit code and that stdout+stderr match REGEX.
+if(EMU)
+  set(cmd ${EMU} ${ARGS})
+else()
+  set(cmd ${ARGS})
+endif()
+execute_process(COMMAND ${cmd} WORKING_DIRECTORY ${WORKDIR} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+message("${out}${err}")
+if(NOT rc STREQUAL RC)
+  message(FATAL_ERROR "exit code ${rc}, expected ${RC}")
+endif()
+if(NOT "${out}${err}" MATCHES "${REGEX}")
+  message(FATAL_ERROR "output does not match '${REGEX}'")
+endif()

@@ -1,0 +1,6 @@
+msvs_unit_test(test_cube_io test_cube_io.cpp)
+target_link_libraries(test_cube_io PRIVATE msvs_drivers msvs_tiff)
+msvs_unit_test(test_scene test_scene.cpp)
+target_link_libraries(test_scene PRIVATE msvs_drivers)
+msvs_unit_test(test_l7 test_l7.cpp)
+target_link_libraries(test_l7 PRIVATE msvs_drivers)
