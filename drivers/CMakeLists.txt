@@ -4,6 +4,8 @@ add_library(msvs_drivers STATIC
   src/tiff_io.cpp
   src/envi_io.cpp
   src/image_io.cpp
-  src/scene.cpp)
+  src/scene.cpp
+  src/sim_camera.cpp
+  src/pnm_io.cpp)
 target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_drivers PUBLIC msvs_hal PRIVATE msvs_warnings msvs_tiff msvs_png)

@@ -8,11 +8,13 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <sstream>
 
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/image_io.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs_version.hpp"
+#include "sim_runner.hpp"
 
 namespace msvs {
 namespace {
@@ -123,7 +125,104 @@ int cmd_scene(const SceneOpts& o) {
   return 0;
 }
 
+bool write_text_file(const std::string& path, const std::string& text) {
+  std::ofstream f(path);
+  f << text;
+  return static_cast<bool>(f);
+}
+
+Result<std::array<double, 6>> parse_init(const std::string& text) {
+  std::istringstream in(text);
+  std::array<double, 6> a{};
+  for (auto& v : a)
+    if (!(in >> v)) return bad_input("--init: expected six numbers \"tx ty tz rx ry rz\" (m, deg), got '" + text + "'");
+  std::string extra;
+  if (in >> extra) return bad_input("--init: more than six numbers in '" + text + "'");
+  return a;
+}
+
+Result<std::pair<int, int>> parse_size(const std::string& text) {
+  const auto x = text.find('x');
+  if (x == std::string::npos) return bad_input("--size: expected WxH, got '" + text + "'");
+  const int w = std::atoi(text.substr(0, x).c_str());
+  const int h = std::atoi(text.substr(x + 1).c_str());
+  if (w < 32 || h < 32 || w > 4096 || h > 4096) return bad_input("--size: " + text + " out of range [32, 4096]");
+  return std::pair{w, h};
+}
+
 }  // namespace
+
+int cmd_sim(const SimCli& c, const CliExtensions& ext) {
+  SimOptions o = c.options;
+  if (!c.init.empty()) {
+    auto a = parse_init(c.init);
+    if (!a) return fail(a.error());
+    o.init = a.value();
+  }
+  if (!c.size.empty()) {
+    auto sz = parse_size(c.size);
+    if (!sz) return fail(sz.error());
+    o.width = sz->first;
+    o.height = sz->second;
+  }
+  if (!c.plot.empty() && !ext.plot_sim) {
+    std::cerr << ext.program << ": --plot draws figures: use msvs-lab sim --plot (msvs draws no plots)\n";
+    return 2;
+  }
+  const SimProgress progress = [&](const SimIteration& it) {
+    if (c.quiet) return;
+    if (it.iteration % c.progress_every == 0)
+      std::printf("iter %4d  sse %.4g  rmse %.5f  |t| %.6f m  |r| %.5f deg  fuse %.2f ms  ctrl %.2f ms\n", it.iteration,
+                  it.sse_255, it.rmse, it.translation_error_m, it.rotation_error_deg, it.fusion_ms, it.control_ms);
+  };
+  auto r = run_sim(o, progress);
+  if (!r) return fail(r.error());
+  const SimResult& res = r.value();
+  if (!c.json.empty() && !write_text_file(c.json, sim_json(res) + "\n"))
+    return fail(bad_input(c.json + ": cannot write"));
+  if (!c.csv.empty() && !write_text_file(c.csv, sim_csv(res))) return fail(bad_input(c.csv + ": cannot write"));
+  if (!c.plot.empty()) {
+    if (auto st = ext.plot_sim(res, c.plot); !st) return fail(st.error());
+  }
+  std::printf(
+      "%s: scenario %s, fusion %s, law %s, %dx%d: %s after %d iterations (%s); final error %.4f mm, %.5f deg, "
+      "rmse %.5f; fusion %.2f ms, control %.2f ms per iteration\n",
+      res.converged ? "CONVERGED" : "NOT CONVERGED", res.scenario.c_str(), res.fusion.c_str(), res.law.c_str(),
+      res.width, res.height, res.converged ? "converged" : "stopped", res.iterations, res.stop_reason.c_str(),
+      res.final_translation_error_m * 1000, res.final_rotation_error_deg, res.final_photometric_rmse,
+      res.fusion_ms_mean, res.control_ms_mean);
+  return res.converged ? 0 : 1;
+}
+
+void add_sim_command(CLI::App& app, SimCli& c) {
+  auto* sim = app.add_subcommand("sim", "One simulated servoing run (contract.md: msvs sim)");
+  sim->add_option("--scenario", c.options.scenario, "default | visp")->check(CLI::IsMember({"default", "visp"}));
+  sim->add_option("--scene", c.options.scene, "Scene family (vehicle, forest, rocks, field) or cube file");
+  sim->add_option("--fusion", c.options.fusion, "ps | mean | pca | lb")
+      ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
+  sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb");
+  sim->add_option("--noise-mean", c.options.noise_mean,
+                  "Gaussian noise mean on [0,1] intensities, every band of every frame");
+  sim->add_option("--noise-var", c.options.noise_var, "Gaussian noise variance")->check(CLI::NonNegativeNumber);
+  sim->add_option("--seed", c.options.seed, "Noise seed");
+  sim->add_option("--init", c.init, "Initial pose relative to the desired one: \"tx ty tz rx ry rz\" (m, deg theta-u)");
+  sim->add_option("--max-iters", c.options.max_iters, "Maximum iterations")->check(CLI::PositiveNumber);
+  sim->add_option("--size", c.size, "Camera resolution WxH (same field of view)");
+  sim->add_option("--law", c.options.law, "visp (L at desired, ViSP gains) | paper (0.1/0.05) | esm (mean L)")
+      ->check(CLI::IsMember({"visp", "paper", "esm"}));
+  sim->add_option("--sse-threshold", c.options.sse_threshold, "Stop when the SSE (8-bit grey levels) is at most this");
+  sim->add_option("--blur", c.options.blur_sigma, "Gaussian blur sigma (pixels) of the fused image before the law");
+  sim->add_option("--supersampling", c.options.supersampling,
+                  "Samples per pixel axis of the simulated camera (1 = point)")
+      ->check(CLI::Range(1, 8));
+  sim->add_option("--mu-final", c.options.mu_final, "LM damping after the switch iteration");
+  sim->add_option("--json", c.json, "Write the result as JSON");
+  sim->add_option("--csv", c.csv, "Write one row per iteration");
+  sim->add_option("--plot", c.plot, "Convergence figure (msvs-lab only)");
+  sim->add_option("--progress-every", c.progress_every, "Print progress every N iterations")
+      ->check(CLI::PositiveNumber);
+  sim->add_flag("--quiet", c.quiet, "No progress lines");
+}
 
 int run_cli(int argc, char** argv, const CliExtensions& ext) {
   CLI::App app{"msvs: multispectral visual servoing controller", ext.program};
@@ -147,6 +246,8 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   scene->add_option("--preview-mode", so.preview_mode, "natural (620/520/470 nm) or cir (820/660/560 nm)")
       ->check(CLI::IsMember({"natural", "cir"}));
 
+  SimCli sim_cli;
+  add_sim_command(app, sim_cli);
   if (ext.add_commands) ext.add_commands(app);
 
   try {
@@ -163,6 +264,12 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
     }
     return cmd_scene(so);
   }
+  if (app.got_subcommand("sim")) return cmd_sim(sim_cli, ext);
+  if (ext.run_commands) {
+    if (const int rc = ext.run_commands(app); rc >= 0) return rc;
+  }
+  // No subcommand: the main job, the default simulated servoing run.
+  if (app.get_subcommands().empty()) return cmd_sim(sim_cli, ext);
   std::cout << app.help();
   return 0;
 }

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "msvs/drivers/cube_io.hpp"
+#include "msvs/drivers/pnm_io.hpp"
 
 namespace msvs {
 namespace {
@@ -406,6 +407,7 @@ Status write_envi(const std::string& path, const Cube& cube, const CubeWriteOpti
 Result<Cube> read_cube(const std::string& path) {
   if (!fs::exists(path)) return bad_input(path + ": no such file");
   if (ends_with(path, ".tif") || ends_with(path, ".tiff")) return read_tiff(path);
+  if (ends_with(path, ".pgm") || ends_with(path, ".ppm")) return read_pnm(path);
   for (const char* ext : {".hdr", ".img", ".raw", ".dat", ".bsq", ".bil", ".bip"})
     if (ends_with(path, ext)) return read_envi(path);
   // Unknown extension: sniff the TIFF magic, else try ENVI.

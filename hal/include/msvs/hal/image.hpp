@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -15,6 +16,8 @@ struct PlaneView {
   int height = 0;
   std::ptrdiff_t stride = 0;
 
+  // A mutable view converts to a read-only one.
+  operator PlaneView<const T>() const { return {data, width, height, stride}; }  // NOLINT(google-explicit-constructor)
   T& operator()(int y, int x) const { return data[y * stride + x]; }
   T* row(int y) const { return data + y * stride; }
   [[nodiscard]] std::size_t size() const { return static_cast<std::size_t>(width) * static_cast<std::size_t>(height); }
@@ -53,6 +56,37 @@ class Image {
   int width_ = 0;
   int height_ = 0;
   std::vector<float> px_;
+};
+
+// Per-pixel validity (1 = the pixel sees the scene and may enter the control law).
+class Mask {
+ public:
+  Mask() = default;
+  Mask(int width, int height, std::uint8_t fill = 1)
+      : width_(width), height_(height), v_(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), fill) {}
+  [[nodiscard]] int width() const { return width_; }
+  [[nodiscard]] int height() const { return height_; }
+  [[nodiscard]] std::size_t size() const { return v_.size(); }
+  [[nodiscard]] bool empty() const { return v_.empty(); }
+  std::uint8_t* data() { return v_.data(); }
+  [[nodiscard]] const std::uint8_t* data() const { return v_.data(); }
+  std::uint8_t& operator()(int y, int x) { return v_[static_cast<std::size_t>(y * width_ + x)]; }
+  std::uint8_t operator()(int y, int x) const { return v_[static_cast<std::size_t>(y * width_ + x)]; }
+  void resize(int width, int height) {
+    width_ = width;
+    height_ = height;
+    v_.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+  }
+  [[nodiscard]] std::size_t count() const {
+    std::size_t n = 0;
+    for (const auto b : v_) n += b != 0 ? 1U : 0U;
+    return n;
+  }
+
+ private:
+  int width_ = 0;
+  int height_ = 0;
+  std::vector<std::uint8_t> v_;
 };
 
 }  // namespace msvs

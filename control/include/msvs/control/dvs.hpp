@@ -1,0 +1,93 @@
+// Photometric Direct Visual Servoing (Collewet & Marchand; ViSP's vpFeatureLuminance and LM law,
+// dvs-anchors.md 1.1-1.2 and 3.1), with planar depth. Pure: images in, twist out; no I/O, no clock.
+//
+// Feature: the fused image I (values in [0,1]); error e = I - I* over pixels inside the border that
+// are valid in both images. Interaction row per pixel (columns vx vy vz wx wy wz), with
+// Ix = px dI/du, Iy = py dI/dv and the plane n^T X = d of the desired camera frame:
+//   1/Z = (n . (x, y, 1)) / d        (constant Z for a fronto-parallel plane)
+//   L = [Ix/Z, Iy/Z, -(x Ix + y Iy)/Z, -x y Ix - (1 + y^2) Iy, (1 + x^2) Ix + x y Iy, x Iy - y Ix]
+// Law (Levenberg-Marquardt): delta = (H + mu diag(H))^-1 L^T e, H = L^T L; the twist is
+// v = -(k (.) delta) * s / dt with per-DoF gains k (fraction of the damped Gauss-Newton step taken
+// per iteration, ViSP's lambda * dt) and s = 1, or the adaptive boost s = lambda(|delta|_inf)/linf.
+// L is taken at the desired image (fixed, as ViSP's LM example), the current one, or their mean
+// (ESM-style: gradients (grad I + grad I*) / 2).
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <vector>
+
+#include "msvs/control/adaptive_gain.hpp"
+#include "msvs/hal/camera_model.hpp"
+#include "msvs/hal/image.hpp"
+#include "msvs/hal/pose.hpp"
+#include "msvs/hal/status.hpp"
+
+namespace msvs {
+
+enum class InteractionAt { kDesired, kCurrent, kMean };
+
+struct PlaneDepth {
+  Eigen::Vector3d normal{0, 0, 1};  // unit normal in the desired camera frame
+  double distance = 1.0;            // d > 0 in n^T X = d
+};
+
+struct DvsConfig {
+  Intrinsics cam;
+  int border = 10;  // pixels ignored at each side (ViSP: 10); at least the derivative radius
+  InteractionAt interaction = InteractionAt::kDesired;
+  PlaneDepth plane;
+  double mu_initial = 0.01;  // ViSP: 0.01, then 1e-4 after iteration 90
+  double mu_final = 1e-4;
+  int mu_switch_iteration = 90;
+  Vec6 gain = Vec6::Constant(1.2);  // ViSP: lambda 30 x dt 0.04
+  std::optional<AdaptiveGain> adaptive;
+
+  // The paper's simulation gains: 0.1 for translation, 0.05 for rotation.
+  static Vec6 paper_gains() { return (Vec6() << 0.1, 0.1, 0.1, 0.05, 0.05, 0.05).finished(); }
+};
+
+struct DvsStep {
+  Vec6 velocity = Vec6::Zero();  // camera twist (m/s, rad/s)
+  Vec6 delta = Vec6::Zero();     // damped Gauss-Newton step (m, rad)
+  double sse_255 = 0;            // sum of squared errors in 8-bit grey levels over used pixels
+  double rmse = 0;               // root mean square error on [0,1] intensities
+  std::size_t pixels = 0;        // pixels used
+  double mu = 0;
+  double gain_boost = 1;
+};
+
+// Sum of squared differences in 8-bit grey levels over the pixels inside `border` that are valid in
+// both masks (null = all valid): the stopping rule of ViSP's example.
+double photometric_sse_255(ConstImageView current, ConstImageView desired, const Mask* current_valid,
+                           const Mask* desired_valid, int border);
+
+class Dvs {
+ public:
+  Status configure(const DvsConfig& cfg);
+  [[nodiscard]] const DvsConfig& config() const { return cfg_; }
+
+  // Reference image and its gradients (du, dv in pixel units); `valid` may be null. Masks must
+  // already exclude pixels whose filters (blur, derivative) read invalid samples (erode_mask).
+  Status set_reference(ConstImageView desired, ConstImageView gu, ConstImageView gv, const Mask* valid);
+
+  // One control iteration. Gradients of the current image are read only for kCurrent and kMean.
+  Status step(ConstImageView current, ConstImageView gu, ConstImageView gv, const Mask* valid, int iteration, double dt,
+              DvsStep& out);
+
+ private:
+  void row_interaction(int y, const float* gu, const float* gv, float* const L[6]) const;
+
+  DvsConfig cfg_;
+  int W_ = 0, H_ = 0;
+  std::vector<float> x_, y_;  // normalised coordinates per column / row
+  std::vector<float> ref_;    // I*
+  std::vector<std::uint8_t> rvalid_;
+  std::vector<float> ref_gu_, ref_gv_;
+  std::vector<float> Lstar_;  // kDesired: 6 rows of W per image row, precomputed
+  double Hstar_[21] = {};
+  std::vector<float> scratch_;  // 7 x W: interaction rows and error of one image row
+  bool has_ref_ = false;
+};
+
+}  // namespace msvs

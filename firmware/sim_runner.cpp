@@ -1,0 +1,338 @@
+#include "sim_runner.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+
+#include "msvs/drivers/cube_io.hpp"
+#include "msvs/drivers/scene.hpp"
+#include "msvs/fusion/gradient.hpp"
+
+namespace msvs {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+struct Scenario {
+  Intrinsics cam;
+  PlanarTarget target;
+  Pose cdMo = Pose::Identity();
+  Pose cMo_init = Pose::Identity();
+  double dt = 0.04;
+  int max_iters = 400;
+  // Stopping rules: photometric SSE (8-bit grey levels, inside the border), or no drift: the mean
+  // of the applied steps over the last `drift_window` iterations (a signed mean, so noise jitter
+  // averages out while a systematic approach does not) below both thresholds.
+  double sse_threshold = 1e4;
+  double drift_t_threshold = 0;  // m per iteration (0: rule off)
+  double drift_r_threshold = 0;  // rad per iteration
+  int drift_window = 20;
+  int bit_depth = 0;      // camera quantisation (0 = float)
+  int supersampling = 1;  // samples per pixel axis
+  double blur = 0;        // Gaussian sigma of the control image (pixels)
+  DvsConfig dvs;
+  std::string scene_name;
+};
+
+std::string klimt_dir() {
+  if (const char* e = std::getenv("VISP_INPUT_IMAGE_PATH"); e != nullptr) {
+    const std::string p = std::string(e) + "/Klimt";
+    if (std::filesystem::exists(p)) return p;
+  }
+  return "/usr/share/visp-images-data/ViSP-images/Klimt";
+}
+
+// Law presets. `blur` is the Gaussian sigma (pixels) applied to the fused image before the law.
+void set_law(DvsConfig& d, double& blur, const std::string& law) {
+  if (law == "visp") {  // ViSP's LM example: L at desired, lambda dt = 1.2, mu 0.01 -> 1e-4 at 90
+    d.interaction = InteractionAt::kDesired;
+    d.gain = Vec6::Constant(1.2);
+    d.mu_initial = 0.01;
+    d.mu_final = 1e-4;
+    d.mu_switch_iteration = 90;
+    blur = 0;
+  } else if (law == "paper") {  // the paper's per-DoF gains 0.1 / 0.05 on the msvs law below
+    d.interaction = InteractionAt::kMean;
+    d.gain = DvsConfig::paper_gains();
+    d.mu_initial = 0.01;
+    d.mu_final = 1e-6;
+    d.mu_switch_iteration = 10;
+    blur = 1.0;
+  } else if (law == "esm") {
+    // msvs' law: L from the mean of current and desired gradients (ESM-style), the full damped
+    // Gauss-Newton step, images smoothed by a 1-pixel Gaussian so the 7-tap derivative matches how
+    // the image really changes, and LM damping dropped to 1e-6 after 10 iterations: with ViSP's
+    // 1e-4 the damping, not the texture, limits the weakly observable tx/ry and ty/rx modes
+    // (their eigenvalues of H are ~1e-4 of diag(H) at this field of view).
+    d.interaction = InteractionAt::kMean;
+    d.gain = Vec6::Constant(1.0);
+    d.mu_initial = 0.01;
+    d.mu_final = 1e-6;
+    d.mu_switch_iteration = 10;
+    blur = 1.0;
+  }
+}
+
+bool valid_law(const std::string& law) { return law.empty() || law == "visp" || law == "paper" || law == "esm"; }
+
+Result<Cube> load_scene(const std::string& scene, int default_size) {
+  for (const auto f : kSceneFamilies)
+    if (scene == f) return generate_scene({scene, 1, default_size});
+  return read_cube(scene);
+}
+
+Result<Scenario> make_scenario(const SimOptions& o) {
+  Scenario s;
+  if (o.scenario == "visp") {
+    // ViSP's photometricVisualServoing example (contract.md): Klimt on a 0.60 x 0.43 m plane at
+    // Z = 1 m, 320x240, px = py = 870; cdMo t = (0,0,1); cMo t = (0,0,1.2), theta-u (15,-5,20) deg.
+    s.cam = {870, 870, 160, 120, 320, 240};
+    const std::string tex = o.scene.empty() ? klimt_dir() + "/Klimt.pgm" : o.scene;
+    auto cube = load_scene(tex, 512);
+    if (!cube) return cube.error();
+    s.target = {std::move(cube.value()), 0.60, 0.43};
+    s.scene_name = tex;
+    s.cdMo = make_pose({0, 0, 1}, {0, 0, 0});
+    s.cMo_init = make_pose({0, 0, 1.2}, {deg2rad(15), deg2rad(-5), deg2rad(20)});
+    s.dt = 0.04;
+    s.max_iters = 400;
+    s.sse_threshold = 1e4;
+    s.bit_depth = 8;  // ViSP's example renders 8-bit grey images (vpImage<unsigned char>)
+    s.dvs.border = 10;
+    set_law(s.dvs, s.blur, o.law.empty() ? "esm" : o.law);
+  } else if (o.scenario == "default") {
+    // The embedded default: scene `vehicle` seed 1 on a 0.8 x 0.8 m plane, camera 512x512 with
+    // px = py = 700 at 0.8 m in front of it, started 5 cm / 3 cm / 10 cm and (4, -3, 6) deg off.
+    s.cam = {700, 700, 256, 256, 512, 512};
+    const SceneSpec def = default_scene();
+    auto cube = o.scene.empty() ? generate_scene(def) : load_scene(o.scene, 512);
+    if (!cube) return cube.error();
+    s.target = {std::move(cube.value()), 0.8, 0.8};
+    s.scene_name = o.scene.empty() ? def.family + "-" + std::to_string(def.seed) : o.scene;
+    s.cdMo = make_pose({0, 0, 0.8}, {0, 0, 0});
+    const Pose cdMc = make_pose({0.05, 0.03, 0.10}, {deg2rad(4), deg2rad(-3), deg2rad(6)});
+    s.cMo_init = cdMc.inverse() * s.cdMo;
+    s.dt = 0.04;
+    s.max_iters = 1000;
+    // An RMS of 0.1 grey level over the 492 x 492 pixels inside the border (ViSP's 1e4 over 66000
+    // pixels is 0.39, too loose for smooth synthetic scenes); with noise the drift rule ends the run.
+    s.sse_threshold = 0.01 * 492.0 * 492.0;
+    s.drift_t_threshold = 1e-5;
+    s.drift_r_threshold = deg2rad(1e-3);
+    s.dvs.border = 10;
+    set_law(s.dvs, s.blur, o.law.empty() ? "esm" : o.law);
+  } else {
+    return bad_input("sim: unknown scenario '" + o.scenario + "' (default, visp)");
+  }
+  if (o.width > 0 && o.height > 0) {
+    // Same field of view at another resolution.
+    const double k = static_cast<double>(o.width) / s.cam.width;
+    s.cam = {s.cam.px * k, s.cam.py * k, o.width / 2.0, o.height / 2.0, o.width, o.height};
+    s.sse_threshold *= static_cast<double>((o.width - 2 * s.dvs.border) * (o.height - 2 * s.dvs.border)) /
+                       ((s.cam.width - 2 * s.dvs.border) * (s.cam.height - 2 * s.dvs.border));
+  }
+  if (o.init) {
+    const auto& a = *o.init;
+    const Pose cdMc = make_pose({a[0], a[1], a[2]}, {deg2rad(a[3]), deg2rad(a[4]), deg2rad(a[5])});
+    s.cMo_init = cdMc.inverse() * s.cdMo;
+  }
+  if (o.max_iters > 0) s.max_iters = o.max_iters;
+  if (o.sse_threshold >= 0) s.sse_threshold = o.sse_threshold;
+  if (o.mu_final >= 0) s.dvs.mu_final = o.mu_final;
+  if (o.blur_sigma >= 0) s.blur = o.blur_sigma;
+  s.dvs.cam = s.cam;
+  // The target plane Z_o = 0 in the desired camera frame: n = R (0,0,1), d = n . t.
+  Eigen::Vector3d n = s.cdMo.linear().col(2);
+  double d = n.dot(s.cdMo.translation());
+  if (d < 0) {
+    n = -n;
+    d = -d;
+  }
+  s.dvs.plane = {n, d};
+  return s;
+}
+
+}  // namespace
+
+Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
+  if (!valid_law(o.law)) return bad_input("sim: unknown law '" + o.law + "' (visp, paper, esm)");
+  if (o.noise_var < 0) return bad_input("sim: --noise-var must be >= 0");
+  auto sc = make_scenario(o);
+  if (!sc) return sc.error();
+  Scenario& s = sc.value();
+  auto fusion = make_fusion(o.fusion);
+  if (!fusion) return fusion.error();
+  Fusion& fu = *fusion.value();
+
+  Dvs dvs;
+  if (auto st = dvs.configure(s.dvs); !st) return st.error();
+  SimCamera cam(s.cam, &s.target);
+  NoiseSpec noise{o.noise_mean, o.noise_var, o.seed};
+  cam.set_noise(noise);
+  cam.set_bit_depth(s.bit_depth);
+  cam.set_supersampling(o.supersampling > 0 ? o.supersampling : s.supersampling);
+
+  // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
+  Cube cube;
+  Mask valid;
+  Image fused;
+  Image gu;
+  Image gv;
+  cam.set_pose(s.cdMo);
+  cam.render(cube, valid);
+  if (auto st = fu.fit_reference(cube, &valid); !st) return st.error();
+  if (auto st = fu.fuse(cube, fused); !st) return st.error();
+  const float blur = static_cast<float>(s.blur);
+  Image smooth;
+  Image tmp;
+  auto control_image = [&]() -> ConstImageView {
+    if (blur <= 0) return fused.view();
+    gaussian_blur(fused.view(), blur, smooth, tmp);
+    return smooth.view();
+  };
+  // Pixels whose blur + derivative support reaches outside the plane leave the law.
+  const int support = filter_support(blur);
+  std::vector<std::uint8_t> erode_tmp;
+  Mask law_valid = valid;
+  erode_mask(law_valid, support, erode_tmp);
+  ConstImageView ci = control_image();
+  gradients(ci, gu, gv);
+  if (auto st = dvs.set_reference(ci, gu.view(), gv.view(), &law_valid); !st) return st.error();
+  const Image ref_fused = fused;
+  const Mask ref_valid = valid;
+
+  SimResult r;
+  r.scenario = o.scenario;
+  r.fusion = std::string(fu.name());
+  r.scene = s.scene_name;
+  r.law = o.law.empty() ? "esm" : o.law;
+  r.width = s.cam.width;
+  r.height = s.cam.height;
+  cam.set_pose(s.cMo_init);
+  const bool need_grad = s.dvs.interaction != InteractionAt::kDesired;
+  std::vector<Vec6> steps;  // applied displacement per iteration (m, rad), for the drift rule
+  steps.reserve(static_cast<std::size_t>(s.max_iters) + 1);
+  double fusion_sum = 0;
+  double control_sum = 0;
+  double cycle_sum = 0;
+  for (int k = 0;; ++k) {
+    const auto t_cycle = Clock::now();
+    SimIteration it;
+    it.iteration = k;
+    const Pose cdMc = s.cdMo * cam.pose().inverse();
+    it.t_err = cdMc.translation();
+    it.tu_err = theta_u(cdMc.linear()) * (180.0 / std::numbers::pi);
+    it.translation_error_m = translation_error(cdMc);
+    it.rotation_error_deg = rotation_error_deg(cdMc);
+
+    auto t0 = Clock::now();
+    cam.render(cube, valid);
+    it.render_ms = ms_since(t0);
+    t0 = Clock::now();
+    if (auto st = fu.fuse(cube, fused); !st) return st.error();
+    it.fusion_ms = ms_since(t0);
+    t0 = Clock::now();
+    ci = control_image();
+    if (need_grad) gradients(ci, gu, gv);
+    DvsStep step;
+    law_valid = valid;
+    erode_mask(law_valid, support, erode_tmp);
+    const Status st = dvs.step(ci, gu.view(), gv.view(), &law_valid, k, s.dt, step);
+    it.control_ms = ms_since(t0);
+    // The stopping rule looks at the fused image itself, not at its smoothed copy.
+    it.sse_255 =
+        blur > 0 ? photometric_sse_255(fused.view(), ref_fused.view(), &valid, &ref_valid, s.dvs.border) : step.sse_255;
+    it.rmse = step.rmse;
+    it.pixels = step.pixels;
+    it.velocity = step.velocity;
+    r.history.push_back(it);
+    if (progress) progress(it);
+    if (!st.ok()) {
+      r.stop_reason = st.error().message;
+      r.iterations = k;
+      break;
+    }
+    if (k > 0) {
+      fusion_sum += it.fusion_ms;
+      control_sum += it.control_ms;
+    }
+    if (it.sse_255 <= s.sse_threshold) {
+      r.converged = true;
+      r.stop_reason = "photometric error below threshold";
+      r.iterations = k;
+      break;
+    }
+    steps.push_back(step.velocity * s.dt);
+    if (s.drift_t_threshold > 0 && static_cast<int>(steps.size()) >= s.drift_window) {
+      Vec6 mean = Vec6::Zero();
+      for (auto it2 = steps.end() - s.drift_window; it2 != steps.end(); ++it2) mean += *it2;
+      mean /= s.drift_window;
+      if (mean.head<3>().norm() < s.drift_t_threshold && mean.tail<3>().norm() < s.drift_r_threshold) {
+        r.converged = true;
+        r.stop_reason = "no drift: mean step over " + std::to_string(s.drift_window) + " iterations below threshold";
+        r.iterations = k;
+        break;
+      }
+    }
+    if (k >= s.max_iters) {
+      r.stop_reason = "maximum iterations";
+      r.iterations = k;
+      break;
+    }
+    cam.apply_velocity(step.velocity, s.dt);
+    if (k > 0) cycle_sum += ms_since(t_cycle);
+  }
+  const auto& last = r.history.back();
+  r.final_translation_error_m = last.translation_error_m;
+  r.final_rotation_error_deg = last.rotation_error_deg;
+  r.final_photometric_rmse = last.rmse;
+  const double n = std::max(1, r.iterations);
+  r.fusion_ms_mean = fusion_sum / n;
+  r.control_ms_mean = control_sum / n;
+  r.cycle_ms_mean = cycle_sum / n;
+  return r;
+}
+
+std::string sim_json(const SimResult& r) {
+  nlohmann::json j;
+  j["scenario"] = r.scenario;
+  j["fusion"] = r.fusion;
+  j["scene"] = r.scene;
+  j["law"] = r.law;
+  j["width"] = r.width;
+  j["height"] = r.height;
+  j["converged"] = r.converged;
+  j["stop_reason"] = r.stop_reason;
+  j["iterations"] = r.iterations;
+  j["final_translation_error_m"] = r.final_translation_error_m;
+  j["final_rotation_error_deg"] = r.final_rotation_error_deg;
+  j["final_photometric_rmse"] = r.final_photometric_rmse;
+  j["final_sse_255"] = r.history.back().sse_255;
+  j["fusion_ms_mean"] = r.fusion_ms_mean;
+  j["control_ms_mean"] = r.control_ms_mean;
+  j["cycle_ms_mean"] = r.cycle_ms_mean;
+  return j.dump(2);
+}
+
+std::string sim_csv(const SimResult& r) {
+  std::ostringstream o;
+  o.precision(9);
+  o << "iteration,tx_m,ty_m,tz_m,rx_deg,ry_deg,rz_deg,translation_error_m,rotation_error_deg,sse_255,rmse,"
+       "vx,vy,vz,wx,wy,wz,pixels,fusion_ms,control_ms,render_ms\n";
+  for (const auto& it : r.history) {
+    o << it.iteration << ',' << it.t_err.x() << ',' << it.t_err.y() << ',' << it.t_err.z() << ',' << it.tu_err.x()
+      << ',' << it.tu_err.y() << ',' << it.tu_err.z() << ',' << it.translation_error_m << ',' << it.rotation_error_deg
+      << ',' << it.sse_255 << ',' << it.rmse;
+    for (int a = 0; a < 6; ++a) o << ',' << it.velocity(a);
+    o << ',' << it.pixels << ',' << it.fusion_ms << ',' << it.control_ms << ',' << it.render_ms << '\n';
+  }
+  return o.str();
+}
+
+}  // namespace msvs

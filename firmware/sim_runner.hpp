@@ -1,0 +1,75 @@
+// One simulated servoing run: the simulated camera (drivers) renders the cube, a fusion method
+// (fusion) makes the image, DVS (control) computes the twist, the camera moves. This is wiring, so
+// it lives in firmware/; msvs and msvs-lab share it.
+#pragma once
+
+#include <array>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "msvs/control/dvs.hpp"
+#include "msvs/drivers/sim_camera.hpp"
+#include "msvs/fusion/fusion.hpp"
+#include "msvs/hal/status.hpp"
+
+namespace msvs {
+
+struct SimOptions {
+  std::string scenario = "default";  // default | visp
+  std::string scene;                 // family name or cube file (overrides the scenario's)
+  std::string fusion = "ps";         // ps | mean | pca | lb
+  std::string weights;               // lb weights file (embedded model when empty)
+  double noise_mean = 0;
+  double noise_var = 0;
+  std::uint64_t seed = 1;
+  std::optional<std::array<double, 6>> init;  // tx ty tz (m) rx ry rz (deg, theta-u): cdMc
+  int max_iters = 0;                          // 0: the scenario's
+  int width = 0, height = 0;                  // 0: the scenario's
+  std::string law;                            // "" (scenario's), visp, paper, esm
+  double sse_threshold = -1;
+  double blur_sigma = -1;  // < 0: the law's
+  int supersampling = 0;   // 0: the scenario's
+  double mu_final = -1;    // < 0: the law's                  // < 0: the scenario's
+};
+
+struct SimIteration {
+  int iteration = 0;
+  Eigen::Vector3d t_err = Eigen::Vector3d::Zero();   // cdMc translation (m)
+  Eigen::Vector3d tu_err = Eigen::Vector3d::Zero();  // cdMc theta-u (deg)
+  double translation_error_m = 0;
+  double rotation_error_deg = 0;
+  double sse_255 = 0;
+  double rmse = 0;
+  Vec6 velocity = Vec6::Zero();
+  double fusion_ms = 0;
+  double control_ms = 0;
+  double render_ms = 0;
+  std::size_t pixels = 0;
+};
+
+struct SimResult {
+  std::string scenario, fusion, scene, law;
+  std::vector<SimIteration> history;  // index 0 = before the first command
+  bool converged = false;
+  std::string stop_reason;
+  int iterations = 0;
+  double final_translation_error_m = 0;
+  double final_rotation_error_deg = 0;
+  double final_photometric_rmse = 0;
+  double fusion_ms_mean = 0, control_ms_mean = 0, cycle_ms_mean = 0;
+  int width = 0, height = 0;
+};
+
+using SimProgress = std::function<void(const SimIteration&)>;
+
+Result<SimResult> run_sim(const SimOptions& opt, const SimProgress& progress = {});
+
+// Result as the contract's JSON object.
+std::string sim_json(const SimResult& r);
+// One row per iteration.
+std::string sim_csv(const SimResult& r);
+
+}  // namespace msvs

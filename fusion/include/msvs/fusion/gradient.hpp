@@ -1,0 +1,40 @@
+// Image derivatives of a fused image. The filter is ViSP's 7-tap antisymmetric derivative
+// (vpImageFilter::derivativeFilterX/Y, dvs-anchors.md 1.1) on the unsmoothed image:
+//   dI/du ~ [2047 (I(u+1) - I(u-1)) + 913 (I(u+2) - I(u-2)) + 112 (I(u+3) - I(u-3))] / 8418
+// Pixels closer than 3 to the border get 0.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "msvs/hal/image.hpp"
+
+namespace msvs {
+
+inline constexpr int kDerivativeRadius = 3;
+
+void derivative_x(ConstImageView in, ImageView out);
+void derivative_y(ConstImageView in, ImageView out);
+
+// Both derivatives, sizing the outputs (no allocation once sized).
+void gradients(ConstImageView in, Image& gx, Image& gy);
+
+}  // namespace msvs
+
+namespace msvs {
+
+// Separable Gaussian blur (kernel radius ceil(3 sigma), edges clamped). `tmp` is scratch, sized once.
+void gaussian_blur(ConstImageView in, float sigma, Image& out, Image& tmp);
+
+}  // namespace msvs
+
+namespace msvs {
+
+// Shrink the valid region by r pixels (separable min filter): after it, no valid pixel has an
+// invalid one within a (2r+1)^2 window, so filters of that support never read invalid samples.
+void erode_mask(Mask& mask, int r, std::vector<std::uint8_t>& scratch);
+
+// Support (radius in pixels) of blur(sigma) followed by the derivative filter.
+int filter_support(float blur_sigma);
+
+}  // namespace msvs

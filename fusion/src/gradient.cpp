@@ -1,0 +1,136 @@
+#include "msvs/fusion/gradient.hpp"
+
+namespace msvs {
+
+namespace {
+constexpr float kA = 2047.0F / 8418.0F;
+constexpr float kB = 913.0F / 8418.0F;
+constexpr float kC = 112.0F / 8418.0F;
+}  // namespace
+
+void derivative_x(ConstImageView in, ImageView out) {
+  const int W = in.width;
+  const int H = in.height;
+  for (int y = 0; y < H; ++y) {
+    const float* r = in.row(y);
+    float* o = out.row(y);
+    for (int x = 0; x < W; ++x) {
+      if (x < kDerivativeRadius || x >= W - kDerivativeRadius) {
+        o[x] = 0.0F;
+        continue;
+      }
+      o[x] = kA * (r[x + 1] - r[x - 1]) + kB * (r[x + 2] - r[x - 2]) + kC * (r[x + 3] - r[x - 3]);
+    }
+  }
+}
+
+void derivative_y(ConstImageView in, ImageView out) {
+  const int W = in.width;
+  const int H = in.height;
+  const std::ptrdiff_t s = in.stride;
+  for (int y = 0; y < H; ++y) {
+    float* o = out.row(y);
+    if (y < kDerivativeRadius || y >= H - kDerivativeRadius) {
+      for (int x = 0; x < W; ++x) o[x] = 0.0F;
+      continue;
+    }
+    const float* r = in.row(y);
+    for (int x = 0; x < W; ++x)
+      o[x] = kA * (r[x + s] - r[x - s]) + kB * (r[x + 2 * s] - r[x - 2 * s]) + kC * (r[x + 3 * s] - r[x - 3 * s]);
+  }
+}
+
+void gradients(ConstImageView in, Image& gx, Image& gy) {
+  gx.resize(in.width, in.height);
+  gy.resize(in.width, in.height);
+  derivative_x(in, gx.view());
+  derivative_y(in, gy.view());
+}
+
+}  // namespace msvs
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace msvs {
+
+void gaussian_blur(ConstImageView in, float sigma, Image& out, Image& tmp) {
+  const int W = in.width;
+  const int H = in.height;
+  out.resize(W, H);
+  tmp.resize(W, H);
+  const int r = std::max(1, static_cast<int>(std::ceil(3.0F * sigma)));
+  float k[64];
+  const int rr = std::min(r, 31);
+  float sum = 0;
+  for (int i = -rr; i <= rr; ++i) {
+    k[i + rr] = std::exp(-0.5F * static_cast<float>(i * i) / (sigma * sigma));
+    sum += k[i + rr];
+  }
+  for (int i = 0; i <= 2 * rr; ++i) k[i] /= sum;
+  for (int y = 0; y < H; ++y) {
+    const float* src = in.row(y);
+    float* dst = tmp.data() + static_cast<std::ptrdiff_t>(y) * W;
+    for (int x = 0; x < W; ++x) {
+      float acc = 0;
+      for (int i = -rr; i <= rr; ++i) acc += k[i + rr] * src[std::clamp(x + i, 0, W - 1)];
+      dst[x] = acc;
+    }
+  }
+  for (int y = 0; y < H; ++y) {
+    float* dst = out.data() + static_cast<std::ptrdiff_t>(y) * W;
+    for (int x = 0; x < W; ++x) dst[x] = 0;
+    for (int i = -rr; i <= rr; ++i) {
+      const float* src = tmp.data() + static_cast<std::ptrdiff_t>(std::clamp(y + i, 0, H - 1)) * W;
+      const float w = k[i + rr];
+      for (int x = 0; x < W; ++x) dst[x] += w * src[x];
+    }
+  }
+}
+
+}  // namespace msvs
+
+namespace msvs {
+
+int filter_support(float blur_sigma) {
+  const int blur = blur_sigma > 0 ? std::max(1, static_cast<int>(std::ceil(3.0F * blur_sigma))) : 0;
+  return blur + kDerivativeRadius;
+}
+
+void erode_mask(Mask& mask, int r, std::vector<std::uint8_t>& scratch) {
+  if (r <= 0) return;
+  const int W = mask.width();
+  const int H = mask.height();
+  scratch.resize(mask.size());
+  std::uint8_t* m = mask.data();
+  // Horizontal: distance to the nearest invalid pixel on the row, via two running counters.
+  for (int y = 0; y < H; ++y) {
+    std::uint8_t* row = m + static_cast<std::ptrdiff_t>(y) * W;
+    std::uint8_t* out = scratch.data() + static_cast<std::ptrdiff_t>(y) * W;
+    int last = -1000000;
+    for (int x = 0; x < W; ++x) {
+      if (row[x] == 0) last = x;
+      out[x] = static_cast<std::uint8_t>(x - last > r ? 1 : 0);
+    }
+    last = 1000000;
+    for (int x = W - 1; x >= 0; --x) {
+      if (row[x] == 0) last = x;
+      if (last - x <= r) out[x] = 0;
+    }
+  }
+  for (int x = 0; x < W; ++x) {
+    int last = -1000000;
+    for (int y = 0; y < H; ++y) {
+      if (scratch[static_cast<std::size_t>(y * W + x)] == 0) last = y;
+      m[y * W + x] = static_cast<std::uint8_t>(y - last > r ? 1 : 0);
+    }
+    last = 1000000;
+    for (int y = H - 1; y >= 0; --y) {
+      if (scratch[static_cast<std::size_t>(y * W + x)] == 0) last = y;
+      if (last - y <= r) m[y * W + x] = 0;
+    }
+  }
+}
+
+}  // namespace msvs

@@ -1,0 +1,150 @@
+// DVS: the interaction rows against finite differences of rendered images, the LM law against a
+// hand-solved case, the adaptive gain against its formula.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "msvs/control/adaptive_gain.hpp"
+#include "msvs/control/dvs.hpp"
+#include "msvs/drivers/scene.hpp"
+#include "msvs/drivers/sim_camera.hpp"
+#include "msvs/fusion/fusion.hpp"
+#include "msvs/fusion/gradient.hpp"
+
+namespace msvs {
+namespace {
+
+// A smooth single-band texture (finite differences need a smooth image).
+PlanarTarget smooth_target() {
+  PlanarTarget t;
+  t.texture = Cube(1, 400, 400);
+  for (int y = 0; y < 400; ++y)
+    for (int x = 0; x < 400; ++x)
+      t.texture.at(0, y, x) = static_cast<float>(0.5 + 0.2 * std::sin(x * 0.05) * std::cos(y * 0.043) +
+                                                 0.1 * std::sin((x + 2 * y) * 0.021));
+  t.width_m = 0.8;
+  t.height_m = 0.8;
+  return t;
+}
+
+Image render_grey(SimCamera& cam) {
+  Cube c;
+  Mask m;
+  cam.render(c, m);
+  Image img(c.width(), c.height());
+  std::copy(c.band(0).begin(), c.band(0).end(), img.data());
+  return img;
+}
+
+struct RowCase {
+  Pose cdMo;
+  const char* name;
+};
+
+class InteractionRow : public ::testing::TestWithParam<int> {};
+
+TEST_P(InteractionRow, MatchesFiniteDifferencesOfRenderedImages) {
+  const PlanarTarget target = smooth_target();
+  const Intrinsics cam{300, 300, 80, 60, 160, 120};
+  // Fronto-parallel and tilted planes (planar depth 1/Z = n.(x,y,1)/d).
+  const Pose cdMo = GetParam() == 0 ? make_pose({0, 0, 0.9}, {0, 0, 0})
+                                    : make_pose({0.02, -0.01, 0.9}, {deg2rad(20), deg2rad(-15), deg2rad(5)});
+  SimCamera sc(cam, &target);
+  sc.set_pose(cdMo);
+  const Image I0 = render_grey(sc);
+  Image gu;
+  Image gv;
+  gradients(I0.view(), gu, gv);
+
+  DvsConfig cfg;
+  cfg.cam = cam;
+  cfg.border = 10;
+  cfg.interaction = InteractionAt::kDesired;
+  Eigen::Vector3d n = cdMo.linear().col(2);
+  double d = n.dot(cdMo.translation());
+  if (d < 0) {
+    n = -n;
+    d = -d;
+  }
+  cfg.plane = {n, d};
+  cfg.mu_initial = 0;
+  cfg.mu_final = 0;
+  cfg.gain = Vec6::Constant(1.0);
+  Dvs dvs;
+  ASSERT_TRUE(dvs.configure(cfg).ok());
+  ASSERT_TRUE(dvs.set_reference(I0.view(), gu.view(), gv.view(), nullptr).ok());
+
+  // Move the camera by a small twist xi; the image change is L xi, and the Gauss-Newton step that
+  // the law computes from that image is -xi. Checks each DoF on its own.
+  for (int dof = 0; dof < 6; ++dof) {
+    Vec6 xi = Vec6::Zero();
+    xi(dof) = dof < 3 ? 1e-3 : 1e-3;
+    sc.set_pose(cdMo);
+    sc.apply_velocity(xi, 1.0);
+    const Image I1 = render_grey(sc);
+    DvsStep step;
+    ASSERT_TRUE(dvs.step(I1.view(), gu.view(), gv.view(), nullptr, 0, 1.0, step).ok());
+    // delta estimates the displacement; velocity = -delta.
+    for (int k = 0; k < 6; ++k)
+      EXPECT_NEAR(step.delta(k), xi(k), 0.06e-3) << "dof " << dof << " component " << k << " plane " << GetParam();
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Planes, InteractionRow, ::testing::Values(0, 1));
+
+TEST(LmLaw, HandSolvedCase) {
+  // A 2x... image where only two pixels carry gradient, so H and L^T e can be computed by hand.
+  Intrinsics cam{100, 100, 10, 10, 21, 21};
+  DvsConfig cfg;
+  cfg.cam = cam;
+  cfg.border = 3;
+  cfg.plane = {{0, 0, 1}, 2.0};  // Z = 2
+  cfg.mu_initial = 0.5;
+  cfg.mu_switch_iteration = 100;
+  cfg.gain = Vec6::Constant(0.5);
+  Dvs dvs;
+  ASSERT_TRUE(dvs.configure(cfg).ok());
+  Image ref(21, 21, 0.0F);
+  Image gu(21, 21, 0.0F);
+  Image gv(21, 21, 0.0F);
+  gu(10, 10) = 0.01F;  // at the principal point: x = y = 0 -> L = [px gu / Z, 0, 0, 0, px gu, 0]
+  gv(10, 10) = 0.02F;  //                                        + [0, py gv / Z, 0, -py gv, 0, 0]
+  ASSERT_TRUE(dvs.set_reference(ref.view(), gu.view(), gv.view(), nullptr).ok());
+  Image cur(21, 21, 0.0F);
+  cur(10, 10) = 0.1F;  // e = 0.1 at that pixel only
+  DvsStep s;
+  ASSERT_TRUE(dvs.step(cur.view(), gu.view(), gv.view(), nullptr, 0, 0.1, s).ok());
+  // L = [0.5, 1, 0, -2, 1, 0]; H = L L^T is rank one, so diag damping decides the solution:
+  // (H + mu D) delta = L e. With D = diag(L^2): delta_i = L_i e / (L_i^2 (1 + mu) + sum_{j != i} ...)
+  // Solve the 6x6 system by hand in Eigen-free form via the Sherman-Morrison identity:
+  // A = mu D + L L^T -> A^-1 L = D^-1 L / (mu + L^T D^-1 L) restricted to nonzero L_i.
+  const double L[6] = {0.5, 1.0, 0.0, -2.0, 1.0, 0.0};
+  double q = 0;
+  for (double l : L)
+    if (l != 0) q += 1.0;  // L^T D^-1 L = number of nonzero entries
+  for (int i = 0; i < 6; ++i) {
+    const double expected = L[i] != 0 ? (1.0 / L[i]) * 0.1 / (0.5 + q) : 0.0;
+    EXPECT_NEAR(s.delta(i), expected, 1e-6) << i;
+    EXPECT_NEAR(s.velocity(i), -0.5 * expected / 0.1, 1e-5) << i;
+  }
+  EXPECT_NEAR(s.sse_255, 0.1 * 0.1 * 255 * 255, 1e-6);
+  EXPECT_EQ(s.pixels, 15U * 15U);
+}
+
+TEST(AdaptiveGain, MatchesVispFormula) {
+  const AdaptiveGain g{4.0, 0.4, 30.0};
+  for (double x : {0.0, 0.01, 0.1, 1.0, 10.0}) {
+    const double expected = (4.0 - 0.4) * std::exp(-(30.0 / (4.0 - 0.4)) * x) + 0.4;
+    EXPECT_DOUBLE_EQ(g(x), expected);
+  }
+  EXPECT_DOUBLE_EQ(g(0), 4.0);
+  EXPECT_NEAR(g(1e6), 0.4, 1e-12);
+  // Slope at zero.
+  EXPECT_NEAR((g(1e-7) - g(0)) / 1e-7, -30.0, 1e-3);
+  EXPECT_DOUBLE_EQ(AdaptiveGain::constant(0.7)(123.0), 0.7);
+  EXPECT_DOUBLE_EQ(g.boost(1e6), 1.0);
+  EXPECT_DOUBLE_EQ(g.boost(0), 10.0);
+}
+
+}  // namespace
+}  // namespace msvs
