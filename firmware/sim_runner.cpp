@@ -33,6 +33,9 @@ struct Scenario {
   double drift_t_threshold = 0;  // m per iteration (0: rule off)
   double drift_r_threshold = 0;  // rad per iteration
   int drift_window = 20;
+  // Ground-truth acceptance in simulation.
+  double truth_t_m = 0.005;
+  double truth_r_deg = 0.5;
   int bit_depth = 0;      // camera quantisation (0 = float)
   int supersampling = 1;  // samples per pixel axis
   double blur = 0;        // Gaussian sigma of the control image (pixels)
@@ -289,6 +292,13 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     if (k > 0) cycle_sum += ms_since(t_cycle);
   }
   const auto& last = r.history.back();
+  // The controller's rule said "done"; the simulator knows the truth and does not call a stall in
+  // a local minimum converged.
+  if (r.converged && (last.translation_error_m > s.truth_t_m || last.rotation_error_deg > s.truth_r_deg)) {
+    r.converged = false;
+    r.stop_reason += "; stalled: ground truth error above " + std::to_string(s.truth_t_m * 1000) + " mm / " +
+                     std::to_string(s.truth_r_deg) + " deg";
+  }
   r.final_translation_error_m = last.translation_error_m;
   r.final_rotation_error_deg = last.rotation_error_deg;
   r.final_photometric_rmse = last.rmse;

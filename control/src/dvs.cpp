@@ -88,6 +88,21 @@ void Dvs::row_interaction(int y, const float* gu, const float* gv, float* const 
   }
 }
 
+Vec6 Dvs::interaction_row(int u, int v, float gu, float gv) const {
+  const float x = x_[static_cast<std::size_t>(u)];
+  const float yy = y_[static_cast<std::size_t>(v)];
+  const double iz = (cfg_.plane.normal.x() * static_cast<double>(x) + cfg_.plane.normal.y() * static_cast<double>(yy) +
+                     cfg_.plane.normal.z()) / cfg_.plane.distance;
+  const double Ix = cfg_.cam.px * static_cast<double>(gu);
+  const double Iy = cfg_.cam.py * static_cast<double>(gv);
+  const double xd = x;
+  const double yd = yy;
+  Vec6 row;
+  row << Ix * iz, Iy * iz, -(xd * Ix + yd * Iy) * iz, -xd * yd * Ix - (1 + yd * yd) * Iy, (1 + xd * xd) * Ix + xd * yd * Iy,
+      xd * Iy - yd * Ix;
+  return row;
+}
+
 Status Dvs::set_reference(ConstImageView desired, ConstImageView gu, ConstImageView gv, const Mask* valid) {
   if (desired.width != W_ || desired.height != H_ || gu.width != W_ || gv.width != W_ || gu.height != H_ ||
       gv.height != H_)

@@ -20,3 +20,35 @@ msvs_cli_test(info_missing 2 "no_such.tif: no such file" info ${_tmp}/no_such.ti
 msvs_cli_test(info_not_tiff 2 "not_a.tif: cannot open as TIFF" info ${CMAKE_CURRENT_SOURCE_DIR}/not_a.tif)
 msvs_cli_test(scene_bad_family 2 "desert" scene --name desert --out ${_tmp}/x.tif)
 msvs_cli_test(unknown_option 2 "--frobnicate" info --frobnicate x)
+
+# Simulated servoing (issue: DVS targets). The visp scenario needs Debian's visp-images-data.
+function(msvs_sim_test name rc)
+  cmake_parse_arguments(S "" "MAX_ITERS;MAX_T_MM;MAX_R_DEG" "ARGS" ${ARGN})
+  set(defs)
+  foreach(k MAX_ITERS MAX_T_MM MAX_R_DEG)
+    if(DEFINED S_${k})
+      list(APPEND defs -D${k}=${S_${k}})
+    endif()
+  endforeach()
+  add_test(NAME sim_${name}
+           COMMAND ${CMAKE_COMMAND} -DEMU=${_emu} -DEXPECT_RC=${rc} -DWORKDIR=${_tmp} -DJSON=${_tmp}/sim_${name}.json
+                   ${defs} "-DARGS=$<TARGET_FILE:msvs>;sim;${S_ARGS}" -P ${CMAKE_CURRENT_SOURCE_DIR}/sim_check.cmake)
+  set_tests_properties(sim_${name} PROPERTIES LABELS sim)
+endfunction()
+
+# ViSP's own example: ViSP 3.5 needs ~252 iterations to 0.19 mm / 0.011 deg; msvs at most 100
+# iterations and 0.2 mm / 0.01 deg.
+msvs_sim_test(visp 0 MAX_ITERS 100 MAX_T_MM 0.2 MAX_R_DEG 0.01 ARGS --scenario visp)
+# ViSP's law reproduced with msvs' parts (L at desired, lambda dt 1.2, mu 1e-4): ViSP's count.
+msvs_sim_test(visp_law_visp 0 MAX_ITERS 300 MAX_T_MM 0.5 MAX_R_DEG 0.03 ARGS --scenario visp --law visp)
+# Every scene family and hand-made fusion converges from a moderate displacement (clean).
+foreach(family vehicle forest rocks field)
+  foreach(f ps mean pca)
+    msvs_sim_test(${family}_${f} 0 MAX_ITERS 300 MAX_T_MM 1.0 MAX_R_DEG 0.1
+                  ARGS --scene ${family} --fusion ${f} --init "0.06 -0.04 0.06 -3 -4 7")
+  endforeach()
+endforeach()
+# A run that cannot reach its goal exits 1.
+msvs_sim_test(not_converged 1 ARGS --scenario visp --max-iters 5)
+msvs_cli_test(sim_plot_needs_lab 2 "msvs-lab" sim --plot x.png)
+msvs_cli_test(sim_bad_init 2 "--init: expected six numbers" sim --init "1 2 3")

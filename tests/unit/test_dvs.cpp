@@ -74,19 +74,61 @@ TEST_P(InteractionRow, MatchesFiniteDifferencesOfRenderedImages) {
   ASSERT_TRUE(dvs.configure(cfg).ok());
   ASSERT_TRUE(dvs.set_reference(I0.view(), gu.view(), gv.view(), nullptr).ok());
 
-  // Move the camera by a small twist xi; the image change is L xi, and the Gauss-Newton step that
-  // the law computes from that image is -xi. Checks each DoF on its own.
+  // Move the camera by a small twist xi along one DoF; the rendered image changes by L xi to first
+  // order. Each DoF's predicted change must explain the observed one.
   for (int dof = 0; dof < 6; ++dof) {
     Vec6 xi = Vec6::Zero();
-    xi(dof) = dof < 3 ? 1e-3 : 1e-3;
+    xi(dof) = 2e-4;
     sc.set_pose(cdMo);
     sc.apply_velocity(xi, 1.0);
     const Image I1 = render_grey(sc);
-    DvsStep step;
-    ASSERT_TRUE(dvs.step(I1.view(), gu.view(), gv.view(), nullptr, 0, 1.0, step).ok());
-    // delta estimates the displacement; velocity = -delta.
-    for (int k = 0; k < 6; ++k)
-      EXPECT_NEAR(step.delta(k), xi(k), 0.06e-3) << "dof " << dof << " component " << k << " plane " << GetParam();
+    double num = 0;
+    double den = 0;
+    double cross = 0;
+    double pp = 0;
+    for (int v = 10; v < cam.height - 10; ++v)
+      for (int u = 10; u < cam.width - 10; ++u) {
+        const double pred = dvs.interaction_row(u, v, gu(v, u), gv(v, u)).dot(xi);
+        const double obs = static_cast<double>(I1(v, u) - I0(v, u));
+        num += (obs - pred) * (obs - pred);
+        den += obs * obs;
+        cross += obs * pred;
+        pp += pred * pred;
+      }
+    EXPECT_LT(num / den, 0.02) << "dof " << dof << " plane " << GetParam();
+    EXPECT_NEAR(cross / pp, 1.0, 0.05) << "dof " << dof << " plane " << GetParam();
+  }
+  // And the law inverts it: one Gauss-Newton step from a displaced view estimates the displacement.
+  const Vec6 xi = (Vec6() << 1e-3, -1e-3, 2e-3, deg2rad(0.05), deg2rad(-0.05), deg2rad(0.1)).finished();
+  sc.set_pose(cdMo);
+  sc.apply_velocity(xi, 1.0);
+  const Image I1 = render_grey(sc);
+  DvsStep step;
+  ASSERT_TRUE(dvs.step(I1.view(), gu.view(), gv.view(), nullptr, 0, 1.0, step).ok());
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(step.delta(k), xi(k), 0.25 * xi.cwiseAbs().maxCoeff()) << k;
+  EXPECT_NEAR(step.velocity(2), -xi(2), 2e-4);  // well-observed DoFs: tight
+  EXPECT_NEAR(step.velocity(5), -xi(5), 5e-5);
+  if (GetParam() == 1) {
+    // The planar depth matters: on the tilted plane a constant depth explains vz much worse.
+    DvsConfig flat = cfg;
+    flat.plane = {{0, 0, 1}, d / n.z()};
+    Dvs dflat;
+    ASSERT_TRUE(dflat.configure(flat).ok());
+    ASSERT_TRUE(dflat.set_reference(I0.view(), gu.view(), gv.view(), nullptr).ok());
+    Vec6 vz = Vec6::Zero();
+    vz(2) = 2e-4;
+    sc.set_pose(cdMo);
+    sc.apply_velocity(vz, 1.0);
+    const Image Iz = render_grey(sc);
+    double res_plane = 0;
+    double res_flat = 0;
+    for (int v = 10; v < cam.height - 10; ++v)
+      for (int u = 10; u < cam.width - 10; ++u) {
+        const double obs = static_cast<double>(Iz(v, u) - I0(v, u));
+        res_plane += std::pow(obs - dvs.interaction_row(u, v, gu(v, u), gv(v, u)).dot(vz), 2);
+        res_flat += std::pow(obs - dflat.interaction_row(u, v, gu(v, u), gv(v, u)).dot(vz), 2);
+      }
+    EXPECT_GT(res_flat, 3 * res_plane);
   }
 }
 
@@ -127,7 +169,7 @@ TEST(LmLaw, HandSolvedCase) {
     EXPECT_NEAR(s.delta(i), expected, 1e-6) << i;
     EXPECT_NEAR(s.velocity(i), -0.5 * expected / 0.1, 1e-5) << i;
   }
-  EXPECT_NEAR(s.sse_255, 0.1 * 0.1 * 255 * 255, 1e-6);
+  EXPECT_NEAR(s.sse_255, 0.1 * 0.1 * 255 * 255, 1e-3);  // e is a float
   EXPECT_EQ(s.pixels, 15U * 15U);
 }
 

@@ -71,6 +71,9 @@ class Dvs {
   // already exclude pixels whose filters (blur, derivative) read invalid samples (erode_mask).
   Status set_reference(ConstImageView desired, ConstImageView gu, ConstImageView gv, const Mask* valid);
 
+  // The interaction row of pixel (u, v) with image gradients (gu, gv) in pixel units.
+  [[nodiscard]] Vec6 interaction_row(int u, int v, float gu, float gv) const;
+
   // One control iteration. Gradients of the current image are read only for kCurrent and kMean.
   Status step(ConstImageView current, ConstImageView gu, ConstImageView gv, const Mask* valid, int iteration, double dt,
               DvsStep& out);
