@@ -20,3 +20,10 @@ function(msvs_static_executable target)
   # glibc's static libpthread needs the whole archive for std::thread in a static binary.
   target_link_libraries(${target} PRIVATE -Wl,--whole-archive -lpthread -Wl,--no-whole-archive)
 endfunction()
+
+# Instruction-set baseline. x86-64: AVX2 + FMA (x86-64-v3, every x86 robot PC since 2013); wider
+# kernels are chosen at run time where they exist. aarch64: NEON is part of the base ISA.
+set(MSVS_X86_LEVEL "x86-64-v3" CACHE STRING "x86-64 -march baseline")
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_compile_options(-march=${MSVS_X86_LEVEL})
+endif()

@@ -18,3 +18,7 @@ if(NOT MSVS_SANITIZE)
   target_compile_definitions(msvs_app PRIVATE MSVS_STATIC_BUILD)
 endif()
 install(TARGETS msvs RUNTIME DESTINATION bin)
+
+if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
+  add_subdirectory(host)
+endif()

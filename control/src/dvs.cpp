@@ -3,6 +3,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace msvs {
 
@@ -25,6 +26,62 @@ void accumulate(const float* const L[6], const float* e, int n, double H[21], do
   for (int a = 0; a < 6; ++a)
     for (int b = a; b < 6; ++b) H[k++] += static_cast<double>(dot(L[a], L[b], n));
   for (int a = 0; a < 6; ++a) g[a] += static_cast<double>(dot(L[a], e, n));
+}
+
+// Upper triangle of the 7x7 Gram matrix of seven columns of n floats, added to G. Three passes
+// over the columns keep each pass's accumulators within the vector registers. Written with GCC's
+// portable vector extension (8 floats: one AVX register, two NEON registers) because the
+// auto-vectoriser does not see through the pair loops; no intrinsics per architecture needed.
+using v8f = float __attribute__((vector_size(32)));
+
+inline v8f load8(const float* p) {
+  v8f v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store8(float* p, v8f v) { std::memcpy(p, &v, sizeof v); }
+using v8u8 = unsigned char __attribute__((vector_size(8)));
+inline v8f mask8(const std::uint8_t* a, const std::uint8_t* b) {
+  v8u8 x;
+  v8u8 y;
+  std::memcpy(&x, a, 8);
+  std::memcpy(&y, b, 8);
+  return __builtin_convertvector(x & y & 1, v8f);
+}
+
+template <int A0, int A1>
+void gram_pass(const float* const c[7], int n, Eigen::Matrix<double, 7, 7>& G) {
+  constexpr std::size_t kPairs = [] {
+    std::size_t p = 0;
+    for (int a = A0; a < A1; ++a) p += static_cast<std::size_t>(7 - a);
+    return p;
+  }();
+  v8f acc[kPairs] = {};
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    v8f x[7];
+    for (int a = A0; a < 7; ++a) x[a] = load8(c[a] + i);
+    std::size_t p = 0;
+#pragma GCC unroll 28
+    for (int a = A0; a < A1; ++a)
+#pragma GCC unroll 7
+      for (int b = a; b < 7; ++b, ++p) acc[p] += x[a] * x[b];
+  }
+  std::size_t p = 0;
+  for (int a = A0; a < A1; ++a)
+    for (int b = a; b < 7; ++b, ++p) {
+      double sum = 0;
+      for (int k = 0; k < 8; ++k) sum += static_cast<double>(acc[p][k]);
+      for (int j = i; j < n; ++j) sum += static_cast<double>(c[a][j]) * static_cast<double>(c[b][j]);
+      G(a, b) += sum;
+      if (a != b) G(b, a) += sum;
+    }
+}
+
+void gram7(const float* const c[7], int n, Eigen::Matrix<double, 7, 7>& G) {
+  gram_pass<0, 1>(c, n, G);  // 7 sums
+  gram_pass<1, 3>(c, n, G);  // 11 sums
+  gram_pass<3, 7>(c, n, G);  // 10 sums
 }
 
 Mat6 unpack(const double H[21]) {
@@ -60,31 +117,54 @@ Status Dvs::configure(const DvsConfig& cfg) {
   rvalid_.assign(n, 0);
   ref_gu_.assign(n, 0.0F);
   ref_gv_.assign(n, 0.0F);
-  scratch_.assign(7 * static_cast<std::size_t>(W_), 0.0F);
+  scratch_.assign(7 * static_cast<std::size_t>(W_), 0.0F);  // row scratch (gradients, mask, error)
+  block_.setZero(std::max(kBlock, W_), 8);
   Lstar_.clear();
   if (cfg.interaction == InteractionAt::kDesired) Lstar_.assign(6 * n, 0.0F);
   has_ref_ = false;
   return ok_status();
 }
 
-void Dvs::row_interaction(int y, const float* gu, const float* gv, float* const L[6]) const {
+void Dvs::row_interaction(int y, int u0, int count, const float* gu_in, const float* gv_in, float* const L[6],
+                          const float* mask) const {
   const Eigen::Vector3d& nrm = cfg_.plane.normal;
   const auto yy = y_[static_cast<std::size_t>(y)];
   const auto a = static_cast<float>(nrm.x() / cfg_.plane.distance);
   const float bz = static_cast<float>((nrm.y() * static_cast<double>(yy) + nrm.z()) / cfg_.plane.distance);
   const auto px = static_cast<float>(cfg_.cam.px);
   const auto py = static_cast<float>(cfg_.cam.py);
-  for (int u = 0; u < W_; ++u) {
-    const float x = x_[static_cast<std::size_t>(u)];
-    const float iz = a * x + bz;
-    const float Ix = px * gu[u];
-    const float Iy = py * gv[u];
-    L[0][u] = Ix * iz;
-    L[1][u] = Iy * iz;
-    L[2][u] = -(x * Ix + yy * Iy) * iz;
-    L[3][u] = -x * yy * Ix - (1 + yy * yy) * Iy;
-    L[4][u] = (1 + x * x) * Ix + x * yy * Iy;
-    L[5][u] = x * Iy - yy * Ix;
+  // Distinct, non-overlapping arrays: tell the compiler so the loop vectorises.
+  const float* __restrict xs = x_.data() + u0;
+  const float* __restrict gu = gu_in;
+  const float* __restrict gv = gv_in;
+  float* __restrict L0 = L[0];
+  float* __restrict L1 = L[1];
+  float* __restrict L2 = L[2];
+  float* __restrict L3 = L[3];
+  float* __restrict L4 = L[4];
+  float* __restrict L5 = L[5];
+  const float c3 = 1 + yy * yy;
+  auto body = [&](auto m, auto x, auto g_u, auto g_v, auto store) {
+    const auto iz = a * x + bz;
+    const auto Ix = m * px * g_u;
+    const auto Iy = m * py * g_v;
+    store(0, Ix * iz);
+    store(1, Iy * iz);
+    store(2, -(x * Ix + yy * Iy) * iz);
+    store(3, -x * yy * Ix - c3 * Iy);
+    store(4, (1 + x * x) * Ix + x * yy * Iy);
+    store(5, x * Iy - yy * Ix);
+  };
+  float* __restrict out[6] = {L0, L1, L2, L3, L4, L5};
+  int u = 0;
+  const v8f one = {1, 1, 1, 1, 1, 1, 1, 1};
+  for (; u + 8 <= count; u += 8) {
+    const v8f m = mask != nullptr ? load8(mask + u) : one;
+    body(m, load8(xs + u), load8(gu + u), load8(gv + u), [&](int k, v8f v) { store8(out[k] + u, v); });
+  }
+  for (; u < count; ++u) {
+    const float m = mask != nullptr ? mask[u] : 1.0F;
+    body(m, xs[u], gu[u], gv[u], [&](int k, float v) { out[k][u] = v; });
   }
 }
 
@@ -92,14 +172,15 @@ Vec6 Dvs::interaction_row(int u, int v, float gu, float gv) const {
   const float x = x_[static_cast<std::size_t>(u)];
   const float yy = y_[static_cast<std::size_t>(v)];
   const double iz = (cfg_.plane.normal.x() * static_cast<double>(x) + cfg_.plane.normal.y() * static_cast<double>(yy) +
-                     cfg_.plane.normal.z()) / cfg_.plane.distance;
+                     cfg_.plane.normal.z()) /
+                    cfg_.plane.distance;
   const double Ix = cfg_.cam.px * static_cast<double>(gu);
   const double Iy = cfg_.cam.py * static_cast<double>(gv);
   const double xd = x;
   const double yd = yy;
   Vec6 row;
-  row << Ix * iz, Iy * iz, -(xd * Ix + yd * Iy) * iz, -xd * yd * Ix - (1 + yd * yd) * Iy, (1 + xd * xd) * Ix + xd * yd * Iy,
-      xd * Iy - yd * Ix;
+  row << Ix * iz, Iy * iz, -(xd * Ix + yd * Iy) * iz, -xd * yd * Ix - (1 + yd * yd) * Iy,
+      (1 + xd * xd) * Ix + xd * yd * Iy, xd * Iy - yd * Ix;
   return row;
 }
 
@@ -124,7 +205,7 @@ Status Dvs::set_reference(ConstImageView desired, ConstImageView gu, ConstImageV
       float* L[6];
       for (int k = 0; k < 6; ++k)
         L[k] = Lstar_.data() + static_cast<std::size_t>(k) * n + static_cast<std::size_t>(y * W_);
-      row_interaction(y, ref_gu_.data() + y * W_, ref_gv_.data() + y * W_, L);
+      row_interaction(y, 0, W_, ref_gu_.data() + y * W_, ref_gv_.data() + y * W_, L, nullptr);
       for (int u = 0; u < W_; ++u)
         if (rvalid_[static_cast<std::size_t>(y * W_ + u)] == 0)
           for (auto& l : L) l[u] = 0.0F;
@@ -166,9 +247,7 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
   std::size_t used = 0;
   const std::size_t n = static_cast<std::size_t>(W_) * static_cast<std::size_t>(H_);
   float* e = scratch_.data() + 6 * static_cast<std::size_t>(W_);
-  float* Lrow[6];
-  for (int k = 0; k < 6; ++k) Lrow[k] = scratch_.data() + static_cast<std::size_t>(k * W_);
-  for (int y = cfg_.border; y < H_ - cfg_.border; ++y) {
+  for (int y = cfg_.border; y < H_ - cfg_.border && cfg_.interaction == InteractionAt::kDesired; ++y) {
     const auto row0 = static_cast<std::size_t>(y * W_);
     const float* cur = current.row(y);
     const std::uint8_t* cv = valid != nullptr ? valid->data() + row0 : nullptr;
@@ -181,7 +260,7 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
       used += ok ? 1U : 0U;
       any_lost = any_lost || (!ok && rvalid_[row0 + static_cast<std::size_t>(u)] != 0);
     }
-    if (cfg_.interaction == InteractionAt::kDesired) {
+    {
       const float* L[6];
       for (int k = 0; k < 6; ++k) L[k] = Lstar_.data() + static_cast<std::size_t>(k) * n + row0;
       for (int a = 0; a < 6; ++a) g[a] += static_cast<double>(dot(L[a], e, W_));
@@ -194,32 +273,77 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
             for (int b = a; b < 6; ++b) Hacc[k++] -= static_cast<double>(L[a][u]) * static_cast<double>(L[b][u]);
         }
       }
-    } else {
-      const float* cgu = gu.row(y);
-      const float* cgv = gv.row(y);
-      // The gradients used for L go into scratch rows L3, L4; row_interaction then reads each
-      // pixel's gradient before it writes that pixel's row, so it can work in place.
-      float* mgu = Lrow[3];
-      float* mgv = Lrow[4];
-      if (cfg_.interaction == InteractionAt::kMean) {
-        for (int u = 0; u < W_; ++u) {
-          mgu[u] = 0.5F * (cgu[u] + ref_gu_[row0 + static_cast<std::size_t>(u)]);
-          mgv[u] = 0.5F * (cgv[u] + ref_gv_[row0 + static_cast<std::size_t>(u)]);
-        }
-      } else {
-        std::copy(cgu, cgu + W_, mgu);
-        std::copy(cgv, cgv + W_, mgv);
-      }
-      row_interaction(y, mgu, mgv, Lrow);
-      for (int u = 0; u < W_; ++u)
-        if (rvalid_[row0 + static_cast<std::size_t>(u)] == 0 || (cv != nullptr && cv[u] == 0))
-          for (auto* l : Lrow) l[u] = 0.0F;
-      const float* const* Lc = Lrow;
-      accumulate(Lc, e, W_, Hacc, g);
     }
   }
-  Mat6 H = unpack(Hacc);
-  if (cfg_.interaction == InteractionAt::kDesired) H += unpack(Hstar_);
+  Mat6 H = Mat6::Zero();
+  if (cfg_.interaction == InteractionAt::kDesired) {
+    H = unpack(Hacc) + unpack(Hstar_);
+  } else {
+    // L and e go into a pixel block [L0..L5 e] (column-major, kBlock rows); each full block adds
+    // its 7x7 Gram matrix B^T B (H, L^T e) through Eigen's matrix product, in float within the
+    // block and in double across blocks.
+    Eigen::Matrix<double, 7, 7> G = Eigen::Matrix<double, 7, 7>::Zero();
+    const int b = cfg_.border;
+    const int cols = W_ - 2 * b;
+    int pos = 0;
+    auto flush = [&] {
+      if (pos == 0) return;
+      const float* c[7];
+      for (int k = 0; k < 7; ++k) c[k] = block_.data() + static_cast<std::ptrdiff_t>(k) * kBlock;
+      gram7(c, pos, G);
+      pos = 0;
+    };
+    float* base = block_.data();
+    used = 0;
+    v8f vused = {};  // exact: at most kBlock x rows < 2^24 per lane
+    for (int y = b; y < H_ - b; ++y) {
+      if (pos + cols > kBlock) flush();
+      const auto row0 = static_cast<std::size_t>(y * W_ + b);
+      float* L[6];
+      for (int k = 0; k < 6; ++k) L[k] = base + static_cast<std::ptrdiff_t>(k) * kBlock + pos;
+      float* eb = base + static_cast<std::ptrdiff_t>(6) * kBlock + pos;
+      const float* cgu = gu.row(y) + b;
+      const float* cgv = gv.row(y) + b;
+      // Per pixel: validity as 0/1, error, and the gradients used for L (mean or current), in
+      // one branch-free pass over restrict-qualified rows; then the rows of L, masked.
+      float* __restrict mgu = scratch_.data();
+      float* __restrict mgv = scratch_.data() + W_;
+      float* __restrict mk = scratch_.data() + 2 * static_cast<std::ptrdiff_t>(W_);
+      float* __restrict ebr = eb;
+      const float* __restrict rgu = ref_gu_.data() + row0;
+      const float* __restrict rgv = ref_gv_.data() + row0;
+      const float* __restrict cur = current.row(y) + b;
+      const float* __restrict ref = ref_.data() + row0;
+      const std::uint8_t* __restrict rv = rvalid_.data() + row0;
+      const std::uint8_t* __restrict cv = valid != nullptr ? valid->data() + row0 : rv;
+      const float wc = cfg_.interaction == InteractionAt::kMean ? 0.5F : 1.0F;
+      const float wr = cfg_.interaction == InteractionAt::kMean ? 0.5F : 0.0F;
+      int u = 0;
+      for (; u + 8 <= cols; u += 8) {
+        const v8f m = mask8(rv + u, cv + u);
+        store8(mk + u, m);
+        store8(ebr + u, m * (load8(cur + u) - load8(ref + u)));
+        store8(mgu + u, wc * load8(cgu + u) + wr * load8(rgu + u));
+        store8(mgv + u, wc * load8(cgv + u) + wr * load8(rgv + u));
+        vused += m;
+      }
+      for (; u < cols; ++u) {
+        const float m = static_cast<float>(rv[u] & cv[u] & 1U);
+        mk[u] = m;
+        ebr[u] = m * (cur[u] - ref[u]);
+        mgu[u] = wc * cgu[u] + wr * rgu[u];
+        mgv[u] = wc * cgv[u] + wr * rgv[u];
+        used += static_cast<std::size_t>(m);
+      }
+      row_interaction(y, b, cols, mgu, mgv, L, mk);
+      pos += cols;
+    }
+    flush();
+    H = G.topLeftCorner<6, 6>();
+    for (int a2 = 0; a2 < 6; ++a2) g[a2] = G(a2, 6);
+    sse = G(6, 6);
+    for (int k = 0; k < 8; ++k) used += static_cast<std::size_t>(vused[k]);
+  }
   const double mu = iteration < cfg_.mu_switch_iteration ? cfg_.mu_initial : cfg_.mu_final;
   Mat6 A = H;
   A.diagonal() += mu * H.diagonal();

@@ -1,5 +1,7 @@
 #include "msvs/fusion/gradient.hpp"
 
+#include <algorithm>
+
 namespace msvs {
 
 namespace {
@@ -11,16 +13,14 @@ constexpr float kC = 112.0F / 8418.0F;
 void derivative_x(ConstImageView in, ImageView out) {
   const int W = in.width;
   const int H = in.height;
+  const int r = kDerivativeRadius;
   for (int y = 0; y < H; ++y) {
-    const float* r = in.row(y);
+    const float* row = in.row(y);
     float* o = out.row(y);
-    for (int x = 0; x < W; ++x) {
-      if (x < kDerivativeRadius || x >= W - kDerivativeRadius) {
-        o[x] = 0.0F;
-        continue;
-      }
-      o[x] = kA * (r[x + 1] - r[x - 1]) + kB * (r[x + 2] - r[x - 2]) + kC * (r[x + 3] - r[x - 3]);
-    }
+    for (int x = 0; x < std::min(r, W); ++x) o[x] = 0.0F;
+    for (int x = r; x < W - r; ++x)
+      o[x] = kA * (row[x + 1] - row[x - 1]) + kB * (row[x + 2] - row[x - 2]) + kC * (row[x + 3] - row[x - 3]);
+    for (int x = std::max(r, W - r); x < W; ++x) o[x] = 0.0F;
   }
 }
 
@@ -60,32 +60,43 @@ void gaussian_blur(ConstImageView in, float sigma, Image& out, Image& tmp) {
   const int H = in.height;
   out.resize(W, H);
   tmp.resize(W, H);
-  const int r = std::max(1, static_cast<int>(std::ceil(3.0F * sigma)));
+  const int rr = std::min(31, std::max(1, static_cast<int>(std::ceil(3.0F * sigma))));
   float k[64];
-  const int rr = std::min(r, 31);
   float sum = 0;
   for (int i = -rr; i <= rr; ++i) {
     k[i + rr] = std::exp(-0.5F * static_cast<float>(i * i) / (sigma * sigma));
     sum += k[i + rr];
   }
   for (int i = 0; i <= 2 * rr; ++i) k[i] /= sum;
+  // Vertical pass first (whole rows, vectorises), then horizontal with the clamped edges split off
+  // from the interior so the interior loop has no branches.
   for (int y = 0; y < H; ++y) {
-    const float* src = in.row(y);
     float* dst = tmp.data() + static_cast<std::ptrdiff_t>(y) * W;
-    for (int x = 0; x < W; ++x) {
-      float acc = 0;
-      for (int i = -rr; i <= rr; ++i) acc += k[i + rr] * src[std::clamp(x + i, 0, W - 1)];
-      dst[x] = acc;
-    }
-  }
-  for (int y = 0; y < H; ++y) {
-    float* dst = out.data() + static_cast<std::ptrdiff_t>(y) * W;
     for (int x = 0; x < W; ++x) dst[x] = 0;
     for (int i = -rr; i <= rr; ++i) {
-      const float* src = tmp.data() + static_cast<std::ptrdiff_t>(std::clamp(y + i, 0, H - 1)) * W;
+      const float* src = in.row(std::clamp(y + i, 0, H - 1));
       const float w = k[i + rr];
       for (int x = 0; x < W; ++x) dst[x] += w * src[x];
     }
+  }
+  for (int y = 0; y < H; ++y) {
+    const float* src = tmp.data() + static_cast<std::ptrdiff_t>(y) * W;
+    float* dst = out.data() + static_cast<std::ptrdiff_t>(y) * W;
+    auto edge = [&](int x) {
+      float acc = 0;
+      for (int i = -rr; i <= rr; ++i) acc += k[i + rr] * src[std::clamp(x + i, 0, W - 1)];
+      dst[x] = acc;
+    };
+    const int x0 = std::min(rr, W);
+    const int x1 = std::max(x0, W - rr);
+    for (int x = 0; x < x0; ++x) edge(x);
+    for (int x = x0; x < x1; ++x) dst[x] = 0;
+    for (int i = -rr; i <= rr; ++i) {
+      const float w = k[i + rr];
+      const float* s = src + i;
+      for (int x = x0; x < x1; ++x) dst[x] += w * s[x];
+    }
+    for (int x = x1; x < W; ++x) edge(x);
   }
 }
 
@@ -100,6 +111,23 @@ int filter_support(float blur_sigma) {
 
 void erode_mask(Mask& mask, int r, std::vector<std::uint8_t>& scratch) {
   if (r <= 0) return;
+  // Common case: every pixel valid -> only the outer r-pixel frame goes.
+  if (std::find(mask.data(), mask.data() + mask.size(), std::uint8_t{0}) == mask.data() + mask.size()) {
+    const int W0 = mask.width();
+    const int H0 = mask.height();
+    std::uint8_t* m0 = mask.data();
+    const int rr = std::min(r, std::min(W0, H0));
+    for (int y = 0; y < H0; ++y) {
+      std::uint8_t* row = m0 + static_cast<std::ptrdiff_t>(y) * W0;
+      if (y < rr || y >= H0 - rr) {
+        std::fill(row, row + W0, std::uint8_t{0});
+      } else {
+        std::fill(row, row + rr, std::uint8_t{0});
+        std::fill(row + W0 - rr, row + W0, std::uint8_t{0});
+      }
+    }
+    return;
+  }
   const int W = mask.width();
   const int H = mask.height();
   scratch.resize(mask.size());

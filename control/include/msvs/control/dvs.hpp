@@ -79,7 +79,10 @@ class Dvs {
               DvsStep& out);
 
  private:
-  void row_interaction(int y, const float* gu, const float* gv, float* const L[6]) const;
+  // Rows of L for pixels [u0, u0 + count) of image row y, each multiplied by mask[u] (null: 1).
+  void row_interaction(int y, int u0, int count, const float* gu, const float* gv, float* const L[6],
+                       const float* mask) const;
+  static constexpr int kBlock = 1024;  // pixels per Gram block
 
   DvsConfig cfg_;
   int W_ = 0, H_ = 0;
@@ -89,7 +92,8 @@ class Dvs {
   std::vector<float> ref_gu_, ref_gv_;
   std::vector<float> Lstar_;  // kDesired: 6 rows of W per image row, precomputed
   double Hstar_[21] = {};
-  std::vector<float> scratch_;  // 7 x W: interaction rows and error of one image row
+  std::vector<float> scratch_;                     // 7 x W: interaction rows and error of one image row
+  Eigen::Matrix<float, Eigen::Dynamic, 8> block_;  // [L0..L5 e pad] per pixel of a block
   bool has_ref_ = false;
 };
 

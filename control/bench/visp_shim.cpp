@@ -1,0 +1,142 @@
+// ViSP 3.5's headers do not compile as C++20, so everything that touches ViSP lives in this C++17
+// file behind a plain interface (visp_shim.hpp).
+#include "visp_shim.hpp"
+
+#include <visp3/core/vpHomogeneousMatrix.h>
+#include <visp3/core/vpImage.h>
+#include <visp3/core/vpMath.h>
+#include <visp3/robot/vpImageSimulator.h>
+#include <visp3/robot/vpSimulatorCamera.h>
+#include <visp3/visual_features/vpFeatureLuminance.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <vector>
+
+namespace msvs::bench {
+namespace {
+double median_ms(int reps, const std::function<void()>& fn) {
+  std::vector<double> t;
+  fn();
+  for (int i = 0; i < reps; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
+  return t[t.size() / 2];
+}
+vpImage<unsigned char> wrap(const unsigned char* p, int W, int H) {
+  vpImage<unsigned char> I(static_cast<unsigned>(H), static_cast<unsigned>(W));
+  std::copy(p, p + static_cast<std::size_t>(W) * static_cast<std::size_t>(H), I.bitmap);
+  return I;
+}
+}  // namespace
+
+// ViSP's LM example loop body: sI.buildFrom(I), error, v = -lambda (mu D + H*)^-1 L*^T e.
+double visp_time_feature_law(const unsigned char* desired, const unsigned char* current, int W, int H, double px,
+                             double py, double u0, double v0, int reps) {
+  vpImage<unsigned char> Id = wrap(desired, W, H);
+  vpImage<unsigned char> I = wrap(current, W, H);
+  vpCameraParameters cam(px, py, u0, v0);
+  vpFeatureLuminance sI;
+  vpFeatureLuminance sId;
+  sI.init(Id.getHeight(), Id.getWidth(), 1.0);
+  sI.setCameraParameters(cam);
+  sId.init(Id.getHeight(), Id.getWidth(), 1.0);
+  sId.setCameraParameters(cam);
+  sId.buildFrom(Id);
+  sI.buildFrom(Id);
+  vpMatrix Lsd;
+  sId.interaction(Lsd);
+  const vpMatrix Hsd = Lsd.AtA();
+  vpMatrix diagHsd(6, 6);
+  diagHsd.eye();
+  for (unsigned i = 0; i < 6; ++i) diagHsd[i][i] = Hsd[i][i];
+  const vpMatrix LsdT = Lsd.t();
+  vpColVector error;
+  vpColVector vel;
+  return median_ms(reps, [&] {
+    sI.buildFrom(I);
+    sI.error(sId, error);
+    const vpMatrix Hm = ((0.01 * diagHsd) + Hsd).inverseByLU();
+    vel = -30.0 * Hm * LsdT * error;
+  });
+}
+
+// ViSP's photometricVisualServoingWithoutVpServo example, rebuilt on the library: Klimt on a
+// 0.6 x 0.43 m quad, 320x240, lambda 30, mu 0.01 -> 1e-4 after 90 iterations, dt 0.04, SSE < 1e4.
+VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th) {
+  vpImage<unsigned char> Itex = wrap(texture, tw, th);
+  vpColVector X[4];
+  for (auto& p : X) p.resize(3);
+  X[0][0] = -0.3;
+  X[0][1] = -0.215;
+  X[0][2] = 0;
+  X[1][0] = 0.3;
+  X[1][1] = -0.215;
+  X[1][2] = 0;
+  X[2][0] = 0.3;
+  X[2][1] = 0.215;
+  X[2][2] = 0;
+  X[3][0] = -0.3;
+  X[3][1] = 0.215;
+  X[3][2] = 0;
+  vpImageSimulator sim;
+  sim.setInterpolationType(vpImageSimulator::BILINEAR_INTERPOLATION);
+  sim.init(Itex, X);
+  vpCameraParameters cam(870, 870, 160, 120);
+  vpHomogeneousMatrix cdMo(0, 0, 1, 0, 0, 0);
+  sim.setCameraPosition(cdMo);
+  vpImage<unsigned char> Id(240, 320, 0);
+  sim.getImage(Id, cam);
+  vpHomogeneousMatrix cMo(0, 0, 1.2, vpMath::rad(15), vpMath::rad(-5), vpMath::rad(20));
+  vpHomogeneousMatrix wMo;
+  vpSimulatorCamera robot;
+  robot.setSamplingTime(0.04);
+  vpHomogeneousMatrix wMc = wMo * cMo.inverse();
+  robot.setPosition(wMc);
+  vpImage<unsigned char> I(240, 320, 0);
+  sim.setCameraPosition(cMo);
+  sim.getImage(I, cam);
+  vpFeatureLuminance sI;
+  vpFeatureLuminance sId;
+  sI.init(240, 320, 1.0);
+  sI.setCameraParameters(cam);
+  sI.buildFrom(I);
+  sId.init(240, 320, 1.0);
+  sId.setCameraParameters(cam);
+  sId.buildFrom(Id);
+  vpMatrix Lsd;
+  sId.interaction(Lsd);
+  const vpMatrix Hsd = Lsd.AtA();
+  vpMatrix diagHsd(6, 6);
+  diagHsd.eye();
+  for (unsigned i = 0; i < 6; ++i) diagHsd[i][i] = Hsd[i][i];
+  double mu = 0.01;
+  const double lambda = 30;
+  vpColVector error;
+  double sse = 1e10;
+  int iter = 1;
+  for (; iter < 400 && sse > 1e4; ++iter) {
+    robot.getPosition(wMc);
+    cMo = wMc.inverse() * wMo;
+    sim.setCameraPosition(cMo);
+    sim.getImage(I, cam);
+    sI.buildFrom(I);
+    sI.error(sId, error);
+    sse = error.sumSquare();
+    if (iter > 90) mu = 0.0001;
+    const vpMatrix H = ((mu * diagHsd) + Hsd).inverseByLU();
+    const vpColVector v = -lambda * H * Lsd.t() * error;
+    robot.setVelocity(vpRobot::CAMERA_FRAME, v);
+  }
+  const vpHomogeneousMatrix cdMc = cdMo * cMo.inverse();
+  const vpTranslationVector t = cdMc.getTranslationVector();
+  const vpThetaUVector tu(cdMc.getRotationMatrix());
+  return VispServoResult{iter - 1, t.frobeniusNorm() * 1000, vpMath::deg(std::sqrt(tu.sumSquare())), sse};
+}
+
+}  // namespace msvs::bench
