@@ -10,3 +10,5 @@ file "$MSVS"
 mkdir -p out
 "$MSVS" scene --name vehicle --seed 1 --out out/default-scene.tif --preview out/default-scene.png
 "$MSVS" info out/default-scene.tif
+# The main job: one simulated servoing run on the embedded default scene.
+"$MSVS" sim

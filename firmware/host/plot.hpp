@@ -1,0 +1,28 @@
+// Convergence figures with OpenCV drawing (host only): the panels of the paper's convergence plots.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "msvs/hal/status.hpp"
+#include "sim_runner.hpp"
+
+namespace msvs::lab {
+
+struct Series {
+  std::string label;
+  std::vector<double> y;
+};
+struct Panel {
+  std::string title;
+  std::vector<Series> series;
+  bool log_y = false;
+};
+
+// Panels stacked vertically, x = iteration.
+Status plot_panels(const std::string& path, const std::vector<Panel>& panels, const std::string& title);
+
+// Translation error (mm), rotation error (deg, theta-u), photometric RMSE, camera velocity.
+Status plot_sim(const SimResult& r, const std::string& path);
+
+}  // namespace msvs::lab
