@@ -28,6 +28,10 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(Warnings)
 include(Deps)
 
+if(MSVS_BUILD_TESTS)
+  enable_testing()
+endif()
+
 add_subdirectory(hal)
 add_subdirectory(control)
 add_subdirectory(fusion)
@@ -35,6 +39,5 @@ add_subdirectory(drivers)
 add_subdirectory(firmware)
 
 if(MSVS_BUILD_TESTS)
-  enable_testing()
   add_subdirectory(tests)
 endif()

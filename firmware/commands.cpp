@@ -4,12 +4,15 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
 #include <limits>
 #include <sstream>
 
+#include "fusion_factory.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/image_io.hpp"
 #include "msvs/drivers/scene.hpp"
@@ -150,6 +153,58 @@ Result<std::pair<int, int>> parse_size(const std::string& text) {
   return std::pair{w, h};
 }
 
+struct FuseOpts {
+  std::string in, method = "lb", weights, out, json;
+  double noise_mean = 0, noise_var = 0;
+  std::uint64_t seed = 1;
+};
+
+int cmd_fuse(const FuseOpts& o) {
+  auto cube = read_cube(o.in);
+  if (!cube) return fail(cube.error());
+  if (o.noise_mean != 0 || o.noise_var > 0) {
+    GaussianRng rng(o.seed);
+    const double sd = std::sqrt(o.noise_var);
+    for (std::size_t i = 0; i < cube->size(); ++i)
+      cube->data()[i] = std::clamp(cube->data()[i] + static_cast<float>(o.noise_mean + sd * rng.normal()), 0.0F, 1.0F);
+  }
+  auto fusion = compose_fusion(o.method, o.weights);
+  if (!fusion) return fail(fusion.error());
+  Image img;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (auto st = fusion.value()->fit_reference(cube.value(), nullptr); !st) return fail(st.error());
+  if (auto st = fusion.value()->fuse(cube.value(), img); !st) return fail(st.error());
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const std::string ext = o.out.size() >= 4 ? o.out.substr(o.out.size() - 4) : "";
+  if (ext == ".png") {
+    if (auto st = write_png(o.out, img.view(), 0.0F, 1.0F); !st) return fail(st.error());
+  } else {
+    Cube one(1, img.width(), img.height());
+    std::copy(img.data(), img.data() + img.size(), one.data());
+    if (auto st = write_cube(o.out, one); !st) return fail(st.error());
+  }
+  double lo = 1e30, hi = -1e30, sum = 0;
+  for (std::size_t i = 0; i < img.size(); ++i) {
+    lo = std::min(lo, static_cast<double>(img.data()[i]));
+    hi = std::max(hi, static_cast<double>(img.data()[i]));
+    sum += static_cast<double>(img.data()[i]);
+  }
+  std::printf("fused %s with %s in %.1f ms -> %s (min %.4f, mean %.4f, max %.4f)\n", o.in.c_str(), o.method.c_str(), ms,
+              o.out.c_str(), lo, sum / static_cast<double>(img.size()), hi);
+  if (!o.json.empty()) {
+    json j = {{"in", o.in},
+              {"method", o.method},
+              {"width", img.width()},
+              {"height", img.height()},
+              {"fusion_ms", ms},
+              {"min", lo},
+              {"mean", sum / static_cast<double>(img.size())},
+              {"max", hi}};
+    if (!write_text_file(o.json, j.dump(2) + "\n")) return fail(bad_input(o.json + ": cannot write"));
+  }
+  return 0;
+}
+
 }  // namespace
 
 int cmd_sim(const SimCli& c, const CliExtensions& ext) {
@@ -200,7 +255,9 @@ void add_sim_command(CLI::App& app, SimCli& c) {
   sim->add_option("--scene", c.options.scene, "Scene family (vehicle, forest, rocks, field) or cube file");
   sim->add_option("--fusion", c.options.fusion, "ps | mean | pca | lb")
       ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
-  sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb");
+  sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb (default: the embedded model)");
+  sim->add_option("--gradients", c.options.gradients, "computed (from the fused image) | ae (gradient encoders)")
+      ->check(CLI::IsMember({"computed", "ae"}));
   sim->add_option("--noise-mean", c.options.noise_mean,
                   "Gaussian noise mean on [0,1] intensities, every band of every frame");
   sim->add_option("--noise-var", c.options.noise_var, "Gaussian noise variance")->check(CLI::NonNegativeNumber);
@@ -246,6 +303,17 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   scene->add_option("--preview-mode", so.preview_mode, "natural (620/520/470 nm) or cir (820/660/560 nm)")
       ->check(CLI::IsMember({"natural", "cir"}));
 
+  FuseOpts fo;
+  auto* fuse = app.add_subcommand("fuse", "Fuse one cube to one image");
+  fuse->add_option("--in", fo.in, "Input cube")->required();
+  fuse->add_option("--method", fo.method, "ps | lb | mean | pca")->check(CLI::IsMember({"ps", "lb", "mean", "pca"}));
+  fuse->add_option("--weights", fo.weights, "Weights file for lb (default: the embedded model)");
+  fuse->add_option("--noise-mean", fo.noise_mean, "Gaussian noise mean added to every band first");
+  fuse->add_option("--noise-var", fo.noise_var, "Gaussian noise variance")->check(CLI::NonNegativeNumber);
+  fuse->add_option("--seed", fo.seed, "Noise seed");
+  fuse->add_option("--out", fo.out, "Output .png (8-bit, [0,1]) or .tif (float)")->required();
+  fuse->add_option("--json", fo.json, "Write statistics as JSON");
+
   SimCli sim_cli;
   add_sim_command(app, sim_cli);
   if (ext.add_commands) ext.add_commands(app);
@@ -257,6 +325,7 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
     return rc == 0 ? 0 : 2;
   }
   if (*info) return cmd_info(info_file, info_json);
+  if (*fuse) return cmd_fuse(fo);
   if (*scene) {
     if (so.out.empty() && so.preview.empty()) {
       std::cerr << "msvs scene: give --out FILE and/or --preview FILE.png\n";

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include "fusion_factory.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/fusion/gradient.hpp"
@@ -169,9 +170,18 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   auto sc = make_scenario(o);
   if (!sc) return sc.error();
   Scenario& s = sc.value();
-  auto fusion = make_fusion(o.fusion);
+  auto fusion = compose_fusion(o.fusion, o.weights);
   if (!fusion) return fusion.error();
   Fusion& fu = *fusion.value();
+  std::unique_ptr<GradientEncoders> grad_ae;
+  if (o.gradients == "ae") {
+    if (o.fusion != "lb") return bad_input("sim: --gradients ae needs --fusion lb");
+    auto g = compose_gradient_encoders(o.weights);
+    if (!g) return g.error();
+    grad_ae = std::move(g.value());
+  } else if (o.gradients != "computed") {
+    return bad_input("sim: --gradients must be ae or computed");
+  }
 
   Dvs dvs;
   if (auto st = dvs.configure(s.dvs); !st) return st.error();
@@ -205,7 +215,11 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   Mask law_valid = valid;
   erode_mask(law_valid, support, erode_tmp);
   ConstImageView ci = control_image();
-  gradients(ci, gu, gv);
+  if (grad_ae) {
+    if (auto gs = grad_ae->gradients(cube, gu, gv); !gs) return gs.error();
+  } else {
+    gradients(ci, gu, gv);
+  }
   if (auto st = dvs.set_reference(ci, gu.view(), gv.view(), &law_valid); !st) return st.error();
   const Image ref_fused = fused;
   const Mask ref_valid = valid;
@@ -242,7 +256,13 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     it.fusion_ms = ms_since(t0);
     t0 = Clock::now();
     ci = control_image();
-    if (need_grad) gradients(ci, gu, gv);
+    if (need_grad) {
+      if (grad_ae) {
+        if (auto gs = grad_ae->gradients(cube, gu, gv); !gs) return gs.error();
+      } else {
+        gradients(ci, gu, gv);
+      }
+    }
     DvsStep step;
     law_valid = valid;
     erode_mask(law_valid, support, erode_tmp);

@@ -18,10 +18,11 @@
 namespace msvs {
 
 struct SimOptions {
-  std::string scenario = "default";  // default | visp
-  std::string scene;                 // family name or cube file (overrides the scenario's)
-  std::string fusion = "ps";         // ps | mean | pca | lb
-  std::string weights;               // lb weights file (embedded model when empty)
+  std::string scenario = "default";    // default | visp
+  std::string scene;                   // family name or cube file (overrides the scenario's)
+  std::string fusion = "ps";           // ps | mean | pca | lb
+  std::string weights;                 // lb weights file (embedded model when empty)
+  std::string gradients = "computed";  // computed | ae (the gradient encoders)
   double noise_mean = 0;
   double noise_var = 0;
   std::uint64_t seed = 1;

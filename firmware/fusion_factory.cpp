@@ -1,0 +1,47 @@
+#include "fusion_factory.hpp"
+
+#include <filesystem>
+
+#include "msvs/drivers/weights_file.hpp"
+#include "msvs/fusion/embedded_models.hpp"
+
+namespace msvs {
+
+Result<EncoderWeights> embedded_weights(EncoderKind kind) {
+  const auto bytes = kind == EncoderKind::kImage   ? embedded_encoder_image()
+                     : kind == EncoderKind::kGradX ? embedded_encoder_gradx()
+                                                   : embedded_encoder_grady();
+  const char* name = kind == EncoderKind::kImage ? "image" : kind == EncoderKind::kGradX ? "gradx" : "grady";
+  if (bytes.empty()) return bad_input(std::string("no embedded ") + name + " encoder in this build: give --weights");
+  return parse_weights(bytes, std::string("embedded ") + name + " encoder");
+}
+
+Result<std::unique_ptr<Fusion>> compose_fusion(const std::string& method, const std::string& weights) {
+  if (method != "lb") return make_fusion(method);
+  auto w = weights.empty() ? embedded_weights(EncoderKind::kImage) : load_weights_file(weights);
+  if (!w) return w.error();
+  auto f = LearnedFusion::create(w.value());
+  if (!f) return f.error();
+  return std::unique_ptr<Fusion>(std::move(f.value()));
+}
+
+Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::string& weights) {
+  Result<EncoderWeights> gx = bad_input("");
+  Result<EncoderWeights> gy = bad_input("");
+  if (weights.empty()) {
+    gx = embedded_weights(EncoderKind::kGradX);
+    gy = embedded_weights(EncoderKind::kGradY);
+  } else {
+    const std::filesystem::path p(weights);
+    const std::string stem = (p.parent_path() / p.stem()).string();
+    const std::string base =
+        stem.size() > 6 && stem.substr(stem.size() - 6) == "_image" ? stem.substr(0, stem.size() - 6) : stem;
+    gx = load_weights_file(base + "_gradx.msvsw");
+    gy = load_weights_file(base + "_grady.msvsw");
+  }
+  if (!gx) return gx.error();
+  if (!gy) return gy.error();
+  return GradientEncoders::create(gx.value(), gy.value());
+}
+
+}  // namespace msvs

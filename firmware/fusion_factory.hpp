@@ -1,0 +1,18 @@
+// Builds the fusion stage from a method name and an optional weights file: the learned encoder
+// comes from --weights or from the model compiled into the binary.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "msvs/fusion/encoder.hpp"
+#include "msvs/fusion/fusion.hpp"
+
+namespace msvs {
+
+Result<std::unique_ptr<Fusion>> compose_fusion(const std::string& method, const std::string& weights);
+// The two gradient encoders (embedded, or "<stem>_gradx.msvsw"/"<stem>_grady.msvsw" next to --weights).
+Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::string& weights);
+Result<EncoderWeights> embedded_weights(EncoderKind kind);
+
+}  // namespace msvs

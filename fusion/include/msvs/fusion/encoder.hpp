@@ -1,0 +1,60 @@
+// The float inference engine for the encoder of the paper's ConvNeXt-style autoencoder: plain C++,
+// no LibTorch. Channels-last activations; the per-pixel tail of a block (LayerNorm -> 1x1 -> GELU
+// -> 1x1 -> layer scale -> residual) runs pixel by pixel so the 4W expansion never goes to memory.
+// This is the reference the fast kernels are measured against.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "msvs/fusion/fusion.hpp"
+#include "msvs/fusion/weights.hpp"
+#include "msvs/hal/cube.hpp"
+#include "msvs/hal/image.hpp"
+#include "msvs/hal/status.hpp"
+
+namespace msvs {
+
+class FloatEncoder {
+ public:
+  Status load(const EncoderWeights& w);
+  // Raw encoder output I_Z (before the output normalisation). `in` is C x H x W planar.
+  Status run(const float* in, int channels, int width, int height, Image& out);
+  Status run(const Cube& cube, Image& out) { return run(cube.data(), cube.bands(), cube.width(), cube.height(), out); }
+  [[nodiscard]] const EncoderWeights& weights() const { return w_; }
+
+ private:
+  EncoderWeights w_;
+  struct Block {
+    std::vector<float> dw, dw_b, ln_w, ln_b, pw1_t, pw1_b, pw2_t, pw2_b, gamma;  // pw*_t: [in][out]
+  };
+  std::vector<float> stem_, stem_b_, proj_;
+  float proj_b_ = 0;
+  std::vector<Block> blocks_;
+  std::vector<float> act_, tmp_;  // H x W x Wd
+};
+
+// The learned fusion: encoder, then the output normalisation stored with the weights.
+class LearnedFusion final : public Fusion {
+ public:
+  static Result<std::unique_ptr<LearnedFusion>> create(const EncoderWeights& w);
+  [[nodiscard]] std::string_view name() const override { return "lb"; }
+  Status fuse(const Cube& cube, Image& out) override;
+  FloatEncoder& encoder() { return enc_; }
+
+ private:
+  FloatEncoder enc_;
+};
+
+// The gradient encoders: fused-image gradients (du, dv in the units of fusion/gradient.hpp).
+class GradientEncoders {
+ public:
+  static Result<std::unique_ptr<GradientEncoders>> create(const EncoderWeights& gx, const EncoderWeights& gy);
+  Status gradients(const Cube& cube, Image& gu, Image& gv);
+
+ private:
+  FloatEncoder ex_, ey_;
+  Cube dcube_;  // channel-wise derivatives of the input cube
+};
+
+}  // namespace msvs

@@ -1,0 +1,16 @@
+# msvs-train: host-only, built when LibTorch (Debian's libtorch-dev) is found.
+find_package(Torch QUIET PATHS /usr/lib/x86_64-linux-gnu/cmake/Torch)
+if(Torch_FOUND)
+  add_executable(msvs-train train_main.cpp model.cpp)
+  # LibTorch's headers are not clean under our warning flags: system includes, no -Werror here.
+  target_include_directories(msvs-train SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+  target_link_libraries(msvs-train PRIVATE msvs_drivers msvs_fusion msvs_cli11 ${TORCH_LIBRARIES})
+  set(MSVS_HAVE_TORCH ON PARENT_SCOPE)
+  add_executable(test_torch_equality test_torch_equality.cpp model.cpp)
+  target_include_directories(test_torch_equality SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+  target_link_libraries(test_torch_equality PRIVATE msvs_fusion ${TORCH_LIBRARIES})
+  add_test(NAME torch_equality COMMAND test_torch_equality)
+  set_tests_properties(torch_equality PROPERTIES LABELS unit)
+else()
+  message(STATUS "LibTorch not found: msvs-train is not built")
+endif()

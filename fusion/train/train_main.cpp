@@ -1,0 +1,336 @@
+// msvs-train: trains the paper's denoising autoencoder (or a gradient autoencoder) on the synthetic
+// 20/5/5 split plus any cube files given, and exports the encoder in msvs' weights format.
+// Host-only; links LibTorch (Debian's libtorch-dev).
+#include <torch/torch.h>
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include "model.hpp"
+#include "msvs/drivers/cube_io.hpp"
+#include "msvs/drivers/scene.hpp"
+#include "msvs/fusion/weights.hpp"
+
+namespace fs = std::filesystem;
+using namespace msvs;
+using namespace msvs::train;
+
+namespace {
+
+torch::Tensor to_tensor(const Cube& c) {
+  return torch::from_blob(const_cast<float*>(c.data()), {1, c.bands(), c.height(), c.width()}, torch::kFloat32).clone();
+}
+
+// Channel-wise 7-tap derivative (ViSP's filter, as fusion/gradient.hpp), along x or y.
+torch::Tensor derivative(const torch::Tensor& x, bool along_x) {
+  const int64_t C = x.size(1);
+  const float k[7] = {-112.F / 8418, -913.F / 8418, -2047.F / 8418, 0.F, 2047.F / 8418, 913.F / 8418, 112.F / 8418};
+  auto w = torch::from_blob(const_cast<float*>(k), {7}, torch::kFloat32).clone();
+  w = along_x ? w.view({1, 1, 1, 7}) : w.view({1, 1, 7, 1});
+  w = w.repeat({C, 1, 1, 1});
+  return torch::conv2d(x, w, {}, 1, along_x ? torch::IntArrayRef{0, 3} : torch::IntArrayRef{3, 0}, 1, C);
+}
+
+EncoderWeights export_encoder(Encoder& enc, EncoderKind kind, int C, int W, int L) {
+  EncoderWeights w;
+  w.kind = kind;
+  w.channels = C;
+  w.width = W;
+  w.blocks = L;
+  w.in_mean.assign(static_cast<std::size_t>(C), 0.0F);
+  w.in_scale.assign(static_cast<std::size_t>(C), 1.0F);
+  for (const auto& p : enc->named_parameters()) {
+    auto t = p.value().detach().contiguous().to(torch::kFloat32);
+    Tensor out;
+    for (auto d : t.sizes()) out.shape.push_back(static_cast<std::uint32_t>(d));
+    out.data.assign(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
+    w.tensors[p.key()] = std::move(out);
+  }
+  return w;
+}
+
+bool load_encoder(Encoder& enc, const EncoderWeights& w) {
+  torch::NoGradGuard g;
+  for (auto& p : enc->named_parameters()) {
+    const auto it = w.tensors.find(p.key());
+    if (it == w.tensors.end()) return false;
+    p.value().copy_(torch::from_blob(const_cast<float*>(it->second.data.data()), p.value().sizes(), torch::kFloat32));
+  }
+  return true;
+}
+
+Result<EncoderWeights> read_weights_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return bad_input(path + ": cannot open");
+  std::vector<std::uint8_t> b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return parse_weights(b, path);
+}
+
+std::string eta(double s) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%dm%02ds", static_cast<int>(s) / 60, static_cast<int>(s) % 60);
+  return b;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"msvs-train: self-supervised denoising autoencoder for multispectral fusion", "msvs-train"};
+  std::string kind_s = "image";
+  int W = 16;
+  int L = 4;
+  int epochs = 100;
+  int crop = 64;
+  int crops_per_image = 1;
+  int size = 512;
+  double lr = 5e-4;
+  double sigma = 0.3;
+  double drop_path = 0.1;
+  std::uint64_t seed = 1;
+  int threads = 2;
+  std::string out = "model.msvsw";
+  std::string checkpoint;
+  bool resume = false;
+  std::string image_weights;
+  std::string golden;
+  std::vector<std::string> extra;
+  app.add_option("--kind", kind_s, "image | gradx | grady")->check(CLI::IsMember({"image", "gradx", "grady"}));
+  app.add_option("--width", W, "Encoder width W");
+  app.add_option("--blocks", L, "ConvNeXt blocks L");
+  app.add_option("--epochs", epochs);
+  app.add_option("--crop", crop, "Random crop side (the net is fully convolutional)");
+  app.add_option("--crops-per-image", crops_per_image);
+  app.add_option("--size", size, "Synthetic scene side");
+  app.add_option("--lr", lr, "AdamW learning rate");
+  app.add_option("--sigma", sigma, "Training noise standard deviation");
+  app.add_option("--drop-path", drop_path, "Stochastic depth rate of the last block");
+  app.add_option("--seed", seed);
+  app.add_option("--threads", threads);
+  app.add_option("--out", out, "Weights file (msvs format)");
+  app.add_option("--checkpoint", checkpoint, "Checkpoint prefix (saved every epoch)");
+  app.add_flag("--resume", resume, "Resume from --checkpoint");
+  app.add_option("--image-weights", image_weights, "Image encoder, to calibrate a gradient encoder against");
+  app.add_option("--golden", golden, "Also write golden vectors (input, LibTorch output) to this file");
+  app.add_option("--data", extra, "Extra cube files for training");
+  CLI11_PARSE(app, argc, argv);
+
+  const EncoderKind kind = kind_s == "image"   ? EncoderKind::kImage
+                           : kind_s == "gradx" ? EncoderKind::kGradX
+                                               : EncoderKind::kGradY;
+  torch::manual_seed(seed);
+  torch::set_num_threads(threads);
+  std::mt19937_64 rng(seed);
+
+  const auto split = dataset_split(size);
+  std::vector<torch::Tensor> train_set;
+  std::vector<torch::Tensor> val_set;
+  for (const auto& s : split.train) train_set.push_back(to_tensor(generate_scene(s).value()));
+  for (const auto& s : split.validation) val_set.push_back(to_tensor(generate_scene(s).value()));
+  for (const auto& f : extra) {
+    auto c = read_cube(f);
+    if (!c) {
+      std::fprintf(stderr, "msvs-train: %s\n", c.error().message.c_str());
+      return 2;
+    }
+    if (c->bands() != 10) {
+      std::fprintf(stderr, "msvs-train: %s has %d bands, the model takes 10\n", f.c_str(), c->bands());
+      return 2;
+    }
+    train_set.push_back(to_tensor(c.value()));
+  }
+  const int C = static_cast<int>(train_set[0].size(1));
+  // Inputs and targets: the cube itself, or its channel-wise gradients (noisy -> clean).
+  auto transform = [&](const torch::Tensor& x) {
+    if (kind == EncoderKind::kImage) return x;
+    return derivative(x, kind == EncoderKind::kGradX);
+  };
+
+  Encoder enc(C, W, L, drop_path);
+  Decoder dec(C);
+  init_weights(*enc);
+  init_weights(*dec);
+  std::vector<torch::Tensor> params = enc->parameters();
+  for (auto& p : dec->parameters()) params.push_back(p);
+  torch::optim::AdamW opt(params, torch::optim::AdamWOptions(lr));
+  int start_epoch = 0;
+  double best_val = 1e30;
+  std::vector<std::uint8_t> best_bytes;
+  if (resume && !checkpoint.empty() && fs::exists(checkpoint + ".enc.pt")) {
+    torch::load(enc, checkpoint + ".enc.pt");
+    torch::load(dec, checkpoint + ".dec.pt");
+    torch::load(opt, checkpoint + ".opt.pt");
+    std::ifstream st(checkpoint + ".state");
+    st >> start_epoch >> best_val;
+    std::ifstream bb(checkpoint + ".best.msvsw", std::ios::binary);
+    best_bytes.assign(std::istreambuf_iterator<char>(bb), std::istreambuf_iterator<char>());
+    std::printf("resumed at epoch %d (best validation %.6f)\n", start_epoch, best_val);
+    rng.discard(static_cast<unsigned long long>(start_epoch) * 1000);
+  }
+
+  // Fixed validation crops and noise.
+  std::vector<std::pair<torch::Tensor, torch::Tensor>> val;
+  {
+    torch::manual_seed(seed + 999);
+    const int64_t vs = std::min<int64_t>(96, val_set[0].size(2));
+    for (const auto& v : val_set)
+      for (int k = 0; k < 1; ++k) {
+        const int64_t y0 = k == 0 ? 0 : v.size(2) - vs;
+        const int64_t x0 = k == 0 ? v.size(3) / 2 - vs / 2 : v.size(3) - vs;
+        auto clean = v.slice(2, y0, y0 + vs).slice(3, x0, x0 + vs);
+        auto noisy = clean + sigma * torch::randn(clean.sizes());
+        val.emplace_back(transform(noisy), transform(clean));
+      }
+    torch::manual_seed(seed + static_cast<std::uint64_t>(start_epoch));
+  }
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const int steps_per_epoch = static_cast<int>(train_set.size()) * crops_per_image;
+  for (int epoch = start_epoch; epoch < epochs; ++epoch) {
+    enc->train();
+    dec->train();
+    std::vector<std::size_t> order(train_set.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::shuffle(order.begin(), order.end(), rng);
+    double loss_sum = 0;
+    int step = 0;
+    for (int rep = 0; rep < crops_per_image; ++rep)
+      for (const auto idx : order) {
+        const auto& img = train_set[idx];
+        const int64_t H = img.size(2);
+        const int64_t Wd = img.size(3);
+        const int64_t cs = std::min<int64_t>(crop, std::min(H, Wd));
+        std::uniform_int_distribution<int64_t> dy(0, H - cs);
+        std::uniform_int_distribution<int64_t> dx(0, Wd - cs);
+        const int64_t y0 = dy(rng);
+        const int64_t x0 = dx(rng);
+        auto clean = img.slice(2, y0, y0 + cs).slice(3, x0, x0 + cs);
+        auto noisy = clean + sigma * torch::randn(clean.sizes());
+        auto target = transform(clean);
+        auto recon = dec(enc(transform(noisy)));
+        auto loss = torch::mse_loss(recon, target);
+        opt.zero_grad();
+        loss.backward();
+        opt.step();
+        loss_sum += loss.item<double>();
+        ++step;
+        const double done = (epoch - start_epoch) + static_cast<double>(step) / steps_per_epoch;
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const double remaining = elapsed / done * (epochs - start_epoch - done);
+        const int bar = static_cast<int>(30.0 * (epoch + static_cast<double>(step) / steps_per_epoch) / epochs);
+        std::printf("\repoch %3d/%d [%-30s] loss %.5f  val %.5f  ETA %s   ", epoch + 1, epochs,
+                    std::string(static_cast<std::size_t>(bar), '#').c_str(), loss_sum / step,
+                    best_val < 1e29 ? best_val : 0.0, eta(remaining).c_str());
+        std::fflush(stdout);
+      }
+    // Validation selects the checkpoint.
+    enc->eval();
+    dec->eval();
+    double vsum = 0;
+    {
+      torch::NoGradGuard g;
+      for (const auto& [x, y] : val) vsum += torch::mse_loss(dec(enc(x)), y).item<double>();
+    }
+    const double vloss = vsum / static_cast<double>(val.size());
+    if (vloss < best_val) {
+      best_val = vloss;
+      best_bytes = serialize_weights(export_encoder(enc, kind, C, W, L));
+    }
+    std::printf("\repoch %3d/%d  train %.5f  val %.5f  best %.5f  (%.0f s)%20s\n", epoch + 1, epochs, loss_sum / step,
+                vloss, best_val, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), "");
+    if (!checkpoint.empty()) {
+      torch::save(enc, checkpoint + ".enc.pt");
+      torch::save(dec, checkpoint + ".dec.pt");
+      torch::save(opt, checkpoint + ".opt.pt");
+      std::ofstream(checkpoint + ".state") << epoch + 1 << " " << best_val << "\n";
+      std::ofstream(checkpoint + ".best.msvsw", std::ios::binary)
+          .write(reinterpret_cast<const char*>(best_bytes.data()), static_cast<std::streamsize>(best_bytes.size()));
+    }
+  }
+
+  // The selected encoder, with its output normalisation measured on the training scenes.
+  auto sel = parse_weights(best_bytes, "best checkpoint");
+  if (!sel) {
+    std::fprintf(stderr, "msvs-train: %s\n", sel.error().message.c_str());
+    return 3;
+  }
+  EncoderWeights w = sel.value();
+  Encoder best(C, W, L, 0.0);
+  load_encoder(best, w);
+  best->eval();
+  torch::NoGradGuard g;
+  if (kind == EncoderKind::kImage) {
+    // Map the 1st..99th percentile of I_Z over the training scenes to [0, 1].
+    std::vector<float> all;
+    for (const auto& x : train_set) {
+      auto z = best(x).flatten();
+      auto idx = torch::randperm(z.numel()).slice(0, 0, 20000);
+      auto s = z.index_select(0, idx).contiguous();
+      all.insert(all.end(), s.data_ptr<float>(), s.data_ptr<float>() + s.numel());
+    }
+    std::sort(all.begin(), all.end());
+    const float p1 = all[all.size() / 100];
+    const float p99 = all[all.size() * 99 / 100];
+    w.out_offset = p1;
+    w.out_scale = 1.0F / (p99 - p1);
+  } else {
+    // Least squares: the gradient of the fused image ~ a * z + b.
+    Encoder img(C, 1, 1, 0.0);
+    EncoderWeights iw;
+    bool have_img = false;
+    if (!image_weights.empty()) {
+      auto r = read_weights_file(image_weights);
+      if (!r) {
+        std::fprintf(stderr, "msvs-train: %s\n", r.error().message.c_str());
+        return 2;
+      }
+      iw = r.value();
+      img = Encoder(C, iw.width, iw.blocks, 0.0);
+      have_img = load_encoder(img, iw);
+      img->eval();
+    }
+    double szz = 0, sz = 0, szt = 0, st = 0, n = 0;
+    for (const auto& x : train_set) {
+      auto fused = have_img ? (img(x) - iw.out_offset) * iw.out_scale : x.mean(1, true);
+      auto t = derivative(fused, kind == EncoderKind::kGradX).flatten();
+      auto z = best(transform(x)).flatten();
+      szz += (z * z).sum().item<double>();
+      sz += z.sum().item<double>();
+      szt += (z * t).sum().item<double>();
+      st += t.sum().item<double>();
+      n += static_cast<double>(z.numel());
+    }
+    const double a = (n * szt - sz * st) / (n * szz - sz * sz);
+    const double b = (st - a * sz) / n;
+    w.out_scale = static_cast<float>(a);
+    w.out_offset = static_cast<float>(-b / a);
+  }
+  const auto bytes = serialize_weights(w);
+  std::ofstream(out, std::ios::binary)
+      .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  std::printf("wrote %s: kind %s, C=%d W=%d L=%d, best validation MSE %.6f, output offset %.6g scale %.6g, %.0f s\n",
+              out.c_str(), kind_s.c_str(), C, W, L, best_val, static_cast<double>(w.out_offset),
+              static_cast<double>(w.out_scale),
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  if (!golden.empty()) {
+    // A small deterministic input and LibTorch's raw encoder output, for machines without LibTorch.
+    const int gh = 20;
+    const int gw = 24;
+    const int64_t gy0 = std::min<int64_t>(100, train_set[0].size(2) - gh);
+    const int64_t gx0 = std::min<int64_t>(200, train_set[0].size(3) - gw);
+    auto x = train_set[0].slice(2, gy0, gy0 + gh).slice(3, gx0, gx0 + gw).contiguous();
+    x = transform(x).contiguous();
+    auto z = best(x).contiguous();
+    std::ofstream f(golden, std::ios::binary);
+    f.write("MSVSGOLD", 8);
+    const std::uint32_t dims[3] = {static_cast<std::uint32_t>(C), gh, gw};
+    f.write(reinterpret_cast<const char*>(dims), sizeof dims);
+    f.write(reinterpret_cast<const char*>(x.data_ptr<float>()), static_cast<std::streamsize>(4 * x.numel()));
+    f.write(reinterpret_cast<const char*>(z.data_ptr<float>()), static_cast<std::streamsize>(4 * z.numel()));
+    std::printf("wrote golden vectors %s\n", golden.c_str());
+  }
+  return 0;
+}
