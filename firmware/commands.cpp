@@ -209,6 +209,8 @@ int cmd_fuse(const FuseOpts& o) {
 
 int cmd_sim(const SimCli& c, const CliExtensions& ext) {
   SimOptions o = c.options;
+  // The visp scenario's texture has one band: the 10-band model does not apply to it.
+  if (o.scenario == "visp" && (c.fusion_opt == nullptr || c.fusion_opt->count() == 0)) o.fusion = "ps";
   if (!c.init.empty()) {
     auto a = parse_init(c.init);
     if (!a) return fail(a.error());
@@ -253,8 +255,9 @@ void add_sim_command(CLI::App& app, SimCli& c) {
   auto* sim = app.add_subcommand("sim", "One simulated servoing run (contract.md: msvs sim)");
   sim->add_option("--scenario", c.options.scenario, "default | visp")->check(CLI::IsMember({"default", "visp"}));
   sim->add_option("--scene", c.options.scene, "Scene family (vehicle, forest, rocks, field) or cube file");
-  sim->add_option("--fusion", c.options.fusion, "ps | mean | pca | lb")
-      ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
+  c.fusion_opt = sim->add_option("--fusion", c.options.fusion,
+                                 "ps | mean | pca | lb (default lb; ps for the one-band visp scenario)")
+                     ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
   sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb (default: the embedded model)");
   sim->add_option("--gradients", c.options.gradients, "computed (from the fused image) | ae (gradient encoders)")
       ->check(CLI::IsMember({"computed", "ae"}));

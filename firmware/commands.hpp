@@ -10,7 +10,8 @@
 
 namespace CLI {
 class App;
-}
+class Option;
+}  // namespace CLI
 
 namespace msvs {
 
@@ -19,6 +20,7 @@ struct SimCli {
   SimOptions options;
   std::string init, size, json, csv, plot;
   int progress_every = 10;
+  CLI::Option* fusion_opt = nullptr;
   bool quiet = false;
 };
 

@@ -20,7 +20,7 @@ namespace msvs {
 struct SimOptions {
   std::string scenario = "default";    // default | visp
   std::string scene;                   // family name or cube file (overrides the scenario's)
-  std::string fusion = "ps";           // ps | mean | pca | lb
+  std::string fusion = "lb";           // ps | mean | pca | lb (lb: the embedded model by default)
   std::string weights;                 // lb weights file (embedded model when empty)
   std::string gradients = "computed";  // computed | ae (the gradient encoders)
   double noise_mean = 0;

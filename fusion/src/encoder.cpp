@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Core>
+#include <cstring>
+
 #include "msvs/fusion/gradient.hpp"
 
 namespace msvs {
@@ -19,6 +22,53 @@ std::vector<float> transpose(const std::vector<float>& m, int out, int in) {
     for (std::size_t i = 0; i < ui; ++i) t[i * uo + o] = m[o * ui + i];
   return t;
 }
+// erf(x) by Abramowitz & Stegun 7.1.26 (|error| <= 1.5e-7) with a Cephes-style exp, on 8 lanes
+// of GCC's portable vector extension: std::erf per element was 60 % of the encoder's time.
+using v8f = float __attribute__((vector_size(32)));
+using v8i = std::int32_t __attribute__((vector_size(32)));
+
+inline v8f vexp(v8f x) {
+  x = x < -87.0F ? -87.0F : x;
+  x = x > 88.0F ? 88.0F : x;
+  const v8f fx = x * 1.44269504088896341F;
+  v8f n = __builtin_convertvector(__builtin_convertvector(fx + (fx >= 0 ? 0.5F : -0.5F), v8i), v8f);
+  const v8f r = x - n * 0.693359375F + n * 2.12194440e-4F;
+  v8f p = 1.9875691500E-4F * r + 1.3981999507E-3F;
+  p = p * r + 8.3334519073E-3F;
+  p = p * r + 4.1665795894E-2F;
+  p = p * r + 1.6666665459E-1F;
+  p = p * r + 5.0000001201E-1F;
+  p = p * r * r + r + 1.0F;
+  const v8i e = (__builtin_convertvector(n, v8i) + 127) << 23;
+  v8f scale;
+  std::memcpy(&scale, &e, sizeof scale);
+  return p * scale;
+}
+
+inline v8f verf(v8f x) {
+  const v8f sgn = x < 0 ? -1.0F : 1.0F;
+  const v8f a = x * sgn;
+  const v8f t = 1.0F / (1.0F + 0.3275911F * a);
+  v8f y = 1.061405429F * t - 1.453152027F;
+  y = y * t + 1.421413741F;
+  y = y * t - 0.284496736F;
+  y = y * t + 0.254829592F;
+  y = 1.0F - y * t * vexp(-a * a);
+  return sgn * y;
+}
+
+// GELU (exact form, erf) in place over n floats.
+void gelu(float* v, std::size_t n) {
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    v8f x;
+    std::memcpy(&x, v + i, sizeof x);
+    x = 0.5F * x * (1.0F + verf(x * 0.70710678118654752F));
+    std::memcpy(v + i, &x, sizeof x);
+  }
+  for (; i < n; ++i) v[i] = 0.5F * v[i] * (1.0F + std::erf(v[i] * 0.70710678118654752F));
+}
+
 }  // namespace
 
 Status FloatEncoder::load(const EncoderWeights& w) {
@@ -83,73 +133,91 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
   auto at = [&](std::vector<float>& v, int y, int x) {
     return v.data() + (static_cast<size_t>(y) * uW + static_cast<size_t>(x)) * uWd;
   };
-  // Stem: 3x3, zero padding, on the normalised input.
-  for (int y = 0; y < H; ++y)
-    for (int x = 0; x < W; ++x) {
-      float* o = at(act_, y, x);
-      std::copy(stem_b_.begin(), stem_b_.end(), o);
-      for (int ky = 0; ky < 3; ++ky) {
-        const int yy = y + ky - 1;
-        if (yy < 0 || yy >= H) continue;
-        for (int kx = 0; kx < 3; ++kx) {
-          const int xx = x + kx - 1;
-          if (xx < 0 || xx >= W) continue;
-          const float* wk = stem_.data() + static_cast<size_t>(ky * 3 + kx) * uC * uWd;
-          const size_t pix = static_cast<size_t>(yy) * uW + static_cast<size_t>(xx);
+  // Normalised input, channels-last.
+  inp_.resize(n * uC);
+  for (size_t c = 0; c < uC; ++c)
+    for (size_t p = 0; p < n; ++p) inp_[p * uC + c] = (in[c * n + p] - w_.in_mean[c]) * w_.in_scale[c];
+  // Stem: 3x3, zero padding. Per kernel tap, the x range that stays inside the image is computed
+  // once, so the inner loops have no bounds checks.
+  for (int y = 0; y < H; ++y) {
+    float* orow = at(act_, y, 0);
+    for (size_t x = 0; x < uW; ++x) std::copy(stem_b_.begin(), stem_b_.end(), orow + x * uWd);
+    for (int ky = 0; ky < 3; ++ky) {
+      const int yy = y + ky - 1;
+      if (yy < 0 || yy >= H) continue;
+      const float* irow = inp_.data() + static_cast<size_t>(yy) * uW * uC;
+      for (int kx = 0; kx < 3; ++kx) {
+        const int x0 = std::max(0, 1 - kx);
+        const int x1 = std::min(W, W + 1 - kx);
+        const float* wk = stem_.data() + static_cast<size_t>(ky * 3 + kx) * uC * uWd;
+        for (int x = x0; x < x1; ++x) {
+          const float* iv = irow + static_cast<size_t>(x + kx - 1) * uC;
+          float* o = orow + static_cast<size_t>(x) * uWd;
           for (size_t c = 0; c < uC; ++c) {
-            const float v = (in[c * n + pix] - w_.in_mean[c]) * w_.in_scale[c];
+            const float v = iv[c];
             const float* wc = wk + c * uWd;
             for (size_t k = 0; k < uWd; ++k) o[k] += v * wc[k];
           }
         }
       }
     }
-  std::vector<float> t(uWd);
-  std::vector<float> h(uE);
+  }
   for (const Block& b : blocks_) {
-    // Depthwise 7x7, zero padding.
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) {
-        float* o = at(tmp_, y, x);
-        std::copy(b.dw_b.begin(), b.dw_b.end(), o);
-        for (int ky = 0; ky < 7; ++ky) {
-          const int yy = y + ky - 3;
-          if (yy < 0 || yy >= H) continue;
-          for (int kx = 0; kx < 7; ++kx) {
-            const int xx = x + kx - 3;
-            if (xx < 0 || xx >= W) continue;
-            const float* a = at(act_, yy, xx);
-            const float* wk = b.dw.data() + static_cast<size_t>(ky * 7 + kx) * uWd;
+    // Depthwise 7x7, zero padding; per tap the in-image x range, no per-pixel checks.
+    for (int y = 0; y < H; ++y) {
+      float* orow = at(tmp_, y, 0);
+      for (size_t x = 0; x < uW; ++x) std::copy(b.dw_b.begin(), b.dw_b.end(), orow + x * uWd);
+      for (int ky = 0; ky < 7; ++ky) {
+        const int yy = y + ky - 3;
+        if (yy < 0 || yy >= H) continue;
+        const float* arow = at(act_, yy, 0);
+        for (int kx = 0; kx < 7; ++kx) {
+          const int x0 = std::max(0, 3 - kx);
+          const int x1 = std::min(W, W + 3 - kx);
+          const float* wk = b.dw.data() + static_cast<size_t>(ky * 7 + kx) * uWd;
+          for (int x = x0; x < x1; ++x) {
+            const float* a = arow + static_cast<size_t>(x + kx - 3) * uWd;
+            float* o = orow + static_cast<size_t>(x) * uWd;
             for (size_t k = 0; k < uWd; ++k) o[k] += a[k] * wk[k];
           }
         }
       }
-    // Per pixel: LayerNorm over channels, 1x1 up, GELU (exact, erf), 1x1 down, scale, residual.
-    for (size_t p = 0; p < n; ++p) {
-      const float* d = tmp_.data() + p * uWd;
-      float mean = 0;
-      for (size_t k = 0; k < uWd; ++k) mean += d[k];
-      mean /= static_cast<float>(uWd);
-      float var = 0;
-      for (size_t k = 0; k < uWd; ++k) var += (d[k] - mean) * (d[k] - mean);
-      var /= static_cast<float>(uWd);
-      const float inv = 1.0F / std::sqrt(var + w_.ln_eps);
-      for (size_t k = 0; k < uWd; ++k) t[k] = (d[k] - mean) * inv * b.ln_w[k] + b.ln_b[k];
-      std::copy(b.pw1_b.begin(), b.pw1_b.end(), h.begin());
-      for (size_t i = 0; i < uWd; ++i) {
-        const float v = t[i];
-        const float* wr = b.pw1_t.data() + i * uE;
-        for (size_t o = 0; o < uE; ++o) h[o] += v * wr[o];
+    }
+    // Per tile of pixels: LayerNorm over channels, 1x1 up, GELU (exact), 1x1 down, layer scale,
+    // residual. The tile's 4W expansion (kTile x 4W floats) stays in cache; the two 1x1 layers are
+    // small matrix products (Eigen).
+    using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    const Eigen::Map<const RowMat> w1(b.pw1_t.data(), static_cast<Eigen::Index>(uWd), static_cast<Eigen::Index>(uE));
+    const Eigen::Map<const RowMat> w2(b.pw2_t.data(), static_cast<Eigen::Index>(uE), static_cast<Eigen::Index>(uWd));
+    const Eigen::Map<const Eigen::RowVectorXf> b1(b.pw1_b.data(), static_cast<Eigen::Index>(uE));
+    const Eigen::Map<const Eigen::RowVectorXf> b2(b.pw2_b.data(), static_cast<Eigen::Index>(uWd));
+    const Eigen::Map<const Eigen::RowVectorXf> gam(b.gamma.data(), static_cast<Eigen::Index>(uWd));
+    constexpr std::size_t kTile = 128;
+    hid_.resize(kTile * uE);
+    for (std::size_t p0 = 0; p0 < n; p0 += kTile) {
+      const std::size_t np = std::min(kTile, n - p0);
+      float* d0 = tmp_.data() + p0 * uWd;
+      for (std::size_t q = 0; q < np; ++q) {
+        float* d = d0 + q * uWd;
+        float mean = 0;
+        for (size_t k = 0; k < uWd; ++k) mean += d[k];
+        mean /= static_cast<float>(uWd);
+        float var = 0;
+        for (size_t k = 0; k < uWd; ++k) var += (d[k] - mean) * (d[k] - mean);
+        var /= static_cast<float>(uWd);
+        const float inv = 1.0F / std::sqrt(var + w_.ln_eps);
+        for (size_t k = 0; k < uWd; ++k) d[k] = (d[k] - mean) * inv * b.ln_w[k] + b.ln_b[k];
       }
-      for (auto& v : h) v = 0.5F * v * (1.0F + std::erf(v * 0.70710678118654752F));
-      float* a = act_.data() + p * uWd;
-      std::copy(b.pw2_b.begin(), b.pw2_b.end(), t.begin());
-      for (size_t i = 0; i < uE; ++i) {
-        const float v = h[i];
-        const float* wr = b.pw2_t.data() + i * uWd;
-        for (size_t o = 0; o < uWd; ++o) t[o] += v * wr[o];
-      }
-      for (size_t k = 0; k < uWd; ++k) a[k] += b.gamma[k] * t[k];
+      const auto rows = static_cast<Eigen::Index>(np);
+      Eigen::Map<RowMat> X(d0, rows, static_cast<Eigen::Index>(uWd));
+      Eigen::Map<RowMat> Hd(hid_.data(), rows, static_cast<Eigen::Index>(uE));
+      Hd.noalias() = X * w1;
+      Hd.rowwise() += b1;
+      gelu(hid_.data(), np * uE);
+      X.noalias() = Hd * w2;  // the LayerNorm output is no longer needed
+      X.rowwise() += b2;
+      Eigen::Map<RowMat> A(act_.data() + p0 * uWd, rows, static_cast<Eigen::Index>(uWd));
+      A += (X.array().rowwise() * gam.array()).matrix();
     }
   }
   // Projection to one channel.

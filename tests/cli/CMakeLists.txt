@@ -38,9 +38,9 @@ endfunction()
 
 # ViSP's own example: ViSP 3.5 needs ~252 iterations to 0.19 mm / 0.011 deg; msvs at most 100
 # iterations and 0.2 mm / 0.01 deg.
-msvs_sim_test(visp 0 MAX_ITERS 100 MAX_T_MM 0.2 MAX_R_DEG 0.01 ARGS --scenario visp)
+msvs_sim_test(visp 0 MAX_ITERS 100 MAX_T_MM 0.2 MAX_R_DEG 0.01 ARGS --scenario visp --fusion ps)
 # ViSP's law reproduced with msvs' parts (L at desired, lambda dt 1.2, mu 1e-4): ViSP's count.
-msvs_sim_test(visp_law_visp 0 MAX_ITERS 300 MAX_T_MM 0.5 MAX_R_DEG 0.03 ARGS --scenario visp --law visp)
+msvs_sim_test(visp_law_visp 0 MAX_ITERS 300 MAX_T_MM 0.5 MAX_R_DEG 0.03 ARGS --scenario visp --law visp --fusion ps)
 # Every scene family and hand-made fusion converges from a moderate displacement (clean).
 foreach(family vehicle forest rocks field)
   foreach(f ps mean pca)
@@ -49,6 +49,22 @@ foreach(family vehicle forest rocks field)
   endforeach()
 endforeach()
 # A run that cannot reach its goal exits 1.
-msvs_sim_test(not_converged 1 ARGS --scenario visp --max-iters 5)
+msvs_sim_test(not_converged 1 ARGS --scenario visp --fusion ps --max-iters 5)
 msvs_cli_test(sim_plot_needs_lab 2 "msvs-lab" sim --plot x.png)
 msvs_cli_test(sim_bad_init 2 "--init: expected six numbers" sim --init "1 2 3")
+
+# Fusion from the command line, and damaged weights files.
+msvs_cli_test(scene_small 0 "wrote" scene --name forest --seed 5 --size 96 --out ${_tmp}/small.tif)
+foreach(m ps mean pca lb)
+  msvs_cli_test(fuse_${m} 0 "fused .* with ${m}" fuse --in ${_tmp}/small.tif --method ${m} --out ${_tmp}/fused_${m}.png)
+  set_tests_properties(cli_fuse_${m} PROPERTIES DEPENDS cli_scene_small)
+endforeach()
+set(_w ${CMAKE_SOURCE_DIR}/fusion/models/encoder_image.msvsw)
+add_test(NAME cli_fuse_corrupt_weights
+         COMMAND ${CMAKE_COMMAND} -DEMU=${_emu} -DWEIGHTS=${_w} -DWORKDIR=${_tmp} -DCUBE=${_tmp}/small.tif
+                 -DMSVS=$<TARGET_FILE:msvs> -P ${CMAKE_CURRENT_SOURCE_DIR}/corrupt_weights.cmake)
+set_tests_properties(cli_fuse_corrupt_weights PROPERTIES LABELS cli DEPENDS cli_scene_small)
+msvs_cli_test(fuse_missing_weights 2 "cannot open weights file" fuse --in ${_tmp}/small.tif --method lb --weights ${_tmp}/none.msvsw --out ${_tmp}/x.png)
+set_tests_properties(cli_fuse_missing_weights PROPERTIES DEPENDS cli_scene_small)
+# The learned fusion servoing (small image to keep the float engine's time down).
+msvs_sim_test(lb_clean 0 MAX_T_MM 2.0 MAX_R_DEG 0.2 ARGS --fusion lb --size 256x256 --max-iters 150)

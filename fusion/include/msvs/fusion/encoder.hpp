@@ -32,6 +32,8 @@ class FloatEncoder {
   float proj_b_ = 0;
   std::vector<Block> blocks_;
   std::vector<float> act_, tmp_;  // H x W x Wd
+  std::vector<float> hid_;        // one tile's 4W expansion
+  std::vector<float> inp_;        // normalised input, H x W x C
 };
 
 // The learned fusion: encoder, then the output normalisation stored with the weights.
