@@ -7,6 +7,7 @@ add_library(msvs_drivers STATIC
   src/scene.cpp
   src/sim_camera.cpp
   src/pnm_io.cpp
-  src/weights_file.cpp)
+  src/weights_file.cpp
+  src/thread_pool.cpp)
 target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(msvs_drivers PUBLIC msvs_hal msvs_fusion PRIVATE msvs_warnings msvs_tiff msvs_png)
+target_link_libraries(msvs_drivers PUBLIC msvs_hal msvs_fusion Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png)

@@ -275,6 +275,7 @@ void add_sim_command(CLI::App& app, SimCli& c) {
   sim->add_option("--supersampling", c.options.supersampling,
                   "Samples per pixel axis of the simulated camera (1 = point)")
       ->check(CLI::Range(1, 8));
+  sim->add_option("--threads", c.options.threads, "Fusion worker threads")->check(CLI::Range(1, 64));
   sim->add_option("--mu-final", c.options.mu_final, "LM damping after the switch iteration");
   sim->add_option("--json", c.json, "Write the result as JSON");
   sim->add_option("--csv", c.csv, "Write one row per iteration");

@@ -11,6 +11,7 @@
 #include "fusion_factory.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/scene.hpp"
+#include "msvs/drivers/thread_pool.hpp"
 #include "msvs/fusion/gradient.hpp"
 
 namespace msvs {
@@ -173,12 +174,15 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   auto fusion = compose_fusion(o.fusion, o.weights);
   if (!fusion) return fusion.error();
   Fusion& fu = *fusion.value();
+  ThreadPool pool(o.threads);
+  fu.set_parallel(&pool);
   std::unique_ptr<GradientEncoders> grad_ae;
   if (o.gradients == "ae") {
     if (o.fusion != "lb") return bad_input("sim: --gradients ae needs --fusion lb");
     auto g = compose_gradient_encoders(o.weights);
     if (!g) return g.error();
     grad_ae = std::move(g.value());
+    grad_ae->set_parallel(&pool);
   } else if (o.gradients != "computed") {
     return bad_input("sim: --gradients must be ae or computed");
   }

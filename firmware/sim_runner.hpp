@@ -34,6 +34,7 @@ struct SimOptions {
   double blur_sigma = -1;  // < 0: the law's
   int supersampling = 0;   // 0: the scenario's
   double mu_final = -1;    // < 0: the law's                  // < 0: the scenario's
+  int threads = 2;         // fusion workers (a fixed pool created at start)
 };
 
 struct SimIteration {

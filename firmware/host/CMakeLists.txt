@@ -13,7 +13,7 @@ if(VISP_FOUND)
 endif()
 
 if(OpenCV_FOUND)
-  add_executable(msvs-lab lab_main.cpp plot.cpp)
+  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp)
   target_include_directories(msvs-lab SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(msvs-lab PRIVATE msvs_app msvs_warnings ${OpenCV_LIBS})
 endif()

@@ -135,54 +135,61 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
   };
   // Normalised input, channels-last.
   inp_.resize(n * uC);
-  for (size_t c = 0; c < uC; ++c)
-    for (size_t p = 0; p < n; ++p) inp_[p * uC + c] = (in[c * n + p] - w_.in_mean[c]) * w_.in_scale[c];
+  parallel_for(pool_, H, [&](int y0, int y1) {
+    for (size_t c = 0; c < uC; ++c)
+      for (size_t p = static_cast<size_t>(y0) * uW; p < static_cast<size_t>(y1) * uW; ++p)
+        inp_[p * uC + c] = (in[c * n + p] - w_.in_mean[c]) * w_.in_scale[c];
+  });
   // Stem: 3x3, zero padding. Per kernel tap, the x range that stays inside the image is computed
   // once, so the inner loops have no bounds checks.
-  for (int y = 0; y < H; ++y) {
-    float* orow = at(act_, y, 0);
-    for (size_t x = 0; x < uW; ++x) std::copy(stem_b_.begin(), stem_b_.end(), orow + x * uWd);
-    for (int ky = 0; ky < 3; ++ky) {
-      const int yy = y + ky - 1;
-      if (yy < 0 || yy >= H) continue;
-      const float* irow = inp_.data() + static_cast<size_t>(yy) * uW * uC;
-      for (int kx = 0; kx < 3; ++kx) {
-        const int x0 = std::max(0, 1 - kx);
-        const int x1 = std::min(W, W + 1 - kx);
-        const float* wk = stem_.data() + static_cast<size_t>(ky * 3 + kx) * uC * uWd;
-        for (int x = x0; x < x1; ++x) {
-          const float* iv = irow + static_cast<size_t>(x + kx - 1) * uC;
-          float* o = orow + static_cast<size_t>(x) * uWd;
-          for (size_t c = 0; c < uC; ++c) {
-            const float v = iv[c];
-            const float* wc = wk + c * uWd;
-            for (size_t k = 0; k < uWd; ++k) o[k] += v * wc[k];
+  parallel_for(pool_, H, [&](int ya, int yb) {
+    for (int y = ya; y < yb; ++y) {
+      float* orow = at(act_, y, 0);
+      for (size_t x = 0; x < uW; ++x) std::copy(stem_b_.begin(), stem_b_.end(), orow + x * uWd);
+      for (int ky = 0; ky < 3; ++ky) {
+        const int yy = y + ky - 1;
+        if (yy < 0 || yy >= H) continue;
+        const float* irow = inp_.data() + static_cast<size_t>(yy) * uW * uC;
+        for (int kx = 0; kx < 3; ++kx) {
+          const int x0 = std::max(0, 1 - kx);
+          const int x1 = std::min(W, W + 1 - kx);
+          const float* wk = stem_.data() + static_cast<size_t>(ky * 3 + kx) * uC * uWd;
+          for (int x = x0; x < x1; ++x) {
+            const float* iv = irow + static_cast<size_t>(x + kx - 1) * uC;
+            float* o = orow + static_cast<size_t>(x) * uWd;
+            for (size_t c = 0; c < uC; ++c) {
+              const float v = iv[c];
+              const float* wc = wk + c * uWd;
+              for (size_t k = 0; k < uWd; ++k) o[k] += v * wc[k];
+            }
           }
         }
       }
     }
-  }
+  });
   for (const Block& b : blocks_) {
     // Depthwise 7x7, zero padding; per tap the in-image x range, no per-pixel checks.
-    for (int y = 0; y < H; ++y) {
-      float* orow = at(tmp_, y, 0);
-      for (size_t x = 0; x < uW; ++x) std::copy(b.dw_b.begin(), b.dw_b.end(), orow + x * uWd);
-      for (int ky = 0; ky < 7; ++ky) {
-        const int yy = y + ky - 3;
-        if (yy < 0 || yy >= H) continue;
-        const float* arow = at(act_, yy, 0);
-        for (int kx = 0; kx < 7; ++kx) {
-          const int x0 = std::max(0, 3 - kx);
-          const int x1 = std::min(W, W + 3 - kx);
-          const float* wk = b.dw.data() + static_cast<size_t>(ky * 7 + kx) * uWd;
-          for (int x = x0; x < x1; ++x) {
-            const float* a = arow + static_cast<size_t>(x + kx - 3) * uWd;
-            float* o = orow + static_cast<size_t>(x) * uWd;
-            for (size_t k = 0; k < uWd; ++k) o[k] += a[k] * wk[k];
+    parallel_for(pool_, H, [&](int ya, int yb) {
+      for (int y = ya; y < yb; ++y) {
+        float* orow = at(tmp_, y, 0);
+        for (size_t x = 0; x < uW; ++x) std::copy(b.dw_b.begin(), b.dw_b.end(), orow + x * uWd);
+        for (int ky = 0; ky < 7; ++ky) {
+          const int yy = y + ky - 3;
+          if (yy < 0 || yy >= H) continue;
+          const float* arow = at(act_, yy, 0);
+          for (int kx = 0; kx < 7; ++kx) {
+            const int x0 = std::max(0, 3 - kx);
+            const int x1 = std::min(W, W + 3 - kx);
+            const float* wk = b.dw.data() + static_cast<size_t>(ky * 7 + kx) * uWd;
+            for (int x = x0; x < x1; ++x) {
+              const float* a = arow + static_cast<size_t>(x + kx - 3) * uWd;
+              float* o = orow + static_cast<size_t>(x) * uWd;
+              for (size_t k = 0; k < uWd; ++k) o[k] += a[k] * wk[k];
+            }
           }
         }
       }
-    }
+    });
     // Per tile of pixels: LayerNorm over channels, 1x1 up, GELU (exact), 1x1 down, layer scale,
     // residual. The tile's 4W expansion (kTile x 4W floats) stays in cache; the two 1x1 layers are
     // small matrix products (Eigen).
@@ -193,40 +200,51 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
     const Eigen::Map<const Eigen::RowVectorXf> b2(b.pw2_b.data(), static_cast<Eigen::Index>(uWd));
     const Eigen::Map<const Eigen::RowVectorXf> gam(b.gamma.data(), static_cast<Eigen::Index>(uWd));
     constexpr std::size_t kTile = 128;
-    hid_.resize(kTile * uE);
-    for (std::size_t p0 = 0; p0 < n; p0 += kTile) {
-      const std::size_t np = std::min(kTile, n - p0);
-      float* d0 = tmp_.data() + p0 * uWd;
-      for (std::size_t q = 0; q < np; ++q) {
-        float* d = d0 + q * uWd;
-        float mean = 0;
-        for (size_t k = 0; k < uWd; ++k) mean += d[k];
-        mean /= static_cast<float>(uWd);
-        float var = 0;
-        for (size_t k = 0; k < uWd; ++k) var += (d[k] - mean) * (d[k] - mean);
-        var /= static_cast<float>(uWd);
-        const float inv = 1.0F / std::sqrt(var + w_.ln_eps);
-        for (size_t k = 0; k < uWd; ++k) d[k] = (d[k] - mean) * inv * b.ln_w[k] + b.ln_b[k];
+    const int nw = pool_ != nullptr ? pool_->workers() : 1;
+    hid_.resize(static_cast<size_t>(nw) * kTile * uE);  // one tile buffer per worker
+    const size_t tiles = (n + kTile - 1) / kTile;
+    parallel_for(pool_, nw, [&](int wa, int wb) {
+      for (int wi = wa; wi < wb; ++wi) {
+        float* hid = hid_.data() + static_cast<size_t>(wi) * kTile * uE;
+        for (size_t ti = tiles * static_cast<size_t>(wi) / static_cast<size_t>(nw);
+             ti < tiles * static_cast<size_t>(wi + 1) / static_cast<size_t>(nw); ++ti) {
+          const std::size_t p0 = ti * kTile;
+          const std::size_t np = std::min(kTile, n - p0);
+          float* d0 = tmp_.data() + p0 * uWd;
+          for (std::size_t q = 0; q < np; ++q) {
+            float* d = d0 + q * uWd;
+            float mean = 0;
+            for (size_t k = 0; k < uWd; ++k) mean += d[k];
+            mean /= static_cast<float>(uWd);
+            float var = 0;
+            for (size_t k = 0; k < uWd; ++k) var += (d[k] - mean) * (d[k] - mean);
+            var /= static_cast<float>(uWd);
+            const float inv = 1.0F / std::sqrt(var + w_.ln_eps);
+            for (size_t k = 0; k < uWd; ++k) d[k] = (d[k] - mean) * inv * b.ln_w[k] + b.ln_b[k];
+          }
+          const auto rows = static_cast<Eigen::Index>(np);
+          Eigen::Map<RowMat> X(d0, rows, static_cast<Eigen::Index>(uWd));
+          Eigen::Map<RowMat> Hd(hid, rows, static_cast<Eigen::Index>(uE));
+          Hd.noalias() = X * w1;
+          Hd.rowwise() += b1;
+          gelu(hid, np * uE);
+          X.noalias() = Hd * w2;  // the LayerNorm output is no longer needed
+          X.rowwise() += b2;
+          Eigen::Map<RowMat> A(act_.data() + p0 * uWd, rows, static_cast<Eigen::Index>(uWd));
+          A += (X.array().rowwise() * gam.array()).matrix();
+        }
       }
-      const auto rows = static_cast<Eigen::Index>(np);
-      Eigen::Map<RowMat> X(d0, rows, static_cast<Eigen::Index>(uWd));
-      Eigen::Map<RowMat> Hd(hid_.data(), rows, static_cast<Eigen::Index>(uE));
-      Hd.noalias() = X * w1;
-      Hd.rowwise() += b1;
-      gelu(hid_.data(), np * uE);
-      X.noalias() = Hd * w2;  // the LayerNorm output is no longer needed
-      X.rowwise() += b2;
-      Eigen::Map<RowMat> A(act_.data() + p0 * uWd, rows, static_cast<Eigen::Index>(uWd));
-      A += (X.array().rowwise() * gam.array()).matrix();
-    }
+    });
   }
   // Projection to one channel.
-  for (size_t p = 0; p < n; ++p) {
-    const float* a = act_.data() + p * uWd;
-    float s = proj_b_;
-    for (size_t k = 0; k < uWd; ++k) s += a[k] * proj_[k];
-    out.data()[p] = s;
-  }
+  parallel_for(pool_, H, [&](int ya, int yb) {
+    for (size_t p = static_cast<size_t>(ya) * uW; p < static_cast<size_t>(yb) * uW; ++p) {
+      const float* a = act_.data() + p * uWd;
+      float s = proj_b_;
+      for (size_t k = 0; k < uWd; ++k) s += a[k] * proj_[k];
+      out.data()[p] = s;
+    }
+  });
   return ok_status();
 }
 

@@ -22,9 +22,12 @@ class FloatEncoder {
   Status run(const float* in, int channels, int width, int height, Image& out);
   Status run(const Cube& cube, Image& out) { return run(cube.data(), cube.bands(), cube.width(), cube.height(), out); }
   [[nodiscard]] const EncoderWeights& weights() const { return w_; }
+  // Row-parallel over a fixed pool (null: this thread only).
+  void set_parallel(ParallelFor* pool) { pool_ = pool; }
 
  private:
   EncoderWeights w_;
+  ParallelFor* pool_ = nullptr;
   struct Block {
     std::vector<float> dw, dw_b, ln_w, ln_b, pw1_t, pw1_b, pw2_t, pw2_b, gamma;  // pw*_t: [in][out]
   };
@@ -42,6 +45,7 @@ class LearnedFusion final : public Fusion {
   static Result<std::unique_ptr<LearnedFusion>> create(const EncoderWeights& w);
   [[nodiscard]] std::string_view name() const override { return "lb"; }
   Status fuse(const Cube& cube, Image& out) override;
+  void set_parallel(ParallelFor* pool) override { enc_.set_parallel(pool); }
   FloatEncoder& encoder() { return enc_; }
 
  private:
@@ -53,6 +57,10 @@ class GradientEncoders {
  public:
   static Result<std::unique_ptr<GradientEncoders>> create(const EncoderWeights& gx, const EncoderWeights& gy);
   Status gradients(const Cube& cube, Image& gu, Image& gv);
+  void set_parallel(ParallelFor* pool) {
+    ex_.set_parallel(pool);
+    ey_.set_parallel(pool);
+  }
 
  private:
   FloatEncoder ex_, ey_;

@@ -9,6 +9,7 @@
 
 #include "msvs/hal/cube.hpp"
 #include "msvs/hal/image.hpp"
+#include "msvs/hal/parallel.hpp"
 #include "msvs/hal/status.hpp"
 
 namespace msvs {
@@ -22,6 +23,8 @@ class Fusion {
   virtual Status fit_reference(const Cube& /*reference*/, const Mask* /*valid*/) { return ok_status(); }
   // Fuse a cube into `out` (resized on first use, reused afterwards).
   virtual Status fuse(const Cube& cube, Image& out) = 0;
+  // Workers for row-parallel kernels (methods that have none ignore it).
+  virtual void set_parallel(ParallelFor* /*pool*/) {}
 };
 
 // Equal-weight grey: the mean of the bands.

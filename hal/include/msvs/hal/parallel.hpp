@@ -1,0 +1,27 @@
+// A fixed pool of workers for row-parallel kernels (interface only; the pool lives in drivers/,
+// the firmware creates it at start). Pure code receives it as an argument and never spawns threads.
+#pragma once
+
+namespace msvs {
+
+class ParallelFor {
+ public:
+  virtual ~ParallelFor() = default;
+  [[nodiscard]] virtual int workers() const = 0;
+  // Calls fn(ctx, begin, end) on disjoint chunks covering [0, n), in parallel, and returns when all
+  // chunks are done. No allocation.
+  virtual void run(int n, void (*fn)(void* ctx, int begin, int end), void* ctx) = 0;
+};
+
+// Run a callable over [0, n) in chunks, on `pool` when given, else inline.
+template <typename F>
+void parallel_for(ParallelFor* pool, int n, F&& f) {
+  if (pool == nullptr || pool->workers() <= 1 || n < 2) {
+    f(0, n);
+    return;
+  }
+  pool->run(
+      n, [](void* ctx, int b, int e) { (*static_cast<F*>(ctx))(b, e); }, &f);
+}
+
+}  // namespace msvs
