@@ -22,6 +22,13 @@ else()
   set(_static_default OFF)
 endif()
 option(MSVS_STATIC_TESTS "Link test executables statically" ${_static_default})
+# HIL: static CAN test programs booted in a qemu VM with vcan (host x86-64 builds without sanitizers).
+if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set(_hil_default ON)
+else()
+  set(_hil_default OFF)
+endif()
+option(MSVS_HIL "Build the vcan hardware-in-the-loop tests (label hil)" ${_hil_default})
 option(MSVS_HOST_TOOLS "Build msvs-lab / msvs-bench / msvs-train when their libraries exist" ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

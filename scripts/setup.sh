@@ -11,6 +11,8 @@ HOST_PKGS=(
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
   libopencv-dev libvisp-dev visp-images-data
   crossbuild-essential-arm64 qemu-user-static
+  libtorch-dev
+  qemu-system-x86 busybox-static can-utils cpio clang libclang-rt-14-dev
 )
 # Target libraries for the static aarch64 build (multiarch).
 ARM_PKGS=(libtiff-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64)
@@ -45,3 +47,4 @@ if [ -n "$need_host" ] || [ -n "$need_arm" ]; then
 fi
 
 bash scripts/fetch-data.sh
+bash scripts/fetch-kernel.sh

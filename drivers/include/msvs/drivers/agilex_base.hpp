@@ -107,6 +107,8 @@ class ScoutMiniBase {
   [[nodiscard]] std::int64_t next_deadline() const;
 
   [[nodiscard]] BaseState state() const { return state_; }
+  // When the current state was entered (monotonic ns).
+  [[nodiscard]] std::int64_t state_since() const { return state_since_; }
   [[nodiscard]] std::uint32_t faults() const { return faults_; }
   [[nodiscard]] const BaseFeedback& feedback() const { return fb_; }
   [[nodiscard]] const BaseCounters& counters() const { return counters_; }

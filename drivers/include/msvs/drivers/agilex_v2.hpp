@@ -1,5 +1,5 @@
 // AgileX CAN protocol V2 (SCOUT MINI and relatives) as a pure codec: typed messages <-> CAN frames.
-// Facts: agilex-can-v2.md (copied into docs/agilex-can-v2.md): 500 kbit/s, 11-bit IDs, big-endian
+// Facts: agilex-can-v2.md (shared reference; facts restated here): 500 kbit/s, 11-bit IDs, big-endian
 // fields, no checksum, rolling counters in byte 7. Where the sources disagree (fault bits of 0x211,
 // DLC of 0x421/0x441, version reply on 0x41A vs 0x4A1) the raw bytes are kept and both readings are
 // offered; nothing is thrown away on decode.

@@ -1,0 +1,94 @@
+#!/usr/bin/env bash
+# run_hil.sh BINDIR KERNEL_CACHE TEST_EXE EMU_EXE [EXTRA_EXE...]
+# Runs the vcan HIL scenarios. Where this host can have vcan0, natively; otherwise (as here: the
+# machine's kernel has no CAN) inside a qemu VM booted with Debian's kernel under TCG, with an
+# initramfs holding busybox-static, the can/can-raw/can-dev/vcan modules and the static test programs
+# (verified-recipes.md, "vcan in a virtual machine"). The VM reports over its serial console; the
+# candump log of the drive scenario comes back base64-encoded and is checked with can-utils' log2asc.
+set -euo pipefail
+bindir=$1 cache=$2 test_exe=$3 emu_exe=$4
+shift 4
+extra=("$@")
+logdir="$bindir/hil-logs"
+rm -rf "$logdir"
+mkdir -p "$logdir"
+fail() { echo "run_hil: $*" >&2; exit 1; }
+
+check_log() {
+  local log="$logdir/DriveOdometryAndStop.log"
+  [ -s "$log" ] || fail "no candump log came back ($log)"
+  # Every line in candump -l format: (sec.usec) iface ID#DATA
+  if grep -vqE '^\([0-9]+\.[0-9]{6}\) vcan0 [0-9A-F]{3,8}#([0-9A-F]{2})*R?$' "$log"; then
+    grep -vE '^\([0-9]+\.[0-9]{6}\) vcan0 [0-9A-F]{3,8}#([0-9A-F]{2})*R?$' "$log" | head -3 >&2
+    fail "candump log has malformed lines"
+  fi
+  grep -q ' 111#' "$log" || fail "candump log has no motion command"
+  grep -q ' 221#' "$log" || fail "candump log has no motion state"
+  if command -v log2asc >/dev/null; then
+    log2asc -I "$log" -O "$logdir/drive.asc" vcan0 || fail "log2asc rejected the log"
+    [ "$(grep -c ' Rx ' "$logdir/drive.asc")" -gt 100 ] || fail "log2asc found too few frames"
+    echo "run_hil: candump log $(wc -l <"$log") lines, log2asc converted $(grep -c ' Rx ' "$logdir/drive.asc") frames"
+  fi
+}
+
+if [ -e /sys/class/net/vcan0 ] || { ip link add dev vcan0 type vcan 2>/dev/null && ip link set vcan0 up; }; then
+  echo "run_hil: native vcan0"
+  MSVS_HIL_LOG_DIR="$logdir" MSVS_SCOUT_EMU="$emu_exe" "$test_exe"
+  check_log
+  exit 0
+fi
+
+kernel=$(ls "$cache"/root/boot/vmlinuz-* 2>/dev/null | head -1 || true)
+[ -n "$kernel" ] || fail "no kernel in $cache: run scripts/fetch-kernel.sh (scripts/setup.sh does)"
+command -v qemu-system-x86_64 >/dev/null || fail "qemu-system-x86_64 missing: apt-get install qemu-system-x86"
+busybox=$(command -v busybox || true)
+[ -n "$busybox" ] && file -L "$busybox" | grep -q "statically linked" || fail "busybox-static missing"
+kver=${kernel##*vmlinuz-}
+mods="$cache/root/lib/modules/$kver/kernel"
+
+work="$bindir/hil-vm"
+rm -rf "$work"
+mkdir -p "$work/root"/{bin,proc,sys,dev,tmp,mod}
+cp "$busybox" "$work/root/bin/busybox"
+for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
+  [ -f "$mods/$m" ] || fail "module $m missing under $mods"
+  cp "$mods/$m" "$work/root/mod/"
+done
+cp "$test_exe" "$work/root/bin/test_hil"
+cp "$emu_exe" "$work/root/bin/msvs-scout-emu"
+for e in "${extra[@]}"; do cp "$e" "$work/root/bin/"; done
+cat >"$work/root/init" <<'INIT'
+#!/bin/busybox sh
+/bin/busybox --install -s /bin
+mount -t proc proc /proc
+mount -t sysfs sys /sys
+mount -t devtmpfs dev /dev
+for m in can can-raw can-dev vcan; do insmod /mod/$m.ko || echo "HIL: insmod $m failed"; done
+ip link add dev vcan0 type vcan && ip link set vcan0 up || echo "HIL: vcan0 not created"
+mkdir -p /tmp/logs
+cd /tmp
+MSVS_HIL_LOG_DIR=/tmp/logs MSVS_SCOUT_EMU=/bin/msvs-scout-emu /bin/test_hil --gtest_color=no
+rc=$?
+echo "HIL-LOG-BEGIN"
+gzip -c /tmp/logs/DriveOdometryAndStop.log | base64
+echo "HIL-LOG-END"
+echo "HIL-RC=$rc"
+poweroff -f
+INIT
+chmod +x "$work/root/init"
+(cd "$work/root" && find . | cpio -o -H newc --quiet | gzip -1 >"$work/initrd.gz")
+
+echo "run_hil: booting $kernel under qemu (TCG)"
+# TCG: a KVM boot hung on this machine (verified-recipes.md).
+timeout 500 qemu-system-x86_64 -machine accel=tcg -cpu max -smp 2 -m 512 -nographic -no-reboot \
+  -kernel "$kernel" -initrd "$work/initrd.gz" -append "console=ttyS0 panic=-1 loglevel=3" \
+  </dev/null >"$work/console.log" 2>&1 || true
+tr -d '\r' <"$work/console.log" >"$work/console.txt"
+sed -n '/^HIL-LOG-BEGIN$/,/^HIL-LOG-END$/p' "$work/console.txt" | sed '1d;$d' | base64 -d 2>/dev/null |
+  gunzip >"$logdir/DriveOdometryAndStop.log" 2>/dev/null || true
+sed '/^HIL-LOG-BEGIN$/,/^HIL-LOG-END$/d' "$work/console.txt"
+rc=$(sed -n 's/^HIL-RC=\([0-9]*\)$/\1/p' "$work/console.txt" | tail -1)
+[ -n "$rc" ] || fail "the VM did not report a result (see $work/console.txt)"
+[ "$rc" = 0 ] || fail "HIL scenarios failed in the VM (exit $rc)"
+check_log
+echo "run_hil: all scenarios passed in the VM"
