@@ -1,4 +1,5 @@
 #include "commands.hpp"
+#include "encoder_bench.hpp"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -318,6 +319,15 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   fuse->add_option("--out", fo.out, "Output .png (8-bit, [0,1]) or .tif (float)")->required();
   fuse->add_option("--json", fo.json, "Write statistics as JSON");
 
+  EncoderBenchOptions bo;
+  auto* bench = app.add_subcommand("bench", "Benchmarks on this machine");
+  auto* bench_enc = bench->add_subcommand("encoder", "Time the fusion encoder (float and fixed-point; contract.md)");
+  bench->require_subcommand(1, 1);
+  bench_enc->add_option("--size", bo.size, "Frame size S (S x S x 10)");
+  bench_enc->add_option("--threads", bo.threads, "Worker threads");
+  bench_enc->add_option("--reps", bo.reps, "Repetitions (median)");
+  bench_enc->add_option("--json", bo.json, "Write the numbers as JSON");
+
   SimCli sim_cli;
   add_sim_command(app, sim_cli);
   if (ext.add_commands) ext.add_commands(app);
@@ -330,6 +340,7 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   }
   if (*info) return cmd_info(info_file, info_json);
   if (*fuse) return cmd_fuse(fo);
+  if (*bench_enc) return run_encoder_bench(bo, ext.torch_encoder);
   if (*scene) {
     if (so.out.empty() && so.preview.empty()) {
       std::cerr << "msvs scene: give --out FILE and/or --preview FILE.png\n";

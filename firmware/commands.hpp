@@ -6,6 +6,7 @@
 #include <string>
 
 #include "msvs/hal/status.hpp"
+#include "encoder_bench.hpp"
 #include "sim_runner.hpp"
 
 namespace CLI {
@@ -33,6 +34,8 @@ struct CliExtensions {
   std::function<int(CLI::App&)> run_commands;
   // Draws the convergence figure (msvs-lab); empty in msvs, which answers --plot with exit code 2.
   std::function<Status(const SimResult&, const std::string&)> plot_sim;
+  // LibTorch timing for `bench encoder` (msvs-bench); empty in msvs (libtorch_ms is null).
+  TorchEncoderTimer torch_encoder;
 };
 
 // Returns the process exit code (contract: 0 ok, 1 goal not reached, 2 bad input, 3 runtime fault).

@@ -1,5 +1,18 @@
 # Pure fusion and inference. No I/O, no clocks; links hal only (never drivers).
-add_library(msvs_fusion STATIC src/gradient.cpp src/fusion.cpp src/weights.cpp src/encoder.cpp)
+add_library(msvs_fusion STATIC src/gradient.cpp src/fusion.cpp src/weights.cpp src/encoder.cpp
+            src/fixed_encoder.cpp src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp)
+# One requantisation rule everywhere: no FMA contraction in the integer kernels (bit-exact builds).
+set_source_files_properties(src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp
+                            src/fixed_encoder.cpp PROPERTIES COMPILE_OPTIONS
+                            "-ffp-contract=off;-Wno-sign-conversion;-Wno-double-promotion")
+# (Index arithmetic over fixed channel counts and float->double constant folding: the two warnings
+# above only add casts there; -Wconversion stays on.)
+set_property(SOURCE src/fixed_kernels_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-tree-vectorize)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS
+               -mavx512f -mavx512bw -mavx512vl -mavx512dq -mavx512vnni -mprefer-vector-width=512)
+  set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU)
+endif()
 target_include_directories(msvs_fusion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_fusion PUBLIC msvs_hal PRIVATE msvs_warnings)
 

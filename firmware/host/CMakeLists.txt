@@ -1,7 +1,18 @@
 # Host-only desk tools (dynamic; may link OpenCV, LibTorch, ViSP). Never part of the firmware.
 add_executable(msvs-bench bench_main.cpp ${CMAKE_SOURCE_DIR}/control/bench/dvs_bench.cpp)
 target_include_directories(msvs-bench PRIVATE ${CMAKE_SOURCE_DIR}/control/bench)
-target_link_libraries(msvs-bench PRIVATE msvs_drivers msvs_control msvs_fusion msvs_cli11 msvs_warnings)
+target_link_libraries(msvs-bench PRIVATE msvs_app msvs_drivers msvs_control msvs_fusion msvs_cli11 msvs_warnings)
+target_include_directories(msvs-bench PRIVATE ${CMAKE_SOURCE_DIR}/firmware)
+find_package(Torch QUIET PATHS /usr/lib/x86_64-linux-gnu/cmake/Torch)
+if(Torch_FOUND)
+  # LibTorch headers are not clean under our warnings: the LibTorch file is an object library apart.
+  add_library(msvs_torch_encoder OBJECT torch_encoder.cpp ${CMAKE_SOURCE_DIR}/fusion/train/model.cpp)
+  target_include_directories(msvs_torch_encoder SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+  target_include_directories(msvs_torch_encoder PRIVATE ${CMAKE_SOURCE_DIR}/fusion/train)
+  target_link_libraries(msvs_torch_encoder PRIVATE msvs_fusion)
+  target_compile_definitions(msvs-bench PRIVATE MSVS_HAVE_TORCH)
+  target_link_libraries(msvs-bench PRIVATE msvs_torch_encoder ${TORCH_LIBRARIES})
+endif()
 if(VISP_FOUND)
   # ViSP 3.5 headers are C++17-only and not warning-clean: one C++17 file, system includes.
   add_library(msvs_visp_shim OBJECT ${CMAKE_SOURCE_DIR}/control/bench/visp_shim.cpp)
@@ -13,7 +24,7 @@ if(VISP_FOUND)
 endif()
 
 if(OpenCV_FOUND)
-  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp)
+  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp)
   target_include_directories(msvs-lab SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(msvs-lab PRIVATE msvs_app msvs_warnings ${OpenCV_LIBS})
 endif()

@@ -2,6 +2,10 @@
 #include <CLI/CLI.hpp>
 
 #include "dvs_bench.hpp"
+#include "encoder_bench.hpp"
+#if defined(MSVS_HAVE_TORCH)
+#include "torch_encoder.hpp"
+#endif
 
 int main(int argc, char** argv) {
   CLI::App app{"msvs-bench: side-by-side benchmarks (host only)", "msvs-bench"};
@@ -11,7 +15,20 @@ int main(int argc, char** argv) {
   dvs->add_option("--reps", d.reps, "Repetitions per timing (median)");
   dvs->add_option("--json", d.json, "Write the numbers as JSON");
   dvs->add_option("--klimt", d.klimt, "Klimt.pgm (default: Debian's visp-images-data)");
+  msvs::EncoderBenchOptions eo;
+  auto* enc = app.add_subcommand("encoder", "The fusion encoder: float, fixed-point and LibTorch side by side");
+  enc->add_option("--size", eo.size, "Frame size S (S x S x 10)");
+  enc->add_option("--threads", eo.threads, "Threads for every engine");
+  enc->add_option("--reps", eo.reps, "Repetitions (median)");
+  enc->add_option("--json", eo.json, "Write the numbers as JSON (contract format)");
   CLI11_PARSE(app, argc, argv);
   if (*dvs) return msvs::bench::run_dvs_bench(d);
+  if (*enc) {
+#if defined(MSVS_HAVE_TORCH)
+    return msvs::run_encoder_bench(eo, &msvs::bench::torch_encoder_ms);
+#else
+    return msvs::run_encoder_bench(eo, {});
+#endif
+  }
   return 2;
 }

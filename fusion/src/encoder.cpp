@@ -122,6 +122,16 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
     return bad_input("encoder: cube has " + std::to_string(C) + " bands, the model takes " +
                      std::to_string(w_.channels));
   using std::size_t;
+  ParallelFor* const saved_pool = pool_;
+  if (probe_.on()) pool_ = nullptr;
+  struct Restore {
+    ParallelFor*& p;
+    ParallelFor* v;
+    ~Restore() { p = v; }
+  } restore{pool_, saved_pool};
+  auto probe = [&](int stage, size_t first, const float* d, int per, size_t np) {
+    if (probe_.on()) probe_.fn(probe_.ctx, stage, first, d, per, np);
+  };
   const auto uC = static_cast<size_t>(C);
   const auto uW = static_cast<size_t>(W);
   const auto uWd = static_cast<size_t>(w_.width);
@@ -140,6 +150,7 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
       for (size_t p = static_cast<size_t>(y0) * uW; p < static_cast<size_t>(y1) * uW; ++p)
         inp_[p * uC + c] = (in[c * n + p] - w_.in_mean[c]) * w_.in_scale[c];
   });
+  probe(0, 0, inp_.data(), C, n);
   // Stem: 3x3, zero padding. Per kernel tap, the x range that stays inside the image is computed
   // once, so the inner loops have no bounds checks.
   parallel_for(pool_, H, [&](int ya, int yb) {
@@ -167,6 +178,8 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
       }
     }
   });
+  probe(1, 0, act_.data(), w_.width, n);
+  int bi = 0;
   for (const Block& b : blocks_) {
     // Depthwise 7x7, zero padding; per tap the in-image x range, no per-pixel checks.
     parallel_for(pool_, H, [&](int ya, int yb) {
@@ -190,6 +203,7 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
         }
       }
     });
+    probe(2 + 4 * bi, 0, tmp_.data(), w_.width, n);
     // Per tile of pixels: LayerNorm over channels, 1x1 up, GELU (exact), 1x1 down, layer scale,
     // residual. The tile's 4W expansion (kTile x 4W floats) stays in cache; the two 1x1 layers are
     // small matrix products (Eigen).
@@ -222,11 +236,13 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
             const float inv = 1.0F / std::sqrt(var + w_.ln_eps);
             for (size_t k = 0; k < uWd; ++k) d[k] = (d[k] - mean) * inv * b.ln_w[k] + b.ln_b[k];
           }
+          probe(3 + 4 * bi, p0, d0, w_.width, np);
           const auto rows = static_cast<Eigen::Index>(np);
           Eigen::Map<RowMat> X(d0, rows, static_cast<Eigen::Index>(uWd));
           Eigen::Map<RowMat> Hd(hid, rows, static_cast<Eigen::Index>(uE));
           Hd.noalias() = X * w1;
           Hd.rowwise() += b1;
+          probe(4 + 4 * bi, p0, hid, static_cast<int>(uE), np);
           gelu(hid, np * uE);
           X.noalias() = Hd * w2;  // the LayerNorm output is no longer needed
           X.rowwise() += b2;
@@ -235,6 +251,8 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
         }
       }
     });
+    probe(5 + 4 * bi, 0, act_.data(), w_.width, n);
+    ++bi;
   }
   // Projection to one channel.
   parallel_for(pool_, H, [&](int ya, int yb) {

@@ -97,6 +97,11 @@ std::map<std::string, std::vector<std::uint32_t>> EncoderWeights::expected_shape
   return s;
 }
 
+std::map<std::string, std::vector<std::uint32_t>> EncoderWeights::optional_shapes() const {
+  // input, residual stream, then per block: depthwise output and pw1 output (GELU input).
+  return {{"quant.absmax", {static_cast<std::uint32_t>(2 + 2 * blocks)}}};
+}
+
 std::vector<std::uint8_t> serialize_weights(const EncoderWeights& w) {
   Writer out;
   out.put_bytes(kMagic.data(), kMagic.size());
@@ -173,7 +178,9 @@ Result<EncoderWeights> parse_weights(std::span<const std::uint8_t> bytes, const 
   std::uint32_t n = 0;
   if (!in.get(n)) return in.truncated("the tensor count");
   if (n > 1000) return bad_input(origin + ": implausible tensor count " + std::to_string(n));
-  const auto expected = w.expected_shapes();
+  auto expected = w.expected_shapes();
+  const auto optional = w.optional_shapes();
+  expected.insert(optional.begin(), optional.end());
   const std::size_t data_end = bytes.size() - 4;
   for (std::uint32_t i = 0; i < n; ++i) {
     std::uint16_t len = 0;
@@ -207,7 +214,8 @@ Result<EncoderWeights> parse_weights(std::span<const std::uint8_t> bytes, const 
     w.tensors[name] = std::move(t);
   }
   for (const auto& [name, shape] : expected)
-    if (w.tensors.find(name) == w.tensors.end()) return bad_input(origin + ": missing tensor '" + name + "'");
+    if (optional.count(name) == 0 && w.tensors.find(name) == w.tensors.end())
+      return bad_input(origin + ": missing tensor '" + name + "'");
   if (!(w.out_scale != 0.0F) || !std::isfinite(w.out_scale) || !std::isfinite(w.out_offset))
     return bad_input(origin + ": bad output normalisation");
   return w;

@@ -38,11 +38,28 @@ struct Garbage {
     CanFrame f;
     const std::uint32_t r = next();
     switch (r % 5) {
-      case 0: f.id = 0x600 + (r >> 8) % 0x100; f.dlc = 8; break;                 // foreign IDs
-      case 1: f.id = kIdMotionState; f.dlc = static_cast<std::uint8_t>((r >> 8) % 8); break;  // short V2
-      case 2: f.id = kIdSystemState; f.dlc = static_cast<std::uint8_t>((r >> 8) % 8); break;
-      case 3: f.id = 0x1ABCDE00u + (r >> 8) % 256; f.extended = true; f.dlc = 8; break;
-      default: f.id = kIdOdometry; f.rtr = true; f.dlc = 8; break;
+      case 0:
+        f.id = 0x600 + (r >> 8) % 0x100;
+        f.dlc = 8;
+        break;  // foreign IDs
+      case 1:
+        f.id = kIdMotionState;
+        f.dlc = static_cast<std::uint8_t>((r >> 8) % 8);
+        break;  // short V2
+      case 2:
+        f.id = kIdSystemState;
+        f.dlc = static_cast<std::uint8_t>((r >> 8) % 8);
+        break;
+      case 3:
+        f.id = 0x1ABCDE00u + (r >> 8) % 256;
+        f.extended = true;
+        f.dlc = 8;
+        break;
+      default:
+        f.id = kIdOdometry;
+        f.rtr = true;
+        f.dlc = 8;
+        break;
     }
     for (auto& b : f.data) b = static_cast<std::uint8_t>(next());
     return f;
@@ -153,8 +170,8 @@ int main(int argc, char** argv) {
       } else if (w == "pose") {
         const GroundTruth& t = emu.truth();
         const std::int64_t age = emu.last_command_ns() < 0 ? -1 : (now - emu.last_command_ns()) / 1'000'000;
-        std::printf("pose %.6f %.6f %.6f %.6f %.6f %d %d %llu %llu %.3f %.3f %lld %.6f %.6f\n", t.x_m, t.y_m, t.yaw_rad, t.v_mps,
-                    t.w_radps, static_cast<int>(emu.mode()), f.estop ? 1 : 0,
+        std::printf("pose %.6f %.6f %.6f %.6f %.6f %d %d %llu %llu %.3f %.3f %lld %.6f %.6f\n", t.x_m, t.y_m, t.yaw_rad,
+                    t.v_mps, t.w_radps, static_cast<int>(emu.mode()), f.estop ? 1 : 0,
                     static_cast<unsigned long long>(emu.counters().commands_accepted),
                     static_cast<unsigned long long>(emu.counters().commands_ignored), emu.last_command().linear_mps,
                     emu.last_command().angular_radps, static_cast<long long>(age), t.left_m, t.right_m);

@@ -3,8 +3,8 @@
 // emulated base running as its own process (msvs-scout-emu). Every scenario records the bus in
 // candump -l format (MSVS_HIL_LOG_DIR/<scenario>.log), as a second listener on the same interface.
 #include <gtest/gtest.h>
-#include <signal.h>
 #include <poll.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -174,13 +174,13 @@ class Hil : public ::testing::Test {
     return base_.state() == want;
   }
   void ready() {
-    ASSERT_TRUE(spin_until(BaseState::kReady, 3000)) << to_string(base_.state()) << " faults "
-                                                     << fault_names(base_.faults());
+    ASSERT_TRUE(spin_until(BaseState::kReady, 3000))
+        << to_string(base_.state()) << " faults " << fault_names(base_.faults());
   }
   void clear_and_ready() {
     base_.clear_errors(clock_.now_ns());
-    ASSERT_TRUE(spin_until(BaseState::kReady, 3000)) << to_string(base_.state()) << " faults "
-                                                     << fault_names(base_.faults());
+    ASSERT_TRUE(spin_until(BaseState::kReady, 3000))
+        << to_string(base_.state()) << " faults " << fault_names(base_.faults());
   }
 
   std::string iface_, log_path_;

@@ -7,6 +7,7 @@
 #include <memory>
 #include <vector>
 
+#include "msvs/fusion/fixed_encoder.hpp"
 #include "msvs/fusion/fusion.hpp"
 #include "msvs/fusion/weights.hpp"
 #include "msvs/hal/cube.hpp"
@@ -24,10 +25,13 @@ class FloatEncoder {
   [[nodiscard]] const EncoderWeights& weights() const { return w_; }
   // Row-parallel over a fixed pool (null: this thread only).
   void set_parallel(ParallelFor* pool) { pool_ = pool; }
+  // Stage outputs (stage numbering of fixed_encoder.hpp); a probed run is single-threaded.
+  void set_probe(const Probe& p) { probe_ = p; }
 
  private:
   EncoderWeights w_;
   ParallelFor* pool_ = nullptr;
+  Probe probe_{};
   struct Block {
     std::vector<float> dw, dw_b, ln_w, ln_b, pw1_t, pw1_b, pw2_t, pw2_b, gamma;  // pw*_t: [in][out]
   };

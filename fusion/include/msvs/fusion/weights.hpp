@@ -51,6 +51,9 @@ struct EncoderWeights {
 
   // Tensors the architecture needs, with their shapes (names as in the PyTorch-style state dict).
   [[nodiscard]] std::map<std::string, std::vector<std::uint32_t>> expected_shapes() const;
+  // Tensors a file may carry in addition: "quant.absmax", the activation ranges calibrated on the
+  // training split for the fixed-point engine (fusion/fixed_encoder.hpp: kQuantStages layout).
+  [[nodiscard]] std::map<std::string, std::vector<std::uint32_t>> optional_shapes() const;
 };
 
 inline constexpr std::uint32_t kWeightsVersion = 1;

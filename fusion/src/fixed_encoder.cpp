@@ -1,0 +1,338 @@
+// Fixed-point encoder: weight folding and quantisation at load, row-parallel integer kernels at run
+// time (fixed_kernels.inc). Scheme: inference-anchors.md §2-§3 (TFLite per-channel symmetric int8
+// weights, fp32 requantisation as XNNPACK, LN constants folded into pw1, layer scale into pw2, GELU as
+// a 256-entry LUT as TFLite's int8 GELU).
+#include "msvs/fusion/fixed_encoder.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "fixed_kernels.hpp"
+
+namespace msvs {
+namespace {
+
+const std::vector<float>& T(const EncoderWeights& w, const std::string& name) { return w.tensors.at(name).data; }
+
+// Per-row symmetric int8: rows x cols, row-major. Returns the scales.
+std::vector<float> quantise_rows(const std::vector<float>& m, int rows, int cols, std::vector<std::int8_t>& q) {
+  std::vector<float> s(static_cast<std::size_t>(rows));
+  q.assign(m.size(), 0);
+  for (int r = 0; r < rows; ++r) {
+    float mx = 0;
+    for (int c = 0; c < cols; ++c) mx = std::max(mx, std::abs(m[static_cast<std::size_t>(r * cols + c)]));
+    const float sc = mx > 0 ? mx / 127.0F : 1.0F;
+    s[static_cast<std::size_t>(r)] = sc;
+    for (int c = 0; c < cols; ++c) {
+      const float v = std::nearbyint(m[static_cast<std::size_t>(r * cols + c)] / sc);
+      q[static_cast<std::size_t>(r * cols + c)] = static_cast<std::int8_t>(std::clamp(v, -127.0F, 127.0F));
+    }
+  }
+  return s;
+}
+
+std::int32_t qbias(double b, double scale) {
+  const double v = std::nearbyint(b / scale);
+  return static_cast<std::int32_t>(std::clamp(v, -2.0e9, 2.0e9));
+}
+
+double gelu(double x) { return 0.5 * x * std::erfc(-x / std::sqrt(2.0)); }
+
+}  // namespace
+
+const char* to_string(SimdLevel s) {
+  switch (s) {
+    case SimdLevel::kScalar:
+      return "scalar";
+    case SimdLevel::kAvx2:
+      return "avx2";
+    case SimdLevel::kAvx512:
+      return "avx512-vnni";
+    case SimdLevel::kNeon:
+      return "neon";
+  }
+  return "?";
+}
+
+SimdLevel best_simd_level() {
+#if defined(__x86_64__)
+  if (fixedk::row_fn_avx512(16) != nullptr && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni"))
+    return SimdLevel::kAvx512;
+  return SimdLevel::kAvx2;
+#elif defined(__aarch64__)
+  return SimdLevel::kNeon;
+#else
+  return SimdLevel::kScalar;
+#endif
+}
+
+std::string probe_stage_name(int stage) {
+  if (stage == 0) return "input";
+  if (stage == 1) return "stem";
+  const int b = (stage - 2) / 4;
+  static const char* names[] = {"dw", "ln", "gelu_in", "out"};
+  return "block" + std::to_string(b) + "." + names[(stage - 2) % 4];
+}
+
+void FixedEncoder::set_level(SimdLevel l) {
+  const SimdLevel best = best_simd_level();
+  if (l == SimdLevel::kScalar) {
+    level_ = l;
+  } else if (l == SimdLevel::kAvx512) {
+    level_ = best == SimdLevel::kAvx512 ? l : best;
+  } else {
+    level_ = best == SimdLevel::kAvx512 ? SimdLevel::kAvx2 : best;
+  }
+}
+
+Status FixedEncoder::load(const EncoderWeights& w) {
+  for (const auto& [name, shape] : w.expected_shapes()) {
+    const auto it = w.tensors.find(name);
+    if (it == w.tensors.end() || it->second.shape != shape)
+      return bad_input("fixed encoder: tensor '" + name + "' missing or misshapen");
+  }
+  const auto qa = w.tensors.find("quant.absmax");
+  if (qa == w.tensors.end())
+    return bad_input(
+        "fixed encoder: the weights carry no activation calibration ('quant.absmax'); run msvs-lab calibrate");
+  if (w.dw_kernel != 7 || w.expansion != 4) return bad_input("fixed encoder: only 7x7 depthwise, expansion 4");
+  if (w.width != 8 && w.width != 16 && w.width != 32) return bad_input("fixed encoder: width must be 8, 16 or 32");
+  if (w.blocks > 8) return bad_input("fixed encoder: at most 8 blocks");
+  const std::vector<float>& am = qa->second.data;
+  for (float v : am)
+    if (!(v > 0) || !std::isfinite(v))
+      return bad_input("fixed encoder: calibration 'quant.absmax' has a non-positive range");
+  w_ = w;
+  level_ = best_simd_level();
+  const int C = w.channels, Wd = w.width, E = 4 * Wd;
+  // int16 tensors get a 2x margin over the calibrated range (13+ bits still below it).
+  s_in_ = 2.0F * am[0] / 32767.0F;
+  s_a_ = 2.0F * am[1] / 32767.0F;
+  // Stem [Wd][C][3][3] -> per output channel scales, packed [ky][kx][c][o].
+  {
+    std::vector<std::int8_t> q;
+    const auto s = quantise_rows(T(w, "stem.weight"), Wd, C * 9, q);
+    stem_.assign(static_cast<std::size_t>(9 * C * Wd), 0);
+    for (int o = 0; o < Wd; ++o)
+      for (int c = 0; c < C; ++c)
+        for (int k = 0; k < 9; ++k)
+          stem_[static_cast<std::size_t>((k * C + c) * Wd + o)] = q[static_cast<std::size_t>((o * C + c) * 9 + k)];
+    stem_b_.resize(static_cast<std::size_t>(Wd));
+    stem_m_.resize(static_cast<std::size_t>(Wd));
+    for (int o = 0; o < Wd; ++o) {
+      const double sc = static_cast<double>(s_in_) * s[static_cast<std::size_t>(o)];
+      stem_b_[static_cast<std::size_t>(o)] = qbias(T(w, "stem.bias")[static_cast<std::size_t>(o)], sc);
+      stem_m_[static_cast<std::size_t>(o)] = static_cast<float>(sc / s_a_);
+    }
+  }
+  blocks_.assign(static_cast<std::size_t>(w.blocks), Block{});
+  for (int b = 0; b < w.blocks; ++b) {
+    const std::string p = "blocks." + std::to_string(b) + ".";
+    Block& B = blocks_[static_cast<std::size_t>(b)];
+    B.s_d = 2.0F * am[static_cast<std::size_t>(2 + 2 * b)] / 32767.0F;
+    B.s_g = 1.1F * am[static_cast<std::size_t>(3 + 2 * b)] / 127.0F;
+    // Depthwise [Wd][49] -> per channel scale, packed [49][Wd].
+    std::vector<std::int8_t> q;
+    const auto sdw = quantise_rows(T(w, p + "dw.weight"), Wd, 49, q);
+    B.dw.assign(static_cast<std::size_t>(49 * Wd), 0);
+    for (int c = 0; c < Wd; ++c)
+      for (int k = 0; k < 49; ++k) B.dw[static_cast<std::size_t>(k * Wd + c)] = q[static_cast<std::size_t>(c * 49 + k)];
+    B.dw_b.resize(static_cast<std::size_t>(Wd));
+    B.dw_m.resize(static_cast<std::size_t>(Wd));
+    for (int c = 0; c < Wd; ++c) {
+      const double sc = static_cast<double>(s_a_) * sdw[static_cast<std::size_t>(c)];
+      B.dw_b[static_cast<std::size_t>(c)] = qbias(T(w, p + "dw.bias")[static_cast<std::size_t>(c)], sc);
+      B.dw_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / B.s_d);
+    }
+    // pw1 with LN folded: W1' = W1 diag(gamma), b1' = b1 + W1 beta. Input y at s_y = sqrt(C)/127.
+    const auto& w1 = T(w, p + "pw1.weight");
+    const auto& g = T(w, p + "ln.weight");
+    const auto& be = T(w, p + "ln.bias");
+    std::vector<float> w1f(w1.size());
+    std::vector<double> b1f(static_cast<std::size_t>(E));
+    for (int j = 0; j < E; ++j) {
+      double acc = T(w, p + "pw1.bias")[static_cast<std::size_t>(j)];
+      for (int k = 0; k < Wd; ++k) {
+        const float wv = w1[static_cast<std::size_t>(j * Wd + k)];
+        w1f[static_cast<std::size_t>(j * Wd + k)] = wv * g[static_cast<std::size_t>(k)];
+        acc += static_cast<double>(wv) * be[static_cast<std::size_t>(k)];
+      }
+      b1f[static_cast<std::size_t>(j)] = acc;
+    }
+    const auto s1 = quantise_rows(w1f, E, Wd, B.pw1);
+    const double s_y = std::sqrt(static_cast<double>(Wd)) / 127.0;
+    B.pw1_t.assign(static_cast<std::size_t>(Wd * E), 0);
+    B.pw1_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
+    B.pw1_b.resize(static_cast<std::size_t>(E));
+    B.pw1_m.resize(static_cast<std::size_t>(E));
+    for (int j = 0; j < E; ++j) {
+      std::int32_t wsum = 0;
+      for (int k = 0; k < Wd; ++k) {
+        const std::int8_t v = B.pw1[static_cast<std::size_t>(j * Wd + k)];
+        B.pw1_t[static_cast<std::size_t>(k * E + j)] = v;
+        B.pw1_vnni[static_cast<std::size_t>(((k / 4) * E + j) * 4 + k % 4)] = v;
+        wsum += v;
+      }
+      const double sc = s_y * s1[static_cast<std::size_t>(j)];
+      // The kernels feed y + 128 (u8): subtract 128 * sum(w).
+      B.pw1_b[static_cast<std::size_t>(j)] = qbias(b1f[static_cast<std::size_t>(j)], sc) - 128 * wsum;
+      B.pw1_m[static_cast<std::size_t>(j)] = static_cast<float>(sc / B.s_g);
+    }
+    // GELU LUT over the int8 index; output u8 with zero point.
+    const double gmin = -0.1700406;  // min of GELU
+    const double gmax = gelu(127.0 * B.s_g);
+    B.s_h = static_cast<float>((gmax - gmin) / 255.0);
+    B.z_h = static_cast<int>(std::nearbyint(-gmin / B.s_h));
+    for (int i = -128; i < 128; ++i) {
+      const double h = std::nearbyint(gelu(i * static_cast<double>(B.s_g)) / B.s_h) + B.z_h;
+      B.lut[static_cast<std::size_t>(i + 128)] = static_cast<std::uint8_t>(std::clamp(h, 0.0, 255.0));
+    }
+    // pw2 with layer scale folded: W2' = diag(ls) W2, b2' = ls * b2.
+    const auto& w2 = T(w, p + "pw2.weight");
+    const auto& ls = T(w, p + "gamma");
+    std::vector<float> w2f(w2.size());
+    for (int c = 0; c < Wd; ++c)
+      for (int j = 0; j < E; ++j)
+        w2f[static_cast<std::size_t>(c * E + j)] =
+            w2[static_cast<std::size_t>(c * E + j)] * ls[static_cast<std::size_t>(c)];
+    const auto s2 = quantise_rows(w2f, Wd, E, B.pw2);
+    B.pw2_t.assign(static_cast<std::size_t>(Wd * E), 0);
+    B.pw2_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
+    B.pw2_b.resize(static_cast<std::size_t>(Wd));
+    B.pw2_m.resize(static_cast<std::size_t>(Wd));
+    for (int c = 0; c < Wd; ++c) {
+      std::int32_t wsum = 0;
+      for (int j = 0; j < E; ++j) {
+        const std::int8_t v = B.pw2[static_cast<std::size_t>(c * E + j)];
+        B.pw2_t[static_cast<std::size_t>(j * Wd + c)] = v;
+        B.pw2_vnni[static_cast<std::size_t>(((j / 4) * Wd + c) * 4 + j % 4)] = v;
+        wsum += v;
+      }
+      const double sc = static_cast<double>(B.s_h) * s2[static_cast<std::size_t>(c)];
+      const double b2 =
+          static_cast<double>(ls[static_cast<std::size_t>(c)]) * T(w, p + "pw2.bias")[static_cast<std::size_t>(c)];
+      B.pw2_b[static_cast<std::size_t>(c)] = qbias(b2, sc) - B.z_h * wsum;
+      B.pw2_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / s_a_);
+    }
+    B.ln_k = static_cast<std::int64_t>(std::nearbyint(127.0 * 256.0));
+  }
+  // Projection: one output, per-tensor scale.
+  std::vector<std::int8_t> q;
+  const auto sp = quantise_rows(T(w, "proj.weight"), 1, Wd, q);
+  proj_ = q;
+  proj_scale_ = s_a_ * sp[0];
+  proj_b_ = T(w, "proj.bias")[0];
+  alloc_w_ = alloc_h_ = 0;
+  return ok_status();
+}
+
+Status FixedEncoder::run(const float* in, int C, int W, int H, Image& out) {
+  if (blocks_.empty() && stem_.empty()) return bad_input("fixed encoder: no weights loaded");
+  if (C != w_.channels)
+    return bad_input("fixed encoder: cube has " + std::to_string(C) + " bands, the model takes " +
+                     std::to_string(w_.channels));
+  if (W < 1 || H < 1) return bad_input("fixed encoder: empty image");
+  switch (w_.width) {
+    case 8:
+      return run_impl<8>(in, W, H, out);
+    case 16:
+      return run_impl<16>(in, W, H, out);
+    default:
+      return run_impl<32>(in, W, H, out);
+  }
+}
+
+template <int WD>
+Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
+  const int C = w_.channels;
+  if (W != alloc_w_ || H != alloc_h_) {
+    // Sized once per image size; the zero halos are never written afterwards.
+    in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C), 0);
+    act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
+    act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
+    alloc_w_ = W;
+    alloc_h_ = H;
+  }
+  out.resize(W, H);
+  fixedk::Ctx c;
+  c.blocks = blocks_.data();
+  c.stem = stem_.data();
+  c.stem_b = stem_b_.data();
+  c.stem_m = stem_m_.data();
+  c.proj = proj_.data();
+  c.proj_scale = proj_scale_;
+  c.proj_b = proj_b_;
+  c.s_in = s_in_;
+  c.s_a = s_a_;
+  c.in = in;
+  c.in_mean = w_.in_mean.data();
+  c.in_scale = w_.in_scale.data();
+  c.C = C;
+  c.W = W;
+  c.H = H;
+  c.in_q = in_q_.data();
+  c.act[0] = act_a_.data();
+  c.act[1] = act_b_.data();
+  c.out = out.data();
+  for (std::size_t b = 0; b < blocks_.size(); ++b) {
+    // eps in units of sum (d - mean)^2: eps * C / s_d^2.
+    const double e = static_cast<double>(w_.ln_eps) * WD / (static_cast<double>(blocks_[b].s_d) * blocks_[b].s_d);
+    c.ln_eps_q[b] = static_cast<std::int64_t>(std::ceil(e));
+  }
+  c.probe = probe_.on() ? &probe_ : nullptr;
+  fixedk::RowFn fn = nullptr;
+  if (level_ == SimdLevel::kScalar) {
+    fn = fixedk::row_fn_scalar(WD);
+  } else if (level_ == SimdLevel::kAvx512) {
+    fn = fixedk::row_fn_avx512(WD);
+  }
+  if (fn == nullptr) fn = fixedk::row_fn_base(WD);
+  ParallelFor* pool = probe_.on() ? nullptr : pool_;
+  const int L = static_cast<int>(blocks_.size());
+  if (probe_.on()) {
+    // The input as the engine sees it (dequantised) for the per-stage report.
+    std::vector<float> row(static_cast<std::size_t>(W * C));
+    fn(c, 0, L, 0, H);
+    for (int y = 0; y < H; ++y) {
+      const std::int16_t* q = in_q_.data() + (static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(W + 2) + 1) *
+                                                 static_cast<std::size_t>(C);
+      for (std::size_t i = 0; i < row.size(); ++i) row[i] = q[i] * s_in_;
+      probe_.fn(probe_.ctx, 0, static_cast<std::size_t>(y) * static_cast<std::size_t>(W), row.data(), C,
+                static_cast<std::size_t>(W));
+    }
+  } else {
+    parallel_for(pool, H, [&](int y0, int y1) { fn(c, 0, L, y0, y1); });
+  }
+  for (int stage = 1; stage < 3 + L; ++stage) parallel_for(pool, H, [&](int y0, int y1) { fn(c, stage, L, y0, y1); });
+  return ok_status();
+}
+
+void QuantCalibrator::probe_fn(void* ctx, int stage, std::size_t, const float* data, int per_pixel, std::size_t npix) {
+  auto* self = static_cast<QuantCalibrator*>(ctx);
+  int slot = -1;
+  if (stage == 0)
+    slot = 0;
+  else if (stage == 1 || (stage >= 2 && (stage - 2) % 4 == 3))
+    slot = 1;  // stem and block outputs: residual
+  else if ((stage - 2) % 4 == 0)
+    slot = 2 + 2 * ((stage - 2) / 4);  // dw
+  else if ((stage - 2) % 4 == 2)
+    slot = 3 + 2 * ((stage - 2) / 4);  // GELU input
+  if (slot < 0 || static_cast<std::size_t>(slot) >= self->absmax_.size()) return;
+  float m = self->absmax_[static_cast<std::size_t>(slot)];
+  const std::size_t n = npix * static_cast<std::size_t>(per_pixel);
+  for (std::size_t i = 0; i < n; ++i) m = std::max(m, std::abs(data[i]));
+  self->absmax_[static_cast<std::size_t>(slot)] = m;
+}
+
+void QuantCalibrator::store(EncoderWeights& w) const {
+  Tensor t;
+  t.shape = {static_cast<std::uint32_t>(absmax_.size())};
+  t.data = absmax_;
+  for (float& v : t.data) v = std::max(v, 1e-6F);
+  w.tensors["quant.absmax"] = std::move(t);
+}
+
+}  // namespace msvs

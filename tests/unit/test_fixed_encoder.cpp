@@ -1,0 +1,130 @@
+// The fixed-point encoder: bit-exact across kernel builds (scalar reference, baseline SIMD, AVX-512
+// VNNI where the CPU has it; NEON under qemu on aarch64), at least 40 dB PSNR against the float
+// engine on the test split, and clear errors for what it cannot run.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "msvs/drivers/scene.hpp"
+#include "msvs/drivers/thread_pool.hpp"
+#include "msvs/fusion/embedded_models.hpp"
+#include "msvs/fusion/encoder.hpp"
+#include "msvs/fusion/fixed_encoder.hpp"
+
+namespace msvs {
+namespace {
+
+EncoderWeights embedded_image() {
+  auto w = parse_weights(embedded_encoder_image(), "embedded");
+  EXPECT_TRUE(w.ok()) << (w.ok() ? "" : w.error().message);
+  return w.ok() ? *w : EncoderWeights{};
+}
+
+double psnr_range(const Image& ref, const Image& x) {
+  double lo = 1e30, hi = -1e30, mse = 0;
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    const double r = ref.data()[i];
+    lo = std::min(lo, r);
+    hi = std::max(hi, r);
+    const double d = r - static_cast<double>(x.data()[i]);
+    mse += d * d;
+  }
+  mse /= static_cast<double>(ref.size());
+  return 10.0 * std::log10((hi - lo) * (hi - lo) / std::max(mse, 1e-30));
+}
+
+Cube crop(const Cube& c, int x0, int y0, int w, int h) {
+  Cube out(c.bands(), w, h);
+  for (int b = 0; b < c.bands(); ++b)
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) out.band_view(b)(y, x) = c.band_view(b)(y0 + y, x0 + x);
+  return out;
+}
+
+TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
+  FixedEncoder q;
+  ASSERT_TRUE(q.load(embedded_image()).ok());
+  auto scene = generate_scene(dataset_split(512).test[0]);
+  ASSERT_TRUE(scene.ok());
+  const Cube in = crop(*scene, 100, 150, 61, 47);  // odd sizes: borders and remainders
+  q.set_level(SimdLevel::kScalar);
+  Image ref;
+  ASSERT_TRUE(q.run(in, ref).ok());
+  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvx512, SimdLevel::kNeon}) {
+    q.set_level(l);
+    Image out;
+    ASSERT_TRUE(q.run(in, out).ok());
+    ASSERT_EQ(out.size(), ref.size());
+    std::size_t diff = 0;
+    for (std::size_t i = 0; i < ref.size(); ++i) diff += ref.data()[i] != out.data()[i] ? 1u : 0u;
+    EXPECT_EQ(diff, 0u) << "level " << to_string(q.level());
+  }
+  // Threads do not change the result either.
+  ThreadPool pool(2);
+  q.set_level(best_simd_level());
+  q.set_parallel(&pool);
+  Image par;
+  ASSERT_TRUE(q.run(in, par).ok());
+  for (std::size_t i = 0; i < ref.size(); ++i) ASSERT_EQ(ref.data()[i], par.data()[i]) << i;
+}
+
+TEST(FixedEncoder, AtLeast40dBAgainstTheFloatEngineOnTheTestSplit) {
+  const EncoderWeights w = embedded_image();
+  FixedEncoder q;
+  FloatEncoder f;
+  ASSERT_TRUE(q.load(w).ok());
+  ASSERT_TRUE(f.load(w).ok());
+  ThreadPool pool(2);
+  q.set_parallel(&pool);
+  f.set_parallel(&pool);
+  // 160x160 crops of every test scene (the full 512 frames are in msvs-lab quant-report).
+  for (const SceneSpec& s : dataset_split(512).test) {
+    auto scene = generate_scene(s);
+    ASSERT_TRUE(scene.ok());
+    const Cube in = crop(*scene, 176, 176, 160, 160);
+    Image fo, qo;
+    ASSERT_TRUE(f.run(in, fo).ok());
+    ASSERT_TRUE(q.run(in, qo).ok());
+    const double p = psnr_range(fo, qo);
+    EXPECT_GE(p, 40.0) << s.family << " seed " << s.seed;
+    EXPECT_LT(p, 140.0) << "suspiciously exact: is the fixed path running?";
+  }
+}
+
+TEST(FixedEncoder, RefusesUncalibratedWeightsAndWrongBands) {
+  EncoderWeights w = embedded_image();
+  w.tensors.erase("quant.absmax");
+  FixedEncoder q;
+  const Status st = q.load(w);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.error().message.find("quant.absmax"), std::string::npos);
+  FixedEncoder ok;
+  ASSERT_TRUE(ok.load(embedded_image()).ok());
+  Cube wrong(3, 16, 16);
+  Image out;
+  const Status r = ok.run(wrong, out);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("3 bands"), std::string::npos);
+}
+
+TEST(FixedEncoder, ProbesReportEveryStage) {
+  FixedEncoder q;
+  ASSERT_TRUE(q.load(embedded_image()).ok());
+  struct Seen {
+    std::vector<int> n;
+    static void fn(void* c, int stage, std::size_t, const float*, int, std::size_t np) {
+      static_cast<Seen*>(c)->n[static_cast<std::size_t>(stage)] += static_cast<int>(np);
+    }
+  } seen;
+  seen.n.assign(static_cast<std::size_t>(probe_stage_count(4)), 0);
+  q.set_probe(Probe{&Seen::fn, &seen});
+  Cube in(10, 20, 12);
+  for (std::size_t i = 0; i < in.size(); ++i) in.data()[i] = static_cast<float>(i % 7) / 7.0F;
+  Image out;
+  ASSERT_TRUE(q.run(in, out).ok());
+  for (int s = 0; s < probe_stage_count(4); ++s)
+    EXPECT_EQ(seen.n[static_cast<std::size_t>(s)], 240) << probe_stage_name(s);
+}
+
+}  // namespace
+}  // namespace msvs
