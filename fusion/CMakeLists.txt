@@ -10,8 +10,11 @@ set_source_files_properties(src/fixed_kernels_scalar.cpp src/fixed_kernels_base.
 set_property(SOURCE src/fixed_kernels_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-tree-vectorize)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS
-               -mavx512f -mavx512bw -mavx512vl -mavx512dq -mavx512vnni -mprefer-vector-width=512)
+               -mavx512f -mavx512bw -mavx512vl -mavx512dq -mavx512vnni -mavx512vbmi -mprefer-vector-width=512)
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU)
+  # GCC 12's AVX-512 intrinsic headers trip its own (maybe-)uninitialized warning through
+  # _mm512_undefined_* (a known false positive); it is silenced for this file only.
+  set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-uninitialized -Wno-maybe-uninitialized)
 endif()
 target_include_directories(msvs_fusion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_fusion PUBLIC msvs_hal PRIVATE msvs_warnings)

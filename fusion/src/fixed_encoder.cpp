@@ -58,7 +58,8 @@ const char* to_string(SimdLevel s) {
 SimdLevel best_simd_level() {
 #if defined(__x86_64__)
   if (fixedk::row_fn_avx512(16) != nullptr && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni"))
+      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni") && __builtin_cpu_supports("avx512vbmi") &&
+      __builtin_cpu_supports("avx512dq"))
     return SimdLevel::kAvx512;
   return SimdLevel::kAvx2;
 #elif defined(__aarch64__)
@@ -119,6 +120,14 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       for (int c = 0; c < C; ++c)
         for (int k = 0; k < 9; ++k)
           stem_[static_cast<std::size_t>((k * C + c) * Wd + o)] = q[static_cast<std::size_t>((o * C + c) * 9 + k)];
+    // Pairs of consecutive (kx, c) taps per row ky, for int16 pair dot products.
+    const int pairs = (3 * C + 1) / 2;
+    stem_pairs_.assign(static_cast<std::size_t>(3 * pairs * Wd * 2), 0);
+    for (int ky = 0; ky < 3; ++ky)
+      for (int t = 0; t < 3 * C; ++t)
+        for (int o = 0; o < Wd; ++o)
+          stem_pairs_[static_cast<std::size_t>(((ky * pairs + t / 2) * Wd + o) * 2 + t % 2)] =
+              stem_[static_cast<std::size_t>(((ky * 3 + t / C) * C + t % C) * Wd + o)];
     stem_b_.resize(static_cast<std::size_t>(Wd));
     stem_m_.resize(static_cast<std::size_t>(Wd));
     for (int o = 0; o < Wd; ++o) {
@@ -131,7 +140,7 @@ Status FixedEncoder::load(const EncoderWeights& w) {
   for (int b = 0; b < w.blocks; ++b) {
     const std::string p = "blocks." + std::to_string(b) + ".";
     Block& B = blocks_[static_cast<std::size_t>(b)];
-    B.s_d = 2.0F * am[static_cast<std::size_t>(2 + 2 * b)] / 32767.0F;
+    B.s_d = 2.0F * am[static_cast<std::size_t>(2 + 2 * b)] / 16383.0F;  // 15-bit, see rq15
     B.s_g = 1.1F * am[static_cast<std::size_t>(3 + 2 * b)] / 127.0F;
     // Depthwise [Wd][49] -> per channel scale, packed [49][Wd].
     std::vector<std::int8_t> q;
@@ -249,7 +258,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   const int C = w_.channels;
   if (W != alloc_w_ || H != alloc_h_) {
     // Sized once per image size; the zero halos are never written afterwards.
-    in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C), 0);
+    in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
     act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
     act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
     alloc_w_ = W;
@@ -259,6 +268,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   fixedk::Ctx c;
   c.blocks = blocks_.data();
   c.stem = stem_.data();
+  c.stem_pairs = stem_pairs_.data();
   c.stem_b = stem_b_.data();
   c.stem_m = stem_m_.data();
   c.proj = proj_.data();

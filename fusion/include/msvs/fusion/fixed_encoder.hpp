@@ -97,6 +97,7 @@ class FixedEncoder {
   Probe probe_{};
   float s_in_ = 1, s_a_ = 1;
   std::vector<std::int8_t> stem_;  // [9][C][Wd]
+  std::vector<std::int16_t> stem_pairs_;
   std::vector<std::int32_t> stem_b_;
   std::vector<float> stem_m_;
   std::vector<std::int8_t> proj_;
