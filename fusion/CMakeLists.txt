@@ -1,6 +1,7 @@
 # Pure fusion and inference. No I/O, no clocks; links hal only (never drivers).
 add_library(msvs_fusion STATIC src/gradient.cpp src/fusion.cpp src/weights.cpp src/encoder.cpp
-            src/fixed_encoder.cpp src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp)
+            src/fixed_encoder.cpp src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp
+            src/float_kernels_avx512.cpp)
 # One requantisation rule everywhere: no FMA contraction in the integer kernels (bit-exact builds).
 set_source_files_properties(src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp
                             src/fixed_encoder.cpp PROPERTIES COMPILE_OPTIONS
@@ -12,6 +13,8 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS
                -mavx512f -mavx512bw -mavx512vl -mavx512dq -mavx512vnni -mavx512vbmi -mprefer-vector-width=512)
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU)
+  set_source_files_properties(src/float_kernels_avx512.cpp PROPERTIES COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU
+                              COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-Wno-uninitialized;-Wno-maybe-uninitialized")
   # GCC 12's AVX-512 intrinsic headers trip its own (maybe-)uninitialized warning through
   # _mm512_undefined_* (a known false positive); it is silenced for this file only.
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-uninitialized -Wno-maybe-uninitialized)

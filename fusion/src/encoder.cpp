@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <cstring>
 
+#include "float_kernels.hpp"
 #include "msvs/fusion/gradient.hpp"
 
 namespace msvs {
@@ -71,6 +72,24 @@ void gelu(float* v, std::size_t n) {
 
 }  // namespace
 
+namespace floatk {
+struct State {
+  Net net;
+  Scratch scratch;
+};
+}  // namespace floatk
+
+FloatEncoder::FloatEncoder() = default;
+FloatEncoder::~FloatEncoder() = default;
+FloatEncoder::FloatEncoder(FloatEncoder&&) noexcept = default;
+FloatEncoder& FloatEncoder::operator=(FloatEncoder&&) noexcept = default;
+
+SimdLevel FloatEncoder::level() const {
+  return level_ == SimdLevel::kAvx512 && w_.width == 16 && floatk::avx512_available() ? SimdLevel::kAvx512
+         : best_simd_level() == SimdLevel::kNeon                                      ? SimdLevel::kNeon
+                                                                                      : SimdLevel::kAvx2;
+}
+
 Status FloatEncoder::load(const EncoderWeights& w) {
   // parse_weights has checked every shape; a hand-built EncoderWeights is checked here.
   for (const auto& [name, shape] : w.expected_shapes()) {
@@ -113,6 +132,19 @@ Status FloatEncoder::load(const EncoderWeights& w) {
   }
   proj_ = T(w, "proj.weight");
   proj_b_ = T(w, "proj.bias")[0];
+  fast_ = std::make_unique<floatk::State>();
+  floatk::Net& n = fast_->net;
+  n.C = C;
+  n.in_mean = w_.in_mean.data();
+  n.in_scale = w_.in_scale.data();
+  n.stem = stem_.data();
+  n.stem_b = stem_b_.data();
+  for (const Block& b : blocks_)
+    n.blocks.push_back({b.dw.data(), b.dw_b.data(), b.ln_w.data(), b.ln_b.data(), b.pw1_t.data(), b.pw1_b.data(),
+                        b.pw2_t.data(), b.pw2_b.data(), b.gamma.data()});
+  n.proj = proj_.data();
+  n.proj_b = proj_b_;
+  n.ln_eps = w_.ln_eps;
   return ok_status();
 }
 
@@ -122,6 +154,10 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
     return bad_input("encoder: cube has " + std::to_string(C) + " bands, the model takes " +
                      std::to_string(w_.channels));
   using std::size_t;
+  if (!probe_.on() && level() == SimdLevel::kAvx512 && fast_) {
+    out.resize(W, H);
+    if (floatk::run_avx512_w16(fast_->net, in, W, H, out.data(), fast_->scratch, pool_)) return ok_status();
+  }
   ParallelFor* const saved_pool = pool_;
   if (probe_.on()) pool_ = nullptr;
   struct Restore {

@@ -58,8 +58,8 @@ const char* to_string(SimdLevel s) {
 SimdLevel best_simd_level() {
 #if defined(__x86_64__)
   if (fixedk::row_fn_avx512(16) != nullptr && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni") && __builtin_cpu_supports("avx512vbmi") &&
-      __builtin_cpu_supports("avx512dq"))
+      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni") &&
+      __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("avx512dq"))
     return SimdLevel::kAvx512;
   return SimdLevel::kAvx2;
 #elif defined(__aarch64__)

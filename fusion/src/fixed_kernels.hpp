@@ -14,7 +14,7 @@ namespace msvs::fixedk {
 
 struct Ctx {
   const FixedEncoder::Block* blocks = nullptr;
-  const std::int8_t* stem = nullptr;  // [9][C][Wd]
+  const std::int8_t* stem = nullptr;         // [9][C][Wd]
   const std::int16_t* stem_pairs = nullptr;  // [3][ceil(3C/2)][Wd][2]: (kx, c) tap pairs for vpdpwssd
   const std::int32_t* stem_b = nullptr;
   const float* stem_m = nullptr;

@@ -247,9 +247,12 @@ struct K {
     const FixedEncoder::Block& B = c.blocks[b];
     const int src = b % 2, dst = (b + 1) % 2;
     const std::size_t stride = static_cast<std::size_t>(c.W + PADW) * 16;
+    // Each weight as the int16 pair (w, 0) in an int32 lane: vpmaddwd then multiplies the low int16
+    // of the sign-extended activation by w and its high half by 0 (cheaper than vpmulld).
     __m512i wdw[49];
     for (int t = 0; t < 49; ++t)
-      wdw[t] = _mm512_cvtepi8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(B.dw.data() + t * 16)));
+      wdw[t] = _mm512_and_si512(_mm512_cvtepi8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(B.dw.data() + t * 16))),
+                                _mm512_set1_epi32(0xFFFF));
     const __m512i bdw = _mm512_loadu_si512(B.dw_b.data());
     const __m512 mdw = _mm512_loadu_ps(B.dw_m.data());
     const __m512i lim15 = _mm512_set1_epi32(16383), nlim15 = _mm512_set1_epi32(-16383);
@@ -279,7 +282,7 @@ struct K {
           const std::int16_t* r = base + static_cast<std::size_t>(ky) * stride;
           for (int kx = 0; kx < 7; ++kx) {
             const __m512i a = _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(r + kx * 16)));
-            acc = _mm512_add_epi32(acc, _mm512_mullo_epi32(a, wdw[ky * 7 + kx]));
+            acc = _mm512_add_epi32(acc, _mm512_madd_epi16(a, wdw[ky * 7 + kx]));
           }
         }
         __m512i d = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), mdw));

@@ -128,3 +128,26 @@ TEST(FixedEncoder, ProbesReportEveryStage) {
 
 }  // namespace
 }  // namespace msvs
+
+namespace msvs {
+namespace {
+TEST(FloatEncoder, Avx512PathAgreesWithTheBaselineEngine) {
+  FloatEncoder f;
+  ASSERT_TRUE(f.load(embedded_image()).ok());
+  auto scene = generate_scene(dataset_split(512).test[1]);
+  ASSERT_TRUE(scene.ok());
+  const Cube in = crop(*scene, 30, 40, 67, 53);
+  f.set_level(SimdLevel::kAvx2);
+  Image base;
+  ASSERT_TRUE(f.run(in, base).ok());
+  f.set_level(SimdLevel::kAvx512);
+  Image fast;
+  ASSERT_TRUE(f.run(in, fast).ok());
+  double maxd = 0;
+  for (std::size_t i = 0; i < base.size(); ++i)
+    maxd = std::max(maxd, static_cast<double>(std::abs(base.data()[i] - fast.data()[i])));
+  std::printf("float engine %s vs baseline: max |diff| %.3g\n", to_string(f.level()), maxd);
+  EXPECT_LT(maxd, 1e-4);
+}
+}  // namespace
+}  // namespace msvs

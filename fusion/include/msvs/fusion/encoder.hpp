@@ -16,8 +16,16 @@
 
 namespace msvs {
 
+namespace floatk {
+struct State;
+}
+
 class FloatEncoder {
  public:
+  FloatEncoder();
+  ~FloatEncoder();
+  FloatEncoder(FloatEncoder&&) noexcept;
+  FloatEncoder& operator=(FloatEncoder&&) noexcept;
   Status load(const EncoderWeights& w);
   // Raw encoder output I_Z (before the output normalisation). `in` is C x H x W planar.
   Status run(const float* in, int channels, int width, int height, Image& out);
@@ -27,8 +35,14 @@ class FloatEncoder {
   void set_parallel(ParallelFor* pool) { pool_ = pool; }
   // Stage outputs (stage numbering of fixed_encoder.hpp); a probed run is single-threaded.
   void set_probe(const Probe& p) { probe_ = p; }
+  // Kernel level: kAvx512 uses the fused AVX-512 path (W = 16) when the CPU has it; anything else
+  // the portable baseline engine. Results agree within float tolerance, not bit for bit.
+  void set_level(SimdLevel l) { level_ = l; }
+  [[nodiscard]] SimdLevel level() const;
 
  private:
+  SimdLevel level_ = SimdLevel::kAvx512;
+  std::unique_ptr<floatk::State> fast_;
   EncoderWeights w_;
   ParallelFor* pool_ = nullptr;
   Probe probe_{};
