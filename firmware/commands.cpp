@@ -155,7 +155,7 @@ Result<std::pair<int, int>> parse_size(const std::string& text) {
 }
 
 struct FuseOpts {
-  std::string in, method = "lb", weights, out, json;
+  std::string in, method = "lb", weights, out, json, engine = "auto";
   double noise_mean = 0, noise_var = 0;
   std::uint64_t seed = 1;
 };
@@ -169,7 +169,7 @@ int cmd_fuse(const FuseOpts& o) {
     for (std::size_t i = 0; i < cube->size(); ++i)
       cube->data()[i] = std::clamp(cube->data()[i] + static_cast<float>(o.noise_mean + sd * rng.normal()), 0.0F, 1.0F);
   }
-  auto fusion = compose_fusion(o.method, o.weights);
+  auto fusion = compose_fusion(o.method, o.weights, o.engine);
   if (!fusion) return fail(fusion.error());
   Image img;
   const auto t0 = std::chrono::steady_clock::now();
@@ -260,6 +260,8 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                                  "ps | mean | pca | lb (default lb; ps for the one-band visp scenario)")
                      ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
   sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb (default: the embedded model)");
+  sim->add_option("--engine", c.options.engine, "lb encoder engine: auto (fixed-point when calibrated), float, fixed")
+      ->check(CLI::IsMember({"auto", "float", "fixed"}));
   sim->add_option("--gradients", c.options.gradients, "computed (from the fused image) | ae (gradient encoders)")
       ->check(CLI::IsMember({"computed", "ae"}));
   sim->add_option("--noise-mean", c.options.noise_mean,
@@ -313,6 +315,8 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   fuse->add_option("--in", fo.in, "Input cube")->required();
   fuse->add_option("--method", fo.method, "ps | lb | mean | pca")->check(CLI::IsMember({"ps", "lb", "mean", "pca"}));
   fuse->add_option("--weights", fo.weights, "Weights file for lb (default: the embedded model)");
+  fuse->add_option("--engine", fo.engine, "lb encoder engine: auto (fixed-point when calibrated), float, fixed")
+      ->check(CLI::IsMember({"auto", "float", "fixed"}));
   fuse->add_option("--noise-mean", fo.noise_mean, "Gaussian noise mean added to every band first");
   fuse->add_option("--noise-var", fo.noise_var, "Gaussian noise variance")->check(CLI::NonNegativeNumber);
   fuse->add_option("--seed", fo.seed, "Noise seed");

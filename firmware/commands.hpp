@@ -5,8 +5,8 @@
 #include <functional>
 #include <string>
 
-#include "msvs/hal/status.hpp"
 #include "encoder_bench.hpp"
+#include "msvs/hal/status.hpp"
 #include "sim_runner.hpp"
 
 namespace CLI {

@@ -16,16 +16,29 @@ Result<EncoderWeights> embedded_weights(EncoderKind kind) {
   return parse_weights(bytes, std::string("embedded ") + name + " encoder");
 }
 
-Result<std::unique_ptr<Fusion>> compose_fusion(const std::string& method, const std::string& weights) {
+Result<EncoderEngine> parse_engine(const std::string& engine) {
+  if (engine == "auto" || engine.empty()) return EncoderEngine::kAuto;
+  if (engine == "float") return EncoderEngine::kFloat;
+  if (engine == "fixed") return EncoderEngine::kFixed;
+  return bad_input("unknown encoder engine '" + engine + "' (expected auto, float or fixed)");
+}
+
+Result<std::unique_ptr<Fusion>> compose_fusion(const std::string& method, const std::string& weights,
+                                               const std::string& engine) {
   if (method != "lb") return make_fusion(method);
+  auto e = parse_engine(engine);
+  if (!e) return e.error();
   auto w = weights.empty() ? embedded_weights(EncoderKind::kImage) : load_weights_file(weights);
   if (!w) return w.error();
-  auto f = LearnedFusion::create(w.value());
+  auto f = LearnedFusion::create(w.value(), *e);
   if (!f) return f.error();
   return std::unique_ptr<Fusion>(std::move(f.value()));
 }
 
-Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::string& weights) {
+Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::string& weights,
+                                                                    const std::string& engine) {
+  auto e = parse_engine(engine);
+  if (!e) return e.error();
   Result<EncoderWeights> gx = bad_input("");
   Result<EncoderWeights> gy = bad_input("");
   if (weights.empty()) {
@@ -41,7 +54,7 @@ Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::s
   }
   if (!gx) return gx.error();
   if (!gy) return gy.error();
-  return GradientEncoders::create(gx.value(), gy.value());
+  return GradientEncoders::create(gx.value(), gy.value(), *e);
 }
 
 }  // namespace msvs

@@ -10,9 +10,13 @@
 
 namespace msvs {
 
-Result<std::unique_ptr<Fusion>> compose_fusion(const std::string& method, const std::string& weights);
+// engine: "auto" (fixed-point when the weights are calibrated), "float" or "fixed".
+Result<std::unique_ptr<Fusion>> compose_fusion(const std::string& method, const std::string& weights,
+                                               const std::string& engine = "auto");
 // The two gradient encoders (embedded, or "<stem>_gradx.msvsw"/"<stem>_grady.msvsw" next to --weights).
-Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::string& weights);
+Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::string& weights,
+                                                                    const std::string& engine = "auto");
+Result<EncoderEngine> parse_engine(const std::string& engine);
 Result<EncoderWeights> embedded_weights(EncoderKind kind);
 
 }  // namespace msvs

@@ -171,7 +171,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   auto sc = make_scenario(o);
   if (!sc) return sc.error();
   Scenario& s = sc.value();
-  auto fusion = compose_fusion(o.fusion, o.weights);
+  auto fusion = compose_fusion(o.fusion, o.weights, o.engine);
   if (!fusion) return fusion.error();
   Fusion& fu = *fusion.value();
   ThreadPool pool(o.threads);
@@ -179,7 +179,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   std::unique_ptr<GradientEncoders> grad_ae;
   if (o.gradients == "ae") {
     if (o.fusion != "lb") return bad_input("sim: --gradients ae needs --fusion lb");
-    auto g = compose_gradient_encoders(o.weights);
+    auto g = compose_gradient_encoders(o.weights, o.engine);
     if (!g) return g.error();
     grad_ae = std::move(g.value());
     grad_ae->set_parallel(&pool);

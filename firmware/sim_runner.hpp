@@ -22,6 +22,7 @@ struct SimOptions {
   std::string scene;                   // family name or cube file (overrides the scenario's)
   std::string fusion = "lb";           // ps | mean | pca | lb (lb: the embedded model by default)
   std::string weights;                 // lb weights file (embedded model when empty)
+  std::string engine = "auto";         // lb encoder engine: auto (fixed-point when calibrated), float, fixed
   std::string gradients = "computed";  // computed | ae (the gradient encoders)
   double noise_mean = 0;
   double noise_var = 0;

@@ -302,27 +302,43 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
   return ok_status();
 }
 
-Result<std::unique_ptr<LearnedFusion>> LearnedFusion::create(const EncoderWeights& w) {
+namespace {
+bool want_fixed(const EncoderWeights& w, EncoderEngine e) {
+  return e == EncoderEngine::kFixed || (e == EncoderEngine::kAuto && w.tensors.count("quant.absmax") != 0);
+}
+}  // namespace
+
+Result<std::unique_ptr<LearnedFusion>> LearnedFusion::create(const EncoderWeights& w, EncoderEngine e) {
   if (w.kind != EncoderKind::kImage) return bad_input("lb: weights are a gradient encoder, not the image encoder");
   auto f = std::make_unique<LearnedFusion>();
   if (auto st = f->enc_.load(w); !st) return st.error();
+  f->use_fixed_ = want_fixed(w, e);
+  if (f->use_fixed_) {
+    if (auto st = f->fixed_.load(w); !st) return st.error();
+  }
   return f;
 }
 
 Status LearnedFusion::fuse(const Cube& cube, Image& out) {
-  if (auto st = enc_.run(cube, out); !st) return st;
+  if (auto st = use_fixed_ ? fixed_.run(cube, out) : enc_.run(cube, out); !st) return st;
   const float off = enc_.weights().out_offset;
   const float sc = enc_.weights().out_scale;
   for (std::size_t i = 0; i < out.size(); ++i) out.data()[i] = (out.data()[i] - off) * sc;
   return ok_status();
 }
 
-Result<std::unique_ptr<GradientEncoders>> GradientEncoders::create(const EncoderWeights& gx, const EncoderWeights& gy) {
+Result<std::unique_ptr<GradientEncoders>> GradientEncoders::create(const EncoderWeights& gx, const EncoderWeights& gy,
+                                                                   EncoderEngine e) {
   if (gx.kind != EncoderKind::kGradX || gy.kind != EncoderKind::kGradY)
     return bad_input("gradient encoders: need a horizontal (gradx) and a vertical (grady) encoder");
   auto g = std::make_unique<GradientEncoders>();
   if (auto st = g->ex_.load(gx); !st) return st.error();
   if (auto st = g->ey_.load(gy); !st) return st.error();
+  g->use_fixed_ = want_fixed(gx, e) && want_fixed(gy, e);
+  if (g->use_fixed_) {
+    if (auto st = g->qx_.load(gx); !st) return st.error();
+    if (auto st = g->qy_.load(gy); !st) return st.error();
+  }
   return g;
 }
 
@@ -334,7 +350,8 @@ Status GradientEncoders::gradients(const Cube& cube, Image& gu, Image& gv) {
       (k == 0 ? derivative_x : derivative_y)(cube.band_view(c), dcube_.band_view(c));
     Image& out = k == 0 ? gu : gv;
     FloatEncoder& e = k == 0 ? ex_ : ey_;
-    if (auto st = e.run(dcube_, out); !st) return st;
+    FixedEncoder& q = k == 0 ? qx_ : qy_;
+    if (auto st = use_fixed_ ? q.run(dcube_, out) : e.run(dcube_, out); !st) return st;
     const float off = e.weights().out_offset;
     const float sc = e.weights().out_scale;
     for (std::size_t i = 0; i < out.size(); ++i) out.data()[i] = (out.data()[i] - off) * sc;

@@ -58,30 +58,43 @@ class FloatEncoder {
 };
 
 // The learned fusion: encoder, then the output normalisation stored with the weights.
+enum class EncoderEngine { kAuto, kFloat, kFixed };  // kAuto: fixed-point when the weights are calibrated
+
 class LearnedFusion final : public Fusion {
  public:
-  static Result<std::unique_ptr<LearnedFusion>> create(const EncoderWeights& w);
+  static Result<std::unique_ptr<LearnedFusion>> create(const EncoderWeights& w, EncoderEngine e = EncoderEngine::kAuto);
   [[nodiscard]] std::string_view name() const override { return "lb"; }
   Status fuse(const Cube& cube, Image& out) override;
-  void set_parallel(ParallelFor* pool) override { enc_.set_parallel(pool); }
+  void set_parallel(ParallelFor* pool) override {
+    enc_.set_parallel(pool);
+    fixed_.set_parallel(pool);
+  }
   FloatEncoder& encoder() { return enc_; }
+  [[nodiscard]] bool fixed_point() const { return use_fixed_; }
 
  private:
   FloatEncoder enc_;
+  FixedEncoder fixed_;
+  bool use_fixed_ = false;
 };
 
 // The gradient encoders: fused-image gradients (du, dv in the units of fusion/gradient.hpp).
 class GradientEncoders {
  public:
-  static Result<std::unique_ptr<GradientEncoders>> create(const EncoderWeights& gx, const EncoderWeights& gy);
+  static Result<std::unique_ptr<GradientEncoders>> create(const EncoderWeights& gx, const EncoderWeights& gy,
+                                                          EncoderEngine e = EncoderEngine::kAuto);
   Status gradients(const Cube& cube, Image& gu, Image& gv);
   void set_parallel(ParallelFor* pool) {
     ex_.set_parallel(pool);
     ey_.set_parallel(pool);
+    qx_.set_parallel(pool);
+    qy_.set_parallel(pool);
   }
 
  private:
   FloatEncoder ex_, ey_;
+  FixedEncoder qx_, qy_;
+  bool use_fixed_ = false;
   Cube dcube_;  // channel-wise derivatives of the input cube
 };
 
