@@ -1,4 +1,6 @@
 #include "commands.hpp"
+
+#include "msvs/fusion/fixed_encoder.hpp"
 #include "encoder_bench.hpp"
 
 #include <CLI/CLI.hpp>
@@ -48,6 +50,7 @@ std::string build_string() {
 #else
   s += " simd=scalar";
 #endif
+  s += std::string(" kernels=") + to_string(best_simd_level());  // chosen at run time on this CPU
   return s;
 }
 

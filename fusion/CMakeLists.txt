@@ -14,7 +14,7 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
                -mavx512f -mavx512bw -mavx512vl -mavx512dq -mavx512vnni -mavx512vbmi -mprefer-vector-width=512)
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU)
   set_source_files_properties(src/float_kernels_avx512.cpp PROPERTIES COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU
-                              COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-Wno-uninitialized;-Wno-maybe-uninitialized")
+                              COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-Wno-uninitialized;-Wno-maybe-uninitialized;-Wno-sign-conversion")
   # GCC 12's AVX-512 intrinsic headers trip its own (maybe-)uninitialized warning through
   # _mm512_undefined_* (a known false positive); it is silenced for this file only.
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-uninitialized -Wno-maybe-uninitialized)
