@@ -26,3 +26,11 @@ if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
   add_subdirectory(train)
 endif()
 add_subdirectory(models)
+
+# Kernel benchmarks (host, Google Benchmark from Debian).
+if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND benchmark_FOUND)
+  add_executable(bench_encoder_kernels bench/encoder_kernels.cpp)
+  target_link_libraries(bench_encoder_kernels PRIVATE msvs_fusion msvs_models msvs_drivers benchmark::benchmark msvs_warnings)
+  # The peak loops use AVX-512 intrinsics under target attributes (GCC 12 header false positive).
+  target_compile_options(bench_encoder_kernels PRIVATE -Wno-uninitialized -Wno-maybe-uninitialized)
+endif()

@@ -156,7 +156,7 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
   using std::size_t;
   if (!probe_.on() && level() == SimdLevel::kAvx512 && fast_) {
     out.resize(W, H);
-    if (floatk::run_avx512_w16(fast_->net, in, W, H, out.data(), fast_->scratch, pool_)) return ok_status();
+    if (floatk::run_avx512_w16(fast_->net, in, W, H, out.data(), fast_->scratch, pool_, hook_)) return ok_status();
   }
   ParallelFor* const saved_pool = pool_;
   if (probe_.on()) pool_ = nullptr;

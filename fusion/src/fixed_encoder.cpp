@@ -313,9 +313,15 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
                 static_cast<std::size_t>(W));
     }
   } else {
+    hook_(0, true);
     parallel_for(pool, H, [&](int y0, int y1) { fn(c, 0, L, y0, y1); });
+    hook_(0, false);
   }
-  for (int stage = 1; stage < 3 + L; ++stage) parallel_for(pool, H, [&](int y0, int y1) { fn(c, stage, L, y0, y1); });
+  for (int stage = 1; stage < 3 + L; ++stage) {
+    hook_(stage, true);
+    parallel_for(pool, H, [&](int y0, int y1) { fn(c, stage, L, y0, y1); });
+    hook_(stage, false);
+  }
   return ok_status();
 }
 

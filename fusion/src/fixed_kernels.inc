@@ -326,12 +326,13 @@ struct K {
         const __m512i hq = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
         _mm512_store_si512(hb, hq);
         // pw2 -> residual.
-        __m512i a2 = b2;
+        __m512i p2[4] = {b2, _mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
         for (int jq = 0; jq < 16; ++jq) {
           std::int32_t qd;
           std::memcpy(&qd, hb + 4 * jq, 4);
-          a2 = _mm512_dpbusd_epi32(a2, _mm512_set1_epi32(qd), _mm512_loadu_si512(w2 + static_cast<std::size_t>(jq) * 64));
+          p2[jq & 3] = _mm512_dpbusd_epi32(p2[jq & 3], _mm512_set1_epi32(qd), _mm512_loadu_si512(w2 + static_cast<std::size_t>(jq) * 64));
         }
+        const __m512i a2 = _mm512_add_epi32(_mm512_add_epi32(p2[0], p2[1]), _mm512_add_epi32(p2[2], p2[3]));
         const __m512i r = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(a2), m2));
         const __m512i res = _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(in_c + static_cast<std::size_t>(x) * 16)));
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(orow + static_cast<std::size_t>(x) * 16),
@@ -352,16 +353,27 @@ struct K {
     for (int y = y0; y < y1; ++y) {
       std::int16_t* orow = act_row(c, 0, y);
       for (int x = 0; x < c.W; ++x) {
-        __m512i acc = bs;
+        // Four chains: one vpdpwssd chain would be bound by its latency.
+        __m512i a0 = bs, a1 = _mm512_setzero_si512(), a2 = _mm512_setzero_si512(), a3 = _mm512_setzero_si512();
         for (int ky = 0; ky < 3; ++ky) {
           const std::int16_t* ip = c.in_q + static_cast<std::size_t>(y + ky) * in_stride + static_cast<std::size_t>(x) * C;
           const std::int16_t* wp = c.stem_pairs + static_cast<std::size_t>(ky * pairs) * 32;
-          for (int p = 0; p < pairs; ++p) {
+          auto tap = [&](__m512i acc, int p) {
             std::int32_t pr;
             std::memcpy(&pr, ip + 2 * p, 4);
-            acc = _mm512_dpwssd_epi32(acc, _mm512_set1_epi32(pr), _mm512_loadu_si512(wp + 32 * p));
+            return _mm512_dpwssd_epi32(acc, _mm512_set1_epi32(pr), _mm512_loadu_si512(wp + 32 * p));
+          };
+          int p = 0;
+          for (; p + 4 <= pairs; p += 4) {
+            a0 = tap(a0, p);
+            a1 = tap(a1, p + 1);
+            a2 = tap(a2, p + 2);
+            a3 = tap(a3, p + 3);
           }
+          for (; p < pairs; ++p) a0 = tap(a0, p);
         }
+        __m512i ac[4] = {a0, a1, a2, a3};
+        const __m512i acc = _mm512_add_epi32(_mm512_add_epi32(ac[0], ac[1]), _mm512_add_epi32(ac[2], ac[3]));
         const __m512i r = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), ms));
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(orow + static_cast<std::size_t>(x) * 16), _mm512_cvtsepi32_epi16(r));
       }

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "msvs/fusion/fixed_encoder.hpp"
 #include "msvs/hal/parallel.hpp"
 
 namespace msvs::floatk {
@@ -35,6 +36,7 @@ struct Scratch {
 // Whether this build and CPU run the AVX-512 float path.
 bool avx512_available();
 // Raw encoder output into out (W x H). Returns false when the path is not available.
-bool run_avx512_w16(const Net& net, const float* in, int W, int H, float* out, Scratch& s, ParallelFor* pool);
+bool run_avx512_w16(const Net& net, const float* in, int W, int H, float* out, Scratch& s, ParallelFor* pool,
+                    const StageHook& hook = {});
 
 }  // namespace msvs::floatk

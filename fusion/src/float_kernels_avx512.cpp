@@ -85,20 +85,27 @@ void stem_rows(const Ctx& c, int y0, int y1) {
   for (int y = y0; y < y1; ++y) {
     float* orow = act_row(c, 0, y);
     for (int x = 0; x < c.W; ++x) {
-      __m512 acc0 = b, acc1 = _mm512_setzero_ps();
+      // Four named chains (an indexed array of accumulators would live in memory).
+      __m512 c0 = b, c1 = _mm512_setzero_ps(), c2 = _mm512_setzero_ps(), c3 = _mm512_setzero_ps();
       for (int ky = 0; ky < 3; ++ky) {
         const float* ip = c.s->inp.data() + static_cast<std::size_t>(y + ky) * stride +
                           static_cast<std::size_t>(x) * static_cast<std::size_t>(C);
         const float* wk = c.net->stem + static_cast<std::size_t>(ky) * 3 * static_cast<std::size_t>(C) * kWd;
         int t = 0;
-        for (; t + 1 < 3 * C; t += 2) {
-          acc0 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t) * kWd), acc0);
-          acc1 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t + 1]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t + 1) * kWd),
-                                 acc1);
+        for (; t + 4 <= 3 * C; t += 4) {
+          c0 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t) * kWd), c0);
+          c1 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t + 1]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t + 1) * kWd),
+                               c1);
+          c2 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t + 2]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t + 2) * kWd),
+                               c2);
+          c3 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t + 3]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t + 3) * kWd),
+                               c3);
         }
         for (; t < 3 * C; ++t)
-          acc0 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t) * kWd), acc0);
+          c0 = _mm512_fmadd_ps(_mm512_set1_ps(ip[t]), _mm512_loadu_ps(wk + static_cast<std::size_t>(t) * kWd), c0);
       }
+      const __m512 acc0 = _mm512_add_ps(c0, c1);
+      const __m512 acc1 = _mm512_add_ps(c2, c3);
       _mm512_storeu_ps(orow + static_cast<std::size_t>(x) * kWd, _mm512_add_ps(acc0, acc1));
     }
   }
@@ -186,7 +193,8 @@ void proj_rows(const Ctx& c, int which, int y0, int y1) {
 
 bool avx512_available() { return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq"); }
 
-bool run_avx512_w16(const Net& net, const float* in, int W, int H, float* out, Scratch& s, ParallelFor* pool) {
+bool run_avx512_w16(const Net& net, const float* in, int W, int H, float* out, Scratch& s, ParallelFor* pool,
+                    const StageHook& hook) {
   if (!avx512_available()) return false;
   if (s.w != W || s.h != H) {
     s.inp.assign(static_cast<std::size_t>((W + 2) * (H + 2) * net.C), 0.0F);
@@ -196,11 +204,21 @@ bool run_avx512_w16(const Net& net, const float* in, int W, int H, float* out, S
     s.h = H;
   }
   const Ctx c{&net, in, W, H, out, &s};
-  parallel_for(pool, H, [&](int a, int b) { normalise_rows(c, a, b); });
-  parallel_for(pool, H, [&](int a, int b) { stem_rows(c, a, b); });
   const int L = static_cast<int>(net.blocks.size());
-  for (int b = 0; b < L; ++b) parallel_for(pool, H, [&](int y0, int y1) { block_rows(c, b, y0, y1); });
+  hook(0, true);
+  parallel_for(pool, H, [&](int a, int b) { normalise_rows(c, a, b); });
+  hook(0, false);
+  hook(1, true);
+  parallel_for(pool, H, [&](int a, int b) { stem_rows(c, a, b); });
+  hook(1, false);
+  for (int b = 0; b < L; ++b) {
+    hook(2 + b, true);
+    parallel_for(pool, H, [&](int y0, int y1) { block_rows(c, b, y0, y1); });
+    hook(2 + b, false);
+  }
+  hook(2 + L, true);
   parallel_for(pool, H, [&](int a, int b) { proj_rows(c, L % 2, a, b); });
+  hook(2 + L, false);
   return true;
 }
 
@@ -210,7 +228,9 @@ bool run_avx512_w16(const Net& net, const float* in, int W, int H, float* out, S
 
 namespace msvs::floatk {
 bool avx512_available() { return false; }
-bool run_avx512_w16(const Net&, const float*, int, int, float*, Scratch&, ParallelFor*) { return false; }
+bool run_avx512_w16(const Net&, const float*, int, int, float*, Scratch&, ParallelFor*, const StageHook&) {
+  return false;
+}
 }  // namespace msvs::floatk
 
 #endif

@@ -38,10 +38,13 @@ class FloatEncoder {
   // Kernel level: kAvx512 uses the fused AVX-512 path (W = 16) when the CPU has it; anything else
   // the portable baseline engine. Results agree within float tolerance, not bit for bit.
   void set_level(SimdLevel l) { level_ = l; }
+  // Stage timing hook (the fused AVX-512 path only).
+  void set_stage_hook(const StageHook& h) { hook_ = h; }
   [[nodiscard]] SimdLevel level() const;
 
  private:
   SimdLevel level_ = SimdLevel::kAvx512;
+  StageHook hook_{};
   std::unique_ptr<floatk::State> fast_;
   EncoderWeights w_;
   ParallelFor* pool_ = nullptr;

@@ -47,6 +47,16 @@ struct Probe {
   [[nodiscard]] bool on() const { return fn != nullptr; }
 };
 
+// Called at the start and end of each stage (0 input, 1 stem, 2..1+L blocks, 2+L projection) so a
+// caller that owns a clock can time the kernels alone (fusion/ itself never reads a clock).
+struct StageHook {
+  void (*fn)(void* ctx, int stage, bool begin) = nullptr;
+  void* ctx = nullptr;
+  void operator()(int stage, bool begin) const {
+    if (fn != nullptr) fn(ctx, stage, begin);
+  }
+};
+
 enum class SimdLevel { kScalar = 0, kAvx2 = 1, kAvx512 = 2, kNeon = 3 };
 const char* to_string(SimdLevel s);
 // The best level this CPU runs (CPU feature query, not I/O).
@@ -65,6 +75,7 @@ class FixedEncoder {
   [[nodiscard]] SimdLevel level() const { return level_; }
   // Dequantised stage outputs (single-threaded runs only).
   void set_probe(const Probe& p) { probe_ = p; }
+  void set_stage_hook(const StageHook& h) { hook_ = h; }
   [[nodiscard]] const EncoderWeights& weights() const { return w_; }
 
   struct Block {
@@ -95,6 +106,7 @@ class FixedEncoder {
   ParallelFor* pool_ = nullptr;
   SimdLevel level_ = SimdLevel::kScalar;
   Probe probe_{};
+  StageHook hook_{};
   float s_in_ = 1, s_a_ = 1;
   std::vector<std::int8_t> stem_;  // [9][C][Wd]
   std::vector<std::int16_t> stem_pairs_;

@@ -1,0 +1,186 @@
+// Google Benchmark suite for the encoder's kernels alone: each stage (stem, one ConvNeXt block,
+// projection) of the float and fixed-point engines at every SIMD level this CPU runs, timed through
+// the engines' stage hooks on a 512x512 frame, 1 thread; with the machine's measured peaks (fp32
+// FMA, int8 VNNI dot products) so every kernel reports its share of the compute bound.
+//   build/release/fusion/bench/bench_encoder_kernels [--benchmark_filter=...]
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <cstdio>
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
+#include "msvs/drivers/scene.hpp"
+#include "msvs/fusion/embedded_models.hpp"
+#include "msvs/fusion/encoder.hpp"
+#include "msvs/fusion/fixed_encoder.hpp"
+
+namespace {
+
+using msvs::SimdLevel;
+constexpr int kSize = 512;
+
+const msvs::Cube& frame() {
+  static const msvs::Cube c = [] {
+    msvs::SceneSpec s = msvs::default_scene();
+    s.size = kSize;
+    return *msvs::generate_scene(s);
+  }();
+  return c;
+}
+const msvs::EncoderWeights& weights() {
+  static const msvs::EncoderWeights w = *msvs::parse_weights(msvs::embedded_encoder_image(), "embedded");
+  return w;
+}
+
+double stage_macs(int stage, int blocks) {
+  const double W = weights().width, px = double{kSize} * kSize;
+  if (stage == 1) return px * 90.0 * W;                                        // 3x3 x C=10 -> W
+  if (stage >= 2 && stage < 2 + blocks) return px * (49.0 * W + 8.0 * W * W);  // dw + two 1x1
+  if (stage == 2 + blocks) return px * W;
+  return 0;
+}
+
+struct Timer {
+  int want = 0;
+  double seconds = 0;
+  std::chrono::steady_clock::time_point t0;
+  static void fn(void* ctx, int stage, bool begin) {
+    auto* t = static_cast<Timer*>(ctx);
+    if (stage != t->want) return;
+    if (begin) {
+      t->t0 = std::chrono::steady_clock::now();
+    } else {
+      t->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t->t0).count();
+    }
+  }
+};
+
+#if defined(__x86_64__)
+// Peaks, one core: 8 independent chains so latency is hidden.
+__attribute__((target("avx512f"))) double fma_peak_gmacs() {
+  __m512 a[8];
+  for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_ps(1.0F + static_cast<float>(i) * 1e-3F);
+  const __m512 m = _mm512_set1_ps(0.999999F), b = _mm512_set1_ps(1e-7F);
+  const long n = 20'000'000;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (long k = 0; k < n; ++k)
+    for (int i = 0; i < 8; ++i) a[i] = _mm512_fmadd_ps(a[i], m, b);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  float sink = 0;
+  for (auto& v : a) sink += _mm512_reduce_add_ps(v);
+  benchmark::DoNotOptimize(sink);
+  return static_cast<double>(n) * 8 * 16 / s * 1e-9;
+}
+__attribute__((target("avx512f,avx512vnni"))) double vnni_peak_gmacs() {
+  __m512i a[8];
+  for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_epi32(i);
+  const __m512i u = _mm512_set1_epi8(3), s8 = _mm512_set1_epi8(-2);
+  const long n = 20'000'000;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (long k = 0; k < n; ++k)
+    for (int i = 0; i < 8; ++i) a[i] = _mm512_dpbusd_epi32(a[i], u, s8);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  long long sink = 0;
+  for (auto& v : a) sink += _mm512_reduce_add_epi32(v);
+  benchmark::DoNotOptimize(sink);
+  return static_cast<double>(n) * 8 * 64 / s * 1e-9;
+}
+#endif
+
+double fma_peak() {
+#if defined(__x86_64__)
+  static const double p = __builtin_cpu_supports("avx512f") ? fma_peak_gmacs() : 0.0;
+  return p;
+#else
+  return 0.0;
+#endif
+}
+double vnni_peak() {
+#if defined(__x86_64__)
+  static const double p = __builtin_cpu_supports("avx512vnni") ? vnni_peak_gmacs() : 0.0;
+  return p;
+#else
+  return 0.0;
+#endif
+}
+
+void BM_PeakFma(benchmark::State& st) {
+  for (auto _ : st) benchmark::DoNotOptimize(fma_peak());
+  st.counters["GMAC/s"] = fma_peak();
+}
+void BM_PeakVnni(benchmark::State& st) {
+  for (auto _ : st) benchmark::DoNotOptimize(vnni_peak());
+  st.counters["GMAC/s"] = vnni_peak();
+}
+
+// Args: stage (1 stem, 2 block 0, 6 projection), level.
+void BM_FixedStage(benchmark::State& st) {
+  const int stage = static_cast<int>(st.range(0));
+  msvs::FixedEncoder q;
+  if (!q.load(weights()).ok()) {
+    st.SkipWithError("no calibrated weights");
+    return;
+  }
+  q.set_level(static_cast<SimdLevel>(st.range(1)));
+  Timer t;
+  t.want = stage;
+  q.set_stage_hook({&Timer::fn, &t});
+  msvs::Image out;
+  (void)q.run(frame(), out);
+  for (auto _ : st) {
+    t.seconds = 0;
+    (void)q.run(frame(), out);
+    st.SetIterationTime(t.seconds);
+  }
+  st.SetLabel(std::string(to_string(q.level())) + (stage == 1 ? " stem" : stage == 2 ? " block" : " projection"));
+  const double macs = stage_macs(stage, weights().blocks);
+  st.counters["GMAC/s"] =
+      benchmark::Counter(macs * 1e-9 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
+  if (vnni_peak() > 0 && q.level() == SimdLevel::kAvx512)
+    st.counters["of_vnni_peak"] = benchmark::Counter(macs * 1e-9 / vnni_peak() * static_cast<double>(st.iterations()),
+                                                     benchmark::Counter::kIsRate);
+}
+
+void BM_FloatStage(benchmark::State& st) {
+  const int stage = static_cast<int>(st.range(0));
+  msvs::FloatEncoder f;
+  if (!f.load(weights()).ok()) return;
+  f.set_level(SimdLevel::kAvx512);
+  if (f.level() != SimdLevel::kAvx512) {
+    st.SkipWithError("the per-stage hook exists on the fused AVX-512 path only");
+    return;
+  }
+  Timer t;
+  t.want = stage;
+  f.set_stage_hook({&Timer::fn, &t});
+  msvs::Image out;
+  (void)f.run(frame(), out);
+  for (auto _ : st) {
+    t.seconds = 0;
+    (void)f.run(frame(), out);
+    st.SetIterationTime(t.seconds);
+  }
+  const double macs = stage_macs(stage, weights().blocks);
+  st.counters["GMAC/s"] =
+      benchmark::Counter(macs * 1e-9 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
+  if (fma_peak() > 0)
+    st.counters["of_fma_peak"] = benchmark::Counter(macs * 1e-9 / fma_peak() * static_cast<double>(st.iterations()),
+                                                    benchmark::Counter::kIsRate);
+}
+
+}  // namespace
+
+BENCHMARK(BM_PeakFma)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PeakVnni)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FloatStage)->Arg(1)->Arg(2)->Arg(6)->UseManualTime()->Iterations(5)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FixedStage)
+    ->ArgsProduct({{1, 2, 6},
+                   {static_cast<int>(SimdLevel::kScalar), static_cast<int>(SimdLevel::kAvx2),
+                    static_cast<int>(SimdLevel::kAvx512)}})
+    ->UseManualTime()
+    ->Iterations(3)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_MAIN();
