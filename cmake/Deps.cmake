@@ -23,6 +23,11 @@ find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp NO_CMAKE_FIND_ROOT_PATH REQUIRED)
 add_library(msvs_cli11 INTERFACE)
 target_include_directories(msvs_cli11 SYSTEM INTERFACE ${CLI11_INCLUDE_DIR})
 
+# toml++ (header-only) for the camera calibration and firmware config files.
+find_path(TOMLPP_INCLUDE_DIR toml++/toml.h NO_CMAKE_FIND_ROOT_PATH REQUIRED)
+add_library(msvs_toml INTERFACE)
+target_include_directories(msvs_toml SYSTEM INTERFACE ${TOMLPP_INCLUDE_DIR})
+
 # Host-only libraries for desk tools: OpenCV (figures), LibTorch (trainer), ViSP and Google Benchmark.
 if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
   find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs)
