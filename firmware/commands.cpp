@@ -1,7 +1,7 @@
 #include "commands.hpp"
 
-#include "msvs/fusion/fixed_encoder.hpp"
 #include "encoder_bench.hpp"
+#include "msvs/fusion/fixed_encoder.hpp"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -252,6 +252,7 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
       res.width, res.height, res.converged ? "converged" : "stopped", res.iterations, res.stop_reason.c_str(),
       res.final_translation_error_m * 1000, res.final_rotation_error_deg, res.final_photometric_rmse,
       res.fusion_ms_mean, res.control_ms_mean);
+  if (!res.camera_report.empty()) std::printf("%s\n", res.camera_report.c_str());
   return res.converged ? 0 : 1;
 }
 
@@ -263,6 +264,8 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                                  "ps | mean | pca | lb (default lb; ps for the one-band visp scenario)")
                      ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
   sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb (default: the embedded model)");
+  sim->add_option("--camera", c.options.camera, "direct (rendered cube) | toucan (raw mosaic -> TOUCAN pipeline)")
+      ->check(CLI::IsMember({"direct", "toucan"}));
   sim->add_option("--engine", c.options.engine, "lb encoder engine: auto (fixed-point when calibrated), float, fixed")
       ->check(CLI::IsMember({"auto", "float", "fixed"}));
   sim->add_option("--gradients", c.options.gradients, "computed (from the fused image) | ae (gradient encoders)")

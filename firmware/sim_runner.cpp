@@ -12,6 +12,7 @@
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/thread_pool.hpp"
+#include "msvs/drivers/toucan.hpp"
 #include "msvs/fusion/gradient.hpp"
 
 namespace msvs {
@@ -195,6 +196,31 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   cam.set_bit_depth(s.bit_depth);
   cam.set_supersampling(o.supersampling > 0 ? o.supersampling : s.supersampling);
 
+  // Camera path: the rendered cube directly, or - like the real TOUCAN - a raw 12-bit mosaic built
+  // from it (simulated unit calibration) that goes through frame health and demosaicking.
+  if (o.camera != "direct" && o.camera != "toucan") return bad_input("sim: --camera must be direct or toucan");
+  const bool toucan = o.camera == "toucan";
+  if (toucan && s.cam.width != s.cam.height) return bad_input("sim: --camera toucan needs a square image");
+  const ToucanCalibration tcal = simulated_toucan_calibration(s.cam.width, 12);
+  FrameHealth health(1'000'000'000, 0.05);
+  RawFrame raw;
+  std::uint64_t seq = 0;
+  Mask saturated;
+  auto acquire = [&](Cube& c, Mask& v) -> Status {
+    cam.render(c, v);
+    if (!toucan) return ok_status();
+    if (auto st = mosaic(c, tcal, raw); !st) return st;
+    raw.sequence = ++seq;
+    raw.timestamp_ns = 0;
+    if (health.check(raw, 0, tcal.width, tcal.height) != FrameVerdict::kGood)
+      return runtime_error("sim: camera frame refused");
+    if (auto st = demosaic(raw, tcal, {}, c, &saturated); !st) return st;
+    std::size_t nsat = 0;
+    for (std::size_t i = 0; i < saturated.size(); ++i) nsat += saturated.data()[i] == 0 ? 1u : 0u;
+    if (health.check_saturation(nsat, saturated.size()) != FrameVerdict::kGood)
+      return runtime_error("sim: saturated frame refused");
+    return ok_status();
+  };
   // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
   Cube cube;
   Mask valid;
@@ -202,7 +228,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   Image gu;
   Image gv;
   cam.set_pose(s.cdMo);
-  cam.render(cube, valid);
+  if (auto st = acquire(cube, valid); !st) return st.error();
   if (auto st = fu.fit_reference(cube, &valid); !st) return st.error();
   if (auto st = fu.fuse(cube, fused); !st) return st.error();
   const float blur = static_cast<float>(s.blur);
@@ -253,7 +279,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     it.rotation_error_deg = rotation_error_deg(cdMc);
 
     auto t0 = Clock::now();
-    cam.render(cube, valid);
+    if (auto st = acquire(cube, valid); !st) return st.error();
     it.render_ms = ms_since(t0);
     t0 = Clock::now();
     if (auto st = fu.fuse(cube, fused); !st) return st.error();
@@ -330,6 +356,14 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   r.fusion_ms_mean = fusion_sum / n;
   r.control_ms_mean = control_sum / n;
   r.cycle_ms_mean = cycle_sum / n;
+  if (toucan) {
+    const FrameHealthCounters& hc = health.counters();
+    std::ostringstream os;
+    os << "camera toucan (" << tcal.width << "x" << tcal.height << " 12-bit mosaic, unit '" << tcal.unit
+       << "'): frames " << hc.frames << ", good " << hc.good << ", dropped " << hc.dropped << ", duplicated "
+       << hc.duplicated << ", truncated " << hc.truncated << ", late " << hc.late << ", saturated " << hc.saturated;
+    r.camera_report = os.str();
+  }
   return r;
 }
 

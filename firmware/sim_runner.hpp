@@ -24,6 +24,7 @@ struct SimOptions {
   std::string weights;                 // lb weights file (embedded model when empty)
   std::string engine = "auto";         // lb encoder engine: auto (fixed-point when calibrated), float, fixed
   std::string gradients = "computed";  // computed | ae (the gradient encoders)
+  std::string camera = "direct";       // direct (cube) | toucan (re-mosaicked raw frames through the TOUCAN pipeline)
   double noise_mean = 0;
   double noise_var = 0;
   std::uint64_t seed = 1;
@@ -64,6 +65,7 @@ struct SimResult {
   double final_photometric_rmse = 0;
   double fusion_ms_mean = 0, control_ms_mean = 0, cycle_ms_mean = 0;
   int width = 0, height = 0;
+  std::string camera_report;  // frame-health counters of the camera path (toucan)
 };
 
 using SimProgress = std::function<void(const SimIteration&)>;

@@ -86,15 +86,19 @@ Result<ToucanCalibration> parse_toucan_calibration(const std::string& text, cons
   const toml::table* s = t["sensor"].as_table();
   const toml::table* m = t["mosaic"].as_table();
   const toml::table* b = t["bands"].as_table();
-  if (s == nullptr || m == nullptr || b == nullptr) return cal_error(origin, "[sensor], [mosaic] and [bands] are required");
-  auto check_keys = [&](const toml::table& tab, const std::string& name, const std::vector<std::string>& keys) -> Status {
+  if (s == nullptr || m == nullptr || b == nullptr)
+    return cal_error(origin, "[sensor], [mosaic] and [bands] are required");
+  auto check_keys = [&](const toml::table& tab, const std::string& name,
+                        const std::vector<std::string>& keys) -> Status {
     for (const auto& [k, v] : tab)
       if (std::find(keys.begin(), keys.end(), std::string(k.str())) == keys.end())
         return cal_error(origin, "unknown key '" + std::string(k.str()) + "' in [" + name + "]");
     return ok_status();
   };
-  if (auto st = check_keys(*s, "sensor", {"width", "height", "bit_depth", "black_level", "saturation"}); !st) return st.error();
-  if (auto st = check_keys(*m, "mosaic", {"macro_width", "macro_height", "offset_x", "offset_y", "cells"}); !st) return st.error();
+  if (auto st = check_keys(*s, "sensor", {"width", "height", "bit_depth", "black_level", "saturation"}); !st)
+    return st.error();
+  if (auto st = check_keys(*m, "mosaic", {"macro_width", "macro_height", "offset_x", "offset_y", "cells"}); !st)
+    return st.error();
   if (auto st = check_keys(*b, "bands", {"centre_nm", "fwhm_nm"}); !st) return st.error();
   std::int64_t w = 0, h = 0, bits = 0, mw = 0, mh = 0, ox = 0, oy = 0;
   if (!get_num(*s, "width", w) || !get_num(*s, "height", h) || !get_num(*s, "bit_depth", bits))
@@ -106,12 +110,15 @@ Result<ToucanCalibration> parse_toucan_calibration(const std::string& text, cons
   cal.bit_depth = static_cast<int>(bits);
   cal.black_level = (*s)["black_level"].value_or(0.0);
   cal.saturation = (*s)["saturation"].value_or(std::ldexp(1.0, cal.bit_depth) - 1);
-  if (cal.black_level < 0 || cal.black_level >= cal.saturation) return cal_error(origin, "[sensor] black_level must be below saturation");
-  if (!get_num(*m, "macro_width", mw) || !get_num(*m, "macro_height", mh)) return cal_error(origin, "[mosaic] needs macro_width and macro_height");
+  if (cal.black_level < 0 || cal.black_level >= cal.saturation)
+    return cal_error(origin, "[sensor] black_level must be below saturation");
+  if (!get_num(*m, "macro_width", mw) || !get_num(*m, "macro_height", mh))
+    return cal_error(origin, "[mosaic] needs macro_width and macro_height");
   if (mw < 1 || mh < 1 || mw > 16 || mh > 16) return cal_error(origin, "[mosaic] macro-pixel size must be 1..16");
   get_num(*m, "offset_x", ox);
   get_num(*m, "offset_y", oy);
-  if (ox < 0 || oy < 0 || ox >= mw || oy >= mh) return cal_error(origin, "[mosaic] offsets must lie inside one macro-pixel");
+  if (ox < 0 || oy < 0 || ox >= mw || oy >= mh)
+    return cal_error(origin, "[mosaic] offsets must lie inside one macro-pixel");
   cal.layout.macro_width = static_cast<int>(mw);
   cal.layout.macro_height = static_cast<int>(mh);
   cal.layout.offset_x = static_cast<int>(ox);
@@ -132,13 +139,15 @@ Result<ToucanCalibration> parse_toucan_calibration(const std::string& text, cons
   for (double c : *cells) {
     const int ci = static_cast<int>(c);
     if (ci != c || ci < -1 || ci >= cal.channels)
-      return cal_error(origin, "[mosaic] cells must hold channel numbers 0.." + std::to_string(cal.channels - 1) + " or -1");
+      return cal_error(origin,
+                       "[mosaic] cells must hold channel numbers 0.." + std::to_string(cal.channels - 1) + " or -1");
     if (ci >= 0) ++seen[static_cast<std::size_t>(ci)];
     cal.layout.cells.push_back(ci);
   }
   for (int c = 0; c < cal.channels; ++c)
     if (seen[static_cast<std::size_t>(c)] != 1)
-      return cal_error(origin, "[mosaic] channel " + std::to_string(c) + " appears " + std::to_string(seen[static_cast<std::size_t>(c)]) +
+      return cal_error(origin, "[mosaic] channel " + std::to_string(c) + " appears " +
+                                   std::to_string(seen[static_cast<std::size_t>(c)]) +
                                    " times in cells (exactly once expected)");
   for (std::size_t i = 0; i < centre->size(); ++i) {
     if (!((*centre)[i] > 300 && (*centre)[i] < 1100) || !((*fwhm)[i] > 0 && (*fwhm)[i] < 300))
@@ -164,8 +173,9 @@ Result<ToucanCalibration> parse_toucan_calibration(const std::string& text, cons
         auto cube = read_cube(path);
         if (!cube) return cube.error();
         if (cube->bands() != cal.channels || cube->width() != bw || cube->height() != bh)
-          return cal_error(origin, std::string("[correction] ") + key + " '" + path + "' must be " + std::to_string(cal.channels) +
-                                       " bands of " + std::to_string(bw) + "x" + std::to_string(bh));
+          return cal_error(origin, std::string("[correction] ") + key + " '" + path + "' must be " +
+                                       std::to_string(cal.channels) + " bands of " + std::to_string(bw) + "x" +
+                                       std::to_string(bh));
         (std::string(key) == "dark" ? cal.dark : cal.flat) = std::move(*cube);
       }
     }
@@ -199,16 +209,20 @@ ToucanCalibration simulated_toucan_calibration(int band_size, int bit_depth) {
   for (int i = 0; i < 10; ++i) cal.bands.push_back(BandInfo{centre[i], fwhm[i]});
   cal.crosstalk.assign(100, 0.0);
   for (int r = 0; r < 10; ++r)
-    for (int c = 0; c < 10; ++c) cal.crosstalk[static_cast<std::size_t>(r * 10 + c)] = r == c ? 1.0 + 0.05 * r : (std::abs(r - c) == 1 ? -0.02 : 0.0);
+    for (int c = 0; c < 10; ++c)
+      cal.crosstalk[static_cast<std::size_t>(r * 10 + c)] =
+          r == c ? 1.0 + 0.05 * r : (std::abs(r - c) == 1 ? -0.02 : 0.0);
   finish(cal);
   return cal;
 }
 
-Status demosaic(const RawFrame& raw, const ToucanCalibration& cal, const DemosaicOptions& opt, Cube& out, Mask* saturated) {
+Status demosaic(const RawFrame& raw, const ToucanCalibration& cal, const DemosaicOptions& opt, Cube& out,
+                Mask* saturated) {
   if (!raw.complete()) return bad_input("raw frame " + std::to_string(raw.sequence) + " is truncated");
   if (raw.width != cal.width || raw.height != cal.height)
-    return bad_input("raw frame is " + std::to_string(raw.width) + "x" + std::to_string(raw.height) + ", the calibration of " +
-                     cal.unit + " is for " + std::to_string(cal.width) + "x" + std::to_string(cal.height));
+    return bad_input("raw frame is " + std::to_string(raw.width) + "x" + std::to_string(raw.height) +
+                     ", the calibration of " + cal.unit + " is for " + std::to_string(cal.width) + "x" +
+                     std::to_string(cal.height));
   const MosaicLayout& L = cal.layout;
   const int C = cal.channels, bw = L.band_width(raw.width), bh = L.band_height(raw.height);
   Cube native(C, bw, bh);
@@ -223,7 +237,8 @@ Status demosaic(const RawFrame& raw, const ToucanCalibration& cal, const Demosai
       const int ch = L.cells[static_cast<std::size_t>(cy * L.macro_width + cx)];
       if (ch < 0) continue;
       for (int y = 0; y < bh; ++y) {
-        const std::uint16_t* row = raw.pixels.data() + static_cast<std::size_t>(L.offset_y + y * L.macro_height + cy) * static_cast<std::size_t>(raw.width);
+        const std::uint16_t* row = raw.pixels.data() + static_cast<std::size_t>(L.offset_y + y * L.macro_height + cy) *
+                                                           static_cast<std::size_t>(raw.width);
         for (int x = 0; x < bw; ++x) {
           const std::uint16_t v = row[L.offset_x + x * L.macro_width + cx];
           float f = (static_cast<float>(v) - black) / range;
@@ -240,7 +255,9 @@ Status demosaic(const RawFrame& raw, const ToucanCalibration& cal, const Demosai
       for (int c = 0; c < C; ++c) px[static_cast<std::size_t>(c)] = native.band(c)[p];
       for (int r = 0; r < C; ++r) {
         double s = 0;
-        for (int c = 0; c < C; ++c) s += cal.crosstalk[static_cast<std::size_t>(r * C + c)] * static_cast<double>(px[static_cast<std::size_t>(c)]);
+        for (int c = 0; c < C; ++c)
+          s +=
+              cal.crosstalk[static_cast<std::size_t>(r * C + c)] * static_cast<double>(px[static_cast<std::size_t>(c)]);
         native.band(r)[p] = static_cast<float>(s);
       }
     }
@@ -284,18 +301,21 @@ Status mosaic(const Cube& cube, const ToucanCalibration& cal, RawFrame& out) {
   const MosaicLayout& L = cal.layout;
   const int C = cal.channels, bw = L.band_width(cal.width), bh = L.band_height(cal.height);
   if (cube.bands() != C || cube.width() != bw || cube.height() != bh)
-    return bad_input("mosaic: cube must be " + std::to_string(C) + " bands of " + std::to_string(bw) + "x" + std::to_string(bh));
+    return bad_input("mosaic: cube must be " + std::to_string(C) + " bands of " + std::to_string(bw) + "x" +
+                     std::to_string(bh));
   // Undo the crosstalk correction: the sensor sees M^-1 * true.
   Eigen::MatrixXd inv = crosstalk_matrix(cal).inverse();
   out.width = cal.width;
   out.height = cal.height;
   out.bits = cal.bit_depth;
-  out.pixels.assign(static_cast<std::size_t>(cal.width) * static_cast<std::size_t>(cal.height), static_cast<std::uint16_t>(cal.black_level));
+  out.pixels.assign(static_cast<std::size_t>(cal.width) * static_cast<std::size_t>(cal.height),
+                    static_cast<std::uint16_t>(cal.black_level));
   const double range = cal.saturation - cal.black_level;
   std::vector<double> truth(static_cast<std::size_t>(C)), sensed(static_cast<std::size_t>(C));
   for (int y = 0; y < bh; ++y)
     for (int x = 0; x < bw; ++x) {
-      for (int k = 0; k < C; ++k) truth[static_cast<std::size_t>(cal.wavelength_order[static_cast<std::size_t>(k)])] = cube.at(k, y, x);
+      for (int k = 0; k < C; ++k)
+        truth[static_cast<std::size_t>(cal.wavelength_order[static_cast<std::size_t>(k)])] = cube.at(k, y, x);
       for (int r = 0; r < C; ++r) {
         double s = 0;
         for (int c = 0; c < C; ++c) s += inv(r, c) * truth[static_cast<std::size_t>(c)];
@@ -309,7 +329,8 @@ Status mosaic(const Cube& cube, const ToucanCalibration& cal, RawFrame& out) {
           if (!cal.flat.empty()) f *= static_cast<double>(cal.flat.at(ch, y, x));
           if (!cal.dark.empty()) f += static_cast<double>(cal.dark.at(ch, y, x));
           const double v = std::clamp(std::nearbyint(cal.black_level + f * range), 0.0, cal.saturation);
-          out.pixels[static_cast<std::size_t>(L.offset_y + y * L.macro_height + cy) * static_cast<std::size_t>(cal.width) +
+          out.pixels[static_cast<std::size_t>(L.offset_y + y * L.macro_height + cy) *
+                         static_cast<std::size_t>(cal.width) +
                      static_cast<std::size_t>(L.offset_x + x * L.macro_width + cx)] = static_cast<std::uint16_t>(v);
         }
     }
@@ -318,11 +339,16 @@ Status mosaic(const Cube& cube, const ToucanCalibration& cal, RawFrame& out) {
 
 const char* to_string(FrameVerdict v) {
   switch (v) {
-    case FrameVerdict::kGood: return "good";
-    case FrameVerdict::kTruncated: return "truncated";
-    case FrameVerdict::kDuplicate: return "duplicate";
-    case FrameVerdict::kStale: return "late";
-    case FrameVerdict::kSaturated: return "saturated";
+    case FrameVerdict::kGood:
+      return "good";
+    case FrameVerdict::kTruncated:
+      return "truncated";
+    case FrameVerdict::kDuplicate:
+      return "duplicate";
+    case FrameVerdict::kStale:
+      return "late";
+    case FrameVerdict::kSaturated:
+      return "saturated";
   }
   return "?";
 }

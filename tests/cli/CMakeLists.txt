@@ -68,3 +68,5 @@ msvs_cli_test(fuse_missing_weights 2 "cannot open weights file" fuse --in ${_tmp
 set_tests_properties(cli_fuse_missing_weights PROPERTIES DEPENDS cli_scene_small)
 # The learned fusion servoing (small image to keep the float engine's time down).
 msvs_sim_test(lb_clean 0 MAX_T_MM 2.0 MAX_R_DEG 0.2 ARGS --fusion lb --size 256x256 --max-iters 150)
+# The simulated TOUCAN transport: every frame goes raw 12-bit mosaic -> frame health -> demosaic.
+msvs_sim_test(toucan_camera 0 MAX_ITERS 60 MAX_T_MM 1.0 MAX_R_DEG 0.1 ARGS --camera toucan --fusion ps --size 256x256)

@@ -29,7 +29,8 @@ TEST(Toucan, RoundTripIsExactUpToQuantisation) {
     ASSERT_TRUE(demosaic(raw, cal, {}, out).ok());
     ASSERT_EQ(out.width(), 24);
     double maxd = 0;
-    for (std::size_t i = 0; i < in.size(); ++i) maxd = std::max(maxd, static_cast<double>(std::abs(in.data()[i] - out.data()[i])));
+    for (std::size_t i = 0; i < in.size(); ++i)
+      maxd = std::max(maxd, static_cast<double>(std::abs(in.data()[i] - out.data()[i])));
     // Half an LSB through the crosstalk matrix (row sums <= 1.5).
     const double lsb = 1.0 / (cal.saturation - cal.black_level);
     EXPECT_LE(maxd, 1.5 * lsb) << bits << " bits";
@@ -44,7 +45,9 @@ TEST(Toucan, OutputIsInWavelengthOrderAndCrosstalkMatters) {
   ASSERT_TRUE(mosaic(in, cal, raw).ok());
   Cube out;
   ASSERT_TRUE(demosaic(raw, cal, {}, out).ok());
-  for (int k = 1; k < 10; ++k) EXPECT_LT(out.band_info()[static_cast<std::size_t>(k - 1)].wavelength_nm, out.band_info()[static_cast<std::size_t>(k)].wavelength_nm);
+  for (int k = 1; k < 10; ++k)
+    EXPECT_LT(out.band_info()[static_cast<std::size_t>(k - 1)].wavelength_nm,
+              out.band_info()[static_cast<std::size_t>(k)].wavelength_nm);
   EXPECT_EQ(out.band_info()[0].wavelength_nm, 430.0);
   // Without the crosstalk correction the cube differs (the matrix is not the identity).
   Cube raw_cube;
@@ -52,7 +55,8 @@ TEST(Toucan, OutputIsInWavelengthOrderAndCrosstalkMatters) {
   no_xt.crosstalk = false;
   ASSERT_TRUE(demosaic(raw, cal, no_xt, raw_cube).ok());
   double d = 0;
-  for (std::size_t i = 0; i < out.size(); ++i) d = std::max(d, static_cast<double>(std::abs(out.data()[i] - raw_cube.data()[i])));
+  for (std::size_t i = 0; i < out.size(); ++i)
+    d = std::max(d, static_cast<double>(std::abs(out.data()[i] - raw_cube.data()[i])));
   EXPECT_GT(d, 0.01);
 }
 
@@ -69,7 +73,8 @@ TEST(Toucan, FullResolutionInterpolatesAConstantExactly) {
   ASSERT_TRUE(demosaic(raw, cal, full, out).ok());
   ASSERT_EQ(out.width(), 24);
   for (int c = 0; c < 10; ++c)
-    for (std::size_t i = 0; i < out.plane_size(); ++i) ASSERT_NEAR(out.band(c)[i], 0.1F + 0.05F * static_cast<float>(c), 1e-4);
+    for (std::size_t i = 0; i < out.plane_size(); ++i)
+      ASSERT_NEAR(out.band(c)[i], 0.1F + 0.05F * static_cast<float>(c), 1e-4);
 }
 
 TEST(Toucan, SaturationMaskAndTruncatedFrames) {

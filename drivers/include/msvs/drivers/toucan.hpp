@@ -44,9 +44,9 @@ struct ToucanCalibration {
   double black_level = 0, saturation = 4095;
   MosaicLayout layout;
   int channels = 10;
-  std::vector<BandInfo> bands;    // per sensor channel
-  std::vector<double> crosstalk;  // channels^2, row-major; empty = identity
-  Cube dark, flat;                // optional, native band size, sensor channel order
+  std::vector<BandInfo> bands;        // per sensor channel
+  std::vector<double> crosstalk;      // channels^2, row-major; empty = identity
+  Cube dark, flat;                    // optional, native band size, sensor channel order
   std::vector<int> wavelength_order;  // output band k = sensor channel wavelength_order[k]
 };
 

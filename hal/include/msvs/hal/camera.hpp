@@ -15,7 +15,8 @@ struct RawFrame {
   std::uint64_t sequence = 0;         // transport's frame counter
   std::int64_t timestamp_ns = 0;      // exposure time stamp (CLOCK_MONOTONIC domain)
   [[nodiscard]] bool complete() const {
-    return width > 0 && height > 0 && pixels.size() == static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+    return width > 0 && height > 0 &&
+           pixels.size() == static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
   }
 };
 
