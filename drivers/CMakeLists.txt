@@ -13,6 +13,7 @@ add_library(msvs_drivers STATIC
   src/agilex_base.cpp
   src/scout_emulator.cpp
   src/socketcan.cpp
-  src/toucan.cpp)
+  src/toucan.cpp
+  src/camera_sources.cpp)
 target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_drivers PUBLIC msvs_hal msvs_fusion Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png msvs_toml msvs_eigen)

@@ -355,19 +355,18 @@ const char* to_string(FrameVerdict v) {
 
 FrameVerdict FrameHealth::check(const RawFrame& f, std::int64_t now_ns, int expected_width, int expected_height) {
   ++c_.frames;
+  // Sequence first: a frame that arrived broken still arrived (it is not a drop).
+  if (have_last_ && f.sequence == last_seq_) {
+    ++c_.duplicated;
+    return FrameVerdict::kDuplicate;
+  }
+  if (have_last_ && f.sequence > last_seq_ + 1) c_.dropped += f.sequence - last_seq_ - 1;
+  have_last_ = true;
+  last_seq_ = f.sequence;
   if (!f.complete() || f.width != expected_width || f.height != expected_height) {
     ++c_.truncated;
     return FrameVerdict::kTruncated;
   }
-  if (have_last_) {
-    if (f.sequence == last_seq_) {
-      ++c_.duplicated;
-      return FrameVerdict::kDuplicate;
-    }
-    if (f.sequence > last_seq_ + 1) c_.dropped += f.sequence - last_seq_ - 1;
-  }
-  have_last_ = true;
-  last_seq_ = f.sequence;
   if (now_ns - f.timestamp_ns > late_after_) {
     ++c_.late;
     return FrameVerdict::kStale;

@@ -1,0 +1,99 @@
+// Camera transports behind hal/RawCamera, and the camera service the firmware's camera thread runs:
+// grab -> frame health -> demosaic, with reconnect and re-applied settings after a transport error.
+//   SimulatedToucanCamera: frames rendered by a callback (the simulator at the current pose),
+//                          re-mosaicked, with fault injection (unplug, truncated frame, sequence gap,
+//                          duplicate); settings reset on reconnect as the vendor driver does.
+//   ReplayCamera:          a recorded sequence of cube files (TIFF/ENVI) at its recorded rate.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "msvs/drivers/toucan.hpp"
+#include "msvs/hal/camera.hpp"
+#include "msvs/hal/can.hpp"  // Clock
+
+namespace msvs {
+
+class SimulatedToucanCamera final : public RawCamera {
+ public:
+  using Render = std::function<Status(Cube&)>;
+  SimulatedToucanCamera(ToucanCalibration cal, Render render, const Clock& clock)
+      : cal_(std::move(cal)), render_(std::move(render)), clock_(clock) {}
+  Status configure(const CameraSettings& s) override;
+  Result<bool> grab(RawFrame& out, std::int64_t deadline_ns) override;
+  [[nodiscard]] const char* name() const override { return "toucan-sim"; }
+
+  // Fault injection.
+  void unplug(bool u) { unplugged_ = u; }
+  void truncate_next() { truncate_ = true; }
+  void skip_sequence(std::uint64_t n) { seq_ += n; }
+  void duplicate_next() { duplicate_ = true; }
+  [[nodiscard]] const CameraSettings& applied() const { return applied_; }
+  [[nodiscard]] int configure_calls() const { return configure_calls_; }
+
+ private:
+  ToucanCalibration cal_;
+  Render render_;
+  const Clock& clock_;
+  CameraSettings applied_{0, 0, 0};  // what the body runs with (reset on reconnect)
+  bool configured_ = false, unplugged_ = false, was_unplugged_ = false, truncate_ = false, duplicate_ = false;
+  int configure_calls_ = 0;
+  std::uint64_t seq_ = 0;
+  Cube cube_;
+  RawFrame last_;
+};
+
+class ReplayCamera final : public RawCamera {
+ public:
+  // Cube files in wavelength order at the calibration's band size, replayed at settings.frame_rate_hz.
+  static Result<std::unique_ptr<ReplayCamera>> open(const std::vector<std::string>& files, ToucanCalibration cal,
+                                                    const Clock& clock, bool loop = true);
+  Status configure(const CameraSettings& s) override;
+  Result<bool> grab(RawFrame& out, std::int64_t deadline_ns) override;
+  [[nodiscard]] const char* name() const override { return "replay"; }
+
+ private:
+  ReplayCamera(std::vector<RawFrame> frames, const Clock& clock, bool loop)
+      : frames_(std::move(frames)), clock_(clock), loop_(loop) {}
+  std::vector<RawFrame> frames_;
+  const Clock& clock_;
+  bool loop_;
+  double rate_ = 30.0;
+  std::size_t next_ = 0;
+  std::int64_t start_ = -1;
+  std::uint64_t seq_ = 0;
+};
+
+struct CameraServiceStatus {
+  bool connected = false;
+  std::uint64_t transport_errors = 0;
+  std::string last_error;
+};
+
+// The camera path the loop reads: only good, fresh, demosaicked cubes come out; anything else is
+// "no fresh frame" (false) with the reason counted.
+class CameraService {
+ public:
+  CameraService(RawCamera& cam, ToucanCalibration cal, CameraSettings settings, std::int64_t late_after_ns,
+                double max_saturated = 0.05)
+      : cam_(cam), cal_(std::move(cal)), settings_(settings), health_(late_after_ns, max_saturated) {}
+  Result<bool> next(Cube& out, std::int64_t now_ns, std::int64_t deadline_ns);
+  [[nodiscard]] const FrameHealthCounters& health() const { return health_.counters(); }
+  [[nodiscard]] const CameraServiceStatus& status() const { return st_; }
+  [[nodiscard]] const RawFrame& last_frame() const { return raw_; }
+
+ private:
+  RawCamera& cam_;
+  ToucanCalibration cal_;
+  CameraSettings settings_;
+  FrameHealth health_;
+  CameraServiceStatus st_;
+  bool ever_connected_ = false;
+  RawFrame raw_;
+  Mask sat_;
+};
+
+}  // namespace msvs
