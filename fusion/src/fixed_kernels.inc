@@ -75,14 +75,17 @@ struct K {
     const std::size_t n = static_cast<std::size_t>(c.W) * static_cast<std::size_t>(c.H);
     const float inv = 1.0F / c.s_in;
     for (int y = y0; y < y1; ++y) {
-      std::int16_t* row = c.in_q + (static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(c.W + 2) + 1) * static_cast<std::size_t>(c.C);
+      std::int16_t* row = c.in_q + (static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(c.W + 2) + 1) *
+                                       static_cast<std::size_t>(c.C);
       for (int ch = 0; ch < c.C; ++ch) {
-        const float* src = c.in + static_cast<std::size_t>(ch) * n + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W);
+        const float* src =
+            c.in + static_cast<std::size_t>(ch) * n + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W);
         const float mu = c.in_mean[ch], sc = c.in_scale[ch] * inv;
         for (int x = 0; x < c.W; ++x) {
           float v = std::nearbyint((src[x] - mu) * sc);  // the vector kernels compute exactly this
           v = std::min(std::max(v, -32768.0F), 32767.0F);
-          row[static_cast<std::size_t>(x) * static_cast<std::size_t>(c.C) + static_cast<std::size_t>(ch)] = static_cast<std::int16_t>(v);
+          row[static_cast<std::size_t>(x) * static_cast<std::size_t>(c.C) + static_cast<std::size_t>(ch)] =
+              static_cast<std::int16_t>(v);
         }
       }
     }
@@ -97,7 +100,8 @@ struct K {
         std::int32_t acc[WD];
         for (int o = 0; o < WD; ++o) acc[o] = c.stem_b[o];
         for (int ky = 0; ky < 3; ++ky) {
-          const std::int16_t* ip = c.in_q + static_cast<std::size_t>(y + ky) * in_stride + static_cast<std::size_t>(x) * C;
+          const std::int16_t* ip =
+              c.in_q + static_cast<std::size_t>(y + ky) * in_stride + static_cast<std::size_t>(x) * C;
           for (std::size_t t = 0; t < 3 * C; ++t) {  // kx and channel together: contiguous in the padded row
             const std::int32_t v = ip[t];
             const std::int8_t* wk = c.stem + (static_cast<std::size_t>(ky) * 3 * C + t) * WD;
@@ -175,7 +179,8 @@ struct K {
               std::int32_t quad;
               std::memcpy(&quad, yu + k, 4);
               // weights pre-packed [k/4][j][4] in pw1_t for this path
-              const __m512i wv = _mm512_loadu_si512(B.pw1_vnni.data() + (static_cast<std::size_t>(k / 4) * E + static_cast<std::size_t>(j0)) * 4);
+              const __m512i wv = _mm512_loadu_si512(
+                  B.pw1_vnni.data() + (static_cast<std::size_t>(k / 4) * E + static_cast<std::size_t>(j0)) * 4);
               accv = _mm512_dpbusd_epi32(accv, _mm512_set1_epi32(quad), wv);
             }
             _mm512_storeu_si512(h1 + j0, accv);
@@ -205,7 +210,8 @@ struct K {
             for (int j = 0; j < E; j += 4) {
               std::int32_t quad;
               std::memcpy(&quad, hq + j, 4);
-              const __m512i wv = _mm512_loadu_si512(B.pw2_vnni.data() + (static_cast<std::size_t>(j / 4) * WD + static_cast<std::size_t>(c0)) * 4);
+              const __m512i wv = _mm512_loadu_si512(
+                  B.pw2_vnni.data() + (static_cast<std::size_t>(j / 4) * WD + static_cast<std::size_t>(c0)) * 4);
               accv = _mm512_dpbusd_epi32(accv, _mm512_set1_epi32(quad), wv);
             }
             _mm512_storeu_si512(acc2 + c0, accv);
@@ -251,8 +257,9 @@ struct K {
     // of the sign-extended activation by w and its high half by 0 (cheaper than vpmulld).
     __m512i wdw[49];
     for (int t = 0; t < 49; ++t)
-      wdw[t] = _mm512_and_si512(_mm512_cvtepi8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(B.dw.data() + t * 16))),
-                                _mm512_set1_epi32(0xFFFF));
+      wdw[t] = _mm512_and_si512(
+          _mm512_cvtepi8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(B.dw.data() + t * 16))),
+          _mm512_set1_epi32(0xFFFF));
     const __m512i bdw = _mm512_loadu_si512(B.dw_b.data());
     const __m512 mdw = _mm512_loadu_ps(B.dw_m.data());
     const __m512i lim15 = _mm512_set1_epi32(16383), nlim15 = _mm512_set1_epi32(-16383);
@@ -275,68 +282,95 @@ struct K {
     for (int y = y0; y < y1; ++y) {
       const std::int16_t* in_c = act_row(c, src, y);
       std::int16_t* orow = act_row(c, dst, y);
-      for (int x = 0; x < c.W; ++x) {
-        const std::int16_t* base = in_c - 3 * stride + static_cast<std::size_t>(x - 3) * 16;
-        __m512i acc = bdw;
-        for (int ky = 0; ky < 7; ++ky) {
-          const std::int16_t* r = base + static_cast<std::size_t>(ky) * stride;
-          for (int kx = 0; kx < 7; ++kx) {
-            const __m512i a = _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(r + kx * 16)));
-            acc = _mm512_add_epi32(acc, _mm512_madd_epi16(a, wdw[ky * 7 + kx]));
+      // Groups of 8 pixels: depthwise and LayerNorm statistics per pixel, then the square roots and
+      // reciprocals of the group in one vector (exact: floor(sqrt) of an integer < 2^52 in double is
+      // the integer square root, and the division is the scalar reference's), then the rest.
+      for (int xg = 0; xg < c.W; xg += 8) {
+        const int gn = std::min(8, c.W - xg);
+        alignas(64) std::int32_t dcs[8][16];
+        alignas(64) std::int64_t vs[8] = {1, 1, 1, 1, 1, 1, 1, 1};
+        alignas(64) std::int64_t invs[8];
+        for (int i = 0; i < gn; ++i) {
+          const int x = xg + i;
+          const std::int16_t* base = in_c - 3 * stride + static_cast<std::size_t>(x - 3) * 16;
+          __m512i acc = bdw;
+          for (int ky = 0; ky < 7; ++ky) {
+            const std::int16_t* r = base + static_cast<std::size_t>(ky) * stride;
+            for (int kx = 0; kx < 7; ++kx) {
+              const __m512i a =
+                  _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(r + kx * 16)));
+              acc = _mm512_add_epi32(acc, _mm512_madd_epi16(a, wdw[ky * 7 + kx]));
+            }
           }
+          __m512i d = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), mdw));
+          d = _mm512_max_epi32(_mm512_min_epi32(d, lim15), nlim15);
+          const std::int32_t sum = _mm512_reduce_add_epi32(d);
+          const std::int32_t mean = (2 * sum + 16) >> 5;
+          const __m512i dci = _mm512_sub_epi32(d, _mm512_set1_epi32(mean));
+          _mm512_store_si512(dcs[i], dci);
+          const __m512i sq = _mm512_mullo_epi32(dci, dci);
+          std::int64_t v =
+              _mm512_reduce_add_epi64(_mm512_add_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(sq)),
+                                                       _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(sq, 1))));
+          v += c.ln_eps_q[b];
+          vs[i] = v < 1 ? 1 : v;
         }
-        __m512i d = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), mdw));
-        d = _mm512_max_epi32(_mm512_min_epi32(d, lim15), nlim15);
-        // LayerNorm (see the generic path for the rule).
-        const std::int32_t sum = _mm512_reduce_add_epi32(d);
-        const std::int32_t mean = (2 * sum + 16) >> 5;
-        const __m512i dc = _mm512_sub_epi32(d, _mm512_set1_epi32(mean));
-        const __m512i sq = _mm512_mullo_epi32(dc, dc);
-        std::int64_t v = _mm512_reduce_add_epi64(_mm512_add_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(sq)),
-                                                                  _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(sq, 1))));
-        v += c.ln_eps_q[b];
-        if (v < 1) v = 1;
-        const std::int64_t inv = recip40(isqrt(static_cast<std::uint64_t>(v) << 16));
-        const __m512i s = _mm512_mullo_epi32(dc, k32512);
-        const __m512i iv = _mm512_set1_epi64(inv);
-        __m512i tlo = _mm512_srai_epi64(_mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(s)), iv), half40), 40);
-        __m512i thi = _mm512_srai_epi64(_mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(s, 1)), iv), half40), 40);
-        tlo = _mm512_max_epi64(_mm512_min_epi64(tlo, l127), n127);
-        thi = _mm512_max_epi64(_mm512_min_epi64(thi, l127), n127);
-        // y + 128 as u8 (16 bytes).
-        const __m128i yq = _mm_unpacklo_epi64(_mm512_cvtepi64_epi8(tlo), _mm512_cvtepi64_epi8(thi));
-        alignas(16) std::uint8_t yu[16];
-        _mm_store_si128(reinterpret_cast<__m128i*>(yu), _mm_xor_si128(yq, _mm_set1_epi8(static_cast<char>(0x80))));
-        std::int32_t quad[4];
-        std::memcpy(quad, yu, 16);
-        // pw1 -> GELU index (int8) -> LUT (u8).
-        __m128i g8[4];
-        for (int q = 0; q < 4; ++q) {
-          __m512i h = b1[q];
-          for (int kq = 0; kq < 4; ++kq)
-            h = _mm512_dpbusd_epi32(h, _mm512_set1_epi32(quad[kq]),
-                                    _mm512_loadu_si512(w1 + (static_cast<std::size_t>(kq) * 64 + 16 * static_cast<std::size_t>(q)) * 4));
-          g8[q] = _mm512_cvtsepi32_epi8(_mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(h), m1[q])));
+        {
+          const __m512d nd = _mm512_cvtepi64_pd(_mm512_slli_epi64(_mm512_load_si512(vs), 16));
+          const __m512d q = _mm512_roundscale_pd(_mm512_sqrt_pd(nd), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+          _mm512_store_si512(invs, _mm512_cvttpd_epi64(_mm512_div_pd(_mm512_set1_pd(1099511627776.0), q)));
         }
-        const __m512i gi = _mm512_inserti32x4(
-            _mm512_inserti32x4(_mm512_inserti32x4(_mm512_castsi128_si512(g8[0]), g8[1], 1), g8[2], 2), g8[3], 3);
-        const __m512i idx = _mm512_xor_si512(gi, _mm512_set1_epi8(static_cast<char>(0x80)));
-        const __m512i lo = _mm512_permutex2var_epi8(L0, idx, L1);
-        const __m512i hi = _mm512_permutex2var_epi8(L2, idx, L3);
-        const __m512i hq = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
-        _mm512_store_si512(hb, hq);
-        // pw2 -> residual.
-        __m512i p2[4] = {b2, _mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
-        for (int jq = 0; jq < 16; ++jq) {
-          std::int32_t qd;
-          std::memcpy(&qd, hb + 4 * jq, 4);
-          p2[jq & 3] = _mm512_dpbusd_epi32(p2[jq & 3], _mm512_set1_epi32(qd), _mm512_loadu_si512(w2 + static_cast<std::size_t>(jq) * 64));
+        for (int i = 0; i < gn; ++i) {
+          const int x = xg + i;
+          const __m512i dc = _mm512_load_si512(dcs[i]);
+          const std::int64_t inv = invs[i];
+          const __m512i s = _mm512_mullo_epi32(dc, k32512);
+          const __m512i iv = _mm512_set1_epi64(inv);
+          __m512i tlo = _mm512_srai_epi64(
+              _mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(s)), iv), half40), 40);
+          __m512i thi = _mm512_srai_epi64(
+              _mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(s, 1)), iv), half40),
+              40);
+          tlo = _mm512_max_epi64(_mm512_min_epi64(tlo, l127), n127);
+          thi = _mm512_max_epi64(_mm512_min_epi64(thi, l127), n127);
+          // y + 128 as u8 (16 bytes).
+          const __m128i yq = _mm_unpacklo_epi64(_mm512_cvtepi64_epi8(tlo), _mm512_cvtepi64_epi8(thi));
+          alignas(16) std::uint8_t yu[16];
+          _mm_store_si128(reinterpret_cast<__m128i*>(yu), _mm_xor_si128(yq, _mm_set1_epi8(static_cast<char>(0x80))));
+          std::int32_t quad[4];
+          std::memcpy(quad, yu, 16);
+          // pw1 -> GELU index (int8) -> LUT (u8).
+          __m128i g8[4];
+          for (int q = 0; q < 4; ++q) {
+            __m512i h = b1[q];
+            for (int kq = 0; kq < 4; ++kq)
+              h = _mm512_dpbusd_epi32(
+                  h, _mm512_set1_epi32(quad[kq]),
+                  _mm512_loadu_si512(w1 + (static_cast<std::size_t>(kq) * 64 + 16 * static_cast<std::size_t>(q)) * 4));
+            g8[q] = _mm512_cvtsepi32_epi8(_mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(h), m1[q])));
+          }
+          const __m512i gi = _mm512_inserti32x4(
+              _mm512_inserti32x4(_mm512_inserti32x4(_mm512_castsi128_si512(g8[0]), g8[1], 1), g8[2], 2), g8[3], 3);
+          const __m512i idx = _mm512_xor_si512(gi, _mm512_set1_epi8(static_cast<char>(0x80)));
+          const __m512i lo = _mm512_permutex2var_epi8(L0, idx, L1);
+          const __m512i hi = _mm512_permutex2var_epi8(L2, idx, L3);
+          const __m512i hq = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
+          _mm512_store_si512(hb, hq);
+          // pw2 -> residual.
+          __m512i p2[4] = {b2, _mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512()};
+          for (int jq = 0; jq < 16; ++jq) {
+            std::int32_t qd;
+            std::memcpy(&qd, hb + 4 * jq, 4);
+            p2[jq & 3] = _mm512_dpbusd_epi32(p2[jq & 3], _mm512_set1_epi32(qd),
+                                             _mm512_loadu_si512(w2 + static_cast<std::size_t>(jq) * 64));
+          }
+          const __m512i a2 = _mm512_add_epi32(_mm512_add_epi32(p2[0], p2[1]), _mm512_add_epi32(p2[2], p2[3]));
+          const __m512i r = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(a2), m2));
+          const __m512i res = _mm512_cvtepi16_epi32(
+              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(in_c + static_cast<std::size_t>(x) * 16)));
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(orow + static_cast<std::size_t>(x) * 16),
+                              _mm512_cvtsepi32_epi16(_mm512_add_epi32(res, r)));
         }
-        const __m512i a2 = _mm512_add_epi32(_mm512_add_epi32(p2[0], p2[1]), _mm512_add_epi32(p2[2], p2[3]));
-        const __m512i r = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(a2), m2));
-        const __m512i res = _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(in_c + static_cast<std::size_t>(x) * 16)));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(orow + static_cast<std::size_t>(x) * 16),
-                            _mm512_cvtsepi32_epi16(_mm512_add_epi32(res, r)));
       }
     }
   }
@@ -356,7 +390,8 @@ struct K {
         // Four chains: one vpdpwssd chain would be bound by its latency.
         __m512i a0 = bs, a1 = _mm512_setzero_si512(), a2 = _mm512_setzero_si512(), a3 = _mm512_setzero_si512();
         for (int ky = 0; ky < 3; ++ky) {
-          const std::int16_t* ip = c.in_q + static_cast<std::size_t>(y + ky) * in_stride + static_cast<std::size_t>(x) * C;
+          const std::int16_t* ip =
+              c.in_q + static_cast<std::size_t>(y + ky) * in_stride + static_cast<std::size_t>(x) * C;
           const std::int16_t* wp = c.stem_pairs + static_cast<std::size_t>(ky * pairs) * 32;
           auto tap = [&](__m512i acc, int p) {
             std::int32_t pr;
@@ -375,7 +410,8 @@ struct K {
         __m512i ac[4] = {a0, a1, a2, a3};
         const __m512i acc = _mm512_add_epi32(_mm512_add_epi32(ac[0], ac[1]), _mm512_add_epi32(ac[2], ac[3]));
         const __m512i r = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), ms));
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(orow + static_cast<std::size_t>(x) * 16), _mm512_cvtsepi32_epi16(r));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(orow + static_cast<std::size_t>(x) * 16),
+                            _mm512_cvtsepi32_epi16(r));
       }
     }
   }
@@ -386,24 +422,30 @@ struct K {
     const float inv = 1.0F / c.s_in;
     alignas(64) std::int16_t t[64][16];
     for (int y = y0; y < y1; ++y) {
-      std::int16_t* row = c.in_q + (static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(c.W + 2) + 1) * static_cast<std::size_t>(c.C);
+      std::int16_t* row = c.in_q + (static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(c.W + 2) + 1) *
+                                       static_cast<std::size_t>(c.C);
       int x = 0;
       for (; x + 16 <= c.W && c.C <= 64; x += 16) {
         for (int ch = 0; ch < c.C; ++ch) {
-          const float* src = c.in + static_cast<std::size_t>(ch) * n + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W) + x;
+          const float* src =
+              c.in + static_cast<std::size_t>(ch) * n + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W) + x;
           const __m512 v = _mm512_mul_ps(_mm512_sub_ps(_mm512_loadu_ps(src), _mm512_set1_ps(c.in_mean[ch])),
                                          _mm512_set1_ps(c.in_scale[ch] * inv));
           _mm256_store_si256(reinterpret_cast<__m256i*>(t[ch]), _mm512_cvtsepi32_epi16(_mm512_cvtps_epi32(v)));
         }
         for (int i = 0; i < 16; ++i)
-          for (int ch = 0; ch < c.C; ++ch) row[static_cast<std::size_t>(x + i) * static_cast<std::size_t>(c.C) + static_cast<std::size_t>(ch)] = t[ch][i];
+          for (int ch = 0; ch < c.C; ++ch)
+            row[static_cast<std::size_t>(x + i) * static_cast<std::size_t>(c.C) + static_cast<std::size_t>(ch)] =
+                t[ch][i];
       }
       for (; x < c.W; ++x) {
         for (int ch = 0; ch < c.C; ++ch) {
-          const float* src = c.in + static_cast<std::size_t>(ch) * n + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W);
+          const float* src =
+              c.in + static_cast<std::size_t>(ch) * n + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W);
           float v = std::nearbyint((src[x] - c.in_mean[ch]) * (c.in_scale[ch] * inv));
           v = std::min(std::max(v, -32768.0F), 32767.0F);
-          row[static_cast<std::size_t>(x) * static_cast<std::size_t>(c.C) + static_cast<std::size_t>(ch)] = static_cast<std::int16_t>(v);
+          row[static_cast<std::size_t>(x) * static_cast<std::size_t>(c.C) + static_cast<std::size_t>(ch)] =
+              static_cast<std::int16_t>(v);
         }
       }
     }
