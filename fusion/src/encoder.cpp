@@ -85,9 +85,8 @@ FloatEncoder::FloatEncoder(FloatEncoder&&) noexcept = default;
 FloatEncoder& FloatEncoder::operator=(FloatEncoder&&) noexcept = default;
 
 SimdLevel FloatEncoder::level() const {
-  return level_ == SimdLevel::kAvx512 && w_.width == 16 && floatk::avx512_available() ? SimdLevel::kAvx512
-         : best_simd_level() == SimdLevel::kNeon                                      ? SimdLevel::kNeon
-                                                                                      : SimdLevel::kAvx2;
+  if (level_ == SimdLevel::kAvx512 && w_.width == 16 && floatk::avx512_available()) return SimdLevel::kAvx512;
+  return best_simd_level() == SimdLevel::kNeon ? SimdLevel::kNeon : SimdLevel::kAvx2;
 }
 
 Status FloatEncoder::load(const EncoderWeights& w) {

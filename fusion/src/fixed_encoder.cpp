@@ -170,7 +170,8 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       }
       b1f[static_cast<std::size_t>(j)] = acc;
     }
-    const auto s1 = quantise_rows(w1f, E, Wd, B.pw1);
+    std::vector<std::int8_t> q1;  // [E][Wd]
+    const auto s1 = quantise_rows(w1f, E, Wd, q1);
     const double s_y = std::sqrt(static_cast<double>(Wd)) / 127.0;
     B.pw1_t.assign(static_cast<std::size_t>(Wd * E), 0);
     B.pw1_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
@@ -179,7 +180,7 @@ Status FixedEncoder::load(const EncoderWeights& w) {
     for (int j = 0; j < E; ++j) {
       std::int32_t wsum = 0;
       for (int k = 0; k < Wd; ++k) {
-        const std::int8_t v = B.pw1[static_cast<std::size_t>(j * Wd + k)];
+        const std::int8_t v = q1[static_cast<std::size_t>(j * Wd + k)];
         B.pw1_t[static_cast<std::size_t>(k * E + j)] = v;
         B.pw1_vnni[static_cast<std::size_t>(((k / 4) * E + j) * 4 + k % 4)] = v;
         wsum += v;
@@ -206,7 +207,8 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       for (int j = 0; j < E; ++j)
         w2f[static_cast<std::size_t>(c * E + j)] =
             w2[static_cast<std::size_t>(c * E + j)] * ls[static_cast<std::size_t>(c)];
-    const auto s2 = quantise_rows(w2f, Wd, E, B.pw2);
+    std::vector<std::int8_t> q2;  // [Wd][E]
+    const auto s2 = quantise_rows(w2f, Wd, E, q2);
     B.pw2_t.assign(static_cast<std::size_t>(Wd * E), 0);
     B.pw2_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
     B.pw2_b.resize(static_cast<std::size_t>(Wd));
@@ -214,7 +216,7 @@ Status FixedEncoder::load(const EncoderWeights& w) {
     for (int c = 0; c < Wd; ++c) {
       std::int32_t wsum = 0;
       for (int j = 0; j < E; ++j) {
-        const std::int8_t v = B.pw2[static_cast<std::size_t>(c * E + j)];
+        const std::int8_t v = q2[static_cast<std::size_t>(c * E + j)];
         B.pw2_t[static_cast<std::size_t>(j * Wd + c)] = v;
         B.pw2_vnni[static_cast<std::size_t>(((j / 4) * Wd + c) * 4 + j % 4)] = v;
         wsum += v;
@@ -225,7 +227,6 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       B.pw2_b[static_cast<std::size_t>(c)] = qbias(b2, sc) - B.z_h * wsum;
       B.pw2_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / s_a_);
     }
-    B.ln_k = static_cast<std::int64_t>(std::nearbyint(127.0 * 256.0));
   }
   // Projection: one output, per-tensor scale.
   std::vector<std::int8_t> q;
