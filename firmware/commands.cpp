@@ -168,9 +168,7 @@ int cmd_fuse(const FuseOpts& o) {
   if (!cube) return fail(cube.error());
   if (o.noise_mean != 0 || o.noise_var > 0) {
     GaussianRng rng(o.seed);
-    const double sd = std::sqrt(o.noise_var);
-    for (std::size_t i = 0; i < cube->size(); ++i)
-      cube->data()[i] = std::clamp(cube->data()[i] + static_cast<float>(o.noise_mean + sd * rng.normal()), 0.0F, 1.0F);
+    add_noise(cube.value(), o.noise_mean, o.noise_var, rng);
   }
   auto fusion = compose_fusion(o.method, o.weights, o.engine);
   if (!fusion) return fail(fusion.error());

@@ -7,44 +7,17 @@
 #include <fstream>
 #include <vector>
 
+#include "bench_timing.hpp"
 #include "fusion_factory.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/thread_pool.hpp"
 #include "msvs/fusion/encoder.hpp"
 #include "msvs/fusion/fixed_encoder.hpp"
 #include "msvs/fusion/gradient.hpp"
+#include "msvs/fusion/metrics.hpp"
 
 namespace msvs {
-namespace {
-
-// Wall-clock timing belongs to firmware/ (control/ and fusion/ never read clocks).
-template <typename F>
-double median_ms(int reps, F&& f) {
-  std::vector<double> t;
-  f();  // warm-up: first-touch of buffers
-  for (int i = 0; i < reps; ++i) {
-    const auto a = std::chrono::steady_clock::now();
-    f();
-    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
-}
-
-double psnr_range(const Image& ref, const Image& x) {
-  double lo = 1e30, hi = -1e30, mse = 0;
-  for (std::size_t i = 0; i < ref.size(); ++i) {
-    const double r = ref.data()[i];
-    lo = std::min(lo, r);
-    hi = std::max(hi, r);
-    const double d = r - static_cast<double>(x.data()[i]);
-    mse += d * d;
-  }
-  mse /= static_cast<double>(ref.size());
-  return 10.0 * std::log10((hi - lo) * (hi - lo) / std::max(mse, 1e-30));
-}
-
-}  // namespace
+namespace {}  // namespace
 
 int run_encoder_bench(const EncoderBenchOptions& o, const TorchEncoderTimer& torch) {
   if (o.size < 16 || o.size > 4096 || o.threads < 1 || o.threads > 64 || o.reps < 1) {

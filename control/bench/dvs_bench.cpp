@@ -6,9 +6,9 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
-#include <functional>
 #include <vector>
 
+#include "bench_timing.hpp"
 #include "msvs/control/dvs.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/sim_camera.hpp"
@@ -21,19 +21,6 @@
 namespace msvs::bench {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double median_ms(int reps, const std::function<void()>& fn) {
-  std::vector<double> t;
-  fn();  // warm-up
-  for (int i = 0; i < reps; ++i) {
-    const auto t0 = Clock::now();
-    fn();
-    t.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-  }
-  std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
-  return t[t.size() / 2];
-}
 
 struct Views {
   Intrinsics cam;

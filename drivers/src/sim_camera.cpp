@@ -49,6 +49,13 @@ double GaussianRng::normal() {
 
 SimCamera::SimCamera(const Intrinsics& cam, const PlanarTarget* target) : cam_(cam), target_(target) {}
 
+void add_noise(Cube& cube, double mean, double variance, GaussianRng& rng) {
+  const double sd = std::sqrt(std::max(0.0, variance));
+  float* d = cube.data();
+  for (std::size_t j = 0; j < cube.size(); ++j)
+    d[j] = std::clamp(d[j] + static_cast<float>(mean + sd * rng.normal()), 0.0F, 1.0F);
+}
+
 void SimCamera::set_noise(const NoiseSpec& n) {
   noise_ = n;
   rng_ = GaussianRng(n.seed);
@@ -134,13 +141,7 @@ void SimCamera::render(Cube& out, Mask& valid) {
         for (int c = 0; c < nb; ++c) odata[static_cast<std::size_t>(c) * oplane + i] = 0.0F;
     }
   }
-  if (noise_.enabled()) {
-    const double sd = std::sqrt(std::max(0.0, noise_.variance));
-    for (std::size_t j = 0; j < out.size(); ++j) {
-      const double n = noise_.mean + sd * rng_.normal();
-      odata[j] = std::clamp(odata[j] + static_cast<float>(n), 0.0F, 1.0F);
-    }
-  }
+  if (noise_.enabled()) add_noise(out, noise_.mean, noise_.variance, rng_);
   if (bits_ > 0) {
     const auto levels = static_cast<float>((1U << static_cast<unsigned>(bits_)) - 1U);
     for (std::size_t j = 0; j < out.size(); ++j) odata[j] = std::nearbyint(odata[j] * levels) / levels;

@@ -8,7 +8,7 @@ if(Torch_FOUND)
   # LibTorch headers are not clean under our warnings: the LibTorch file is an object library apart.
   add_library(msvs_torch_encoder OBJECT torch_encoder.cpp ${CMAKE_SOURCE_DIR}/fusion/train/model.cpp)
   target_include_directories(msvs_torch_encoder SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
-  target_include_directories(msvs_torch_encoder PRIVATE ${CMAKE_SOURCE_DIR}/fusion/train)
+  target_include_directories(msvs_torch_encoder PRIVATE ${CMAKE_SOURCE_DIR}/fusion/train ${CMAKE_SOURCE_DIR}/firmware)
   target_link_libraries(msvs_torch_encoder PRIVATE msvs_fusion)
   target_compile_definitions(msvs-bench PRIVATE MSVS_HAVE_TORCH)
   target_link_libraries(msvs-bench PRIVATE msvs_torch_encoder ${TORCH_LIBRARIES})

@@ -13,23 +13,10 @@
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/sim_camera.hpp"
 #include "msvs/fusion/gradient.hpp"
+#include "msvs/fusion/metrics.hpp"
 
 namespace msvs::lab {
 namespace {
-
-double psnr(const Image& ref, const Image& x) {
-  double lo = 1e30;
-  double hi = -1e30;
-  double mse = 0;
-  for (std::size_t i = 0; i < ref.size(); ++i) {
-    lo = std::min(lo, static_cast<double>(ref.data()[i]));
-    hi = std::max(hi, static_cast<double>(ref.data()[i]));
-    const double d = static_cast<double>(ref.data()[i] - x.data()[i]);
-    mse += d * d;
-  }
-  mse /= static_cast<double>(ref.size());
-  return 10.0 * std::log10((hi - lo) * (hi - lo) / mse);
-}
 
 double rmse(const Image& a, const Image& b, int border) {
   double s = 0;
@@ -66,9 +53,7 @@ int run_fusion_eval(const FusionEvalOptions& o) {
     if (!clean) return 2;
     Cube noisy = clean.value();
     GaussianRng rng(o.seed + spec.seed);
-    const double sd = std::sqrt(o.noise_var);
-    for (std::size_t i = 0; i < noisy.size(); ++i)
-      noisy.data()[i] = std::clamp(noisy.data()[i] + static_cast<float>(o.noise_mean + sd * rng.normal()), 0.0F, 1.0F);
+    add_noise(noisy, o.noise_mean, o.noise_var, rng);
     nlohmann::json sj = {{"scene", spec.family + "-" + std::to_string(spec.seed)}};
     std::printf("%-12s", (spec.family + "-" + std::to_string(spec.seed)).c_str());
     for (const char* m : methods) {
@@ -85,7 +70,7 @@ int run_fusion_eval(const FusionEvalOptions& o) {
       const auto t0 = std::chrono::steady_clock::now();
       (void)f.value()->fuse(noisy, fn);
       const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-      const double p = psnr(fc, fn);
+      const double p = psnr_range(fc, fn);
       psnr_sum[m] += p;
       ms_sum[m] += ms;
       sj[std::string(m) + "_psnr_db"] = p;

@@ -15,27 +15,10 @@
 #include "msvs/fusion/encoder.hpp"
 #include "msvs/fusion/fixed_encoder.hpp"
 #include "msvs/fusion/gradient.hpp"
+#include "msvs/fusion/metrics.hpp"
 
 namespace msvs::lab {
 namespace {
-
-// The encoder's input for a scene cube: the cube itself (image encoder) or its per-band derivatives.
-Cube encoder_input(const Cube& cube, EncoderKind kind) {
-  if (kind == EncoderKind::kImage) return cube;
-  Cube d(cube.bands(), cube.width(), cube.height());
-  for (int c = 0; c < cube.bands(); ++c)
-    (kind == EncoderKind::kGradX ? derivative_x : derivative_y)(cube.band_view(c), d.band_view(c));
-  return d;
-}
-
-void add_noise(Cube& c, std::uint64_t seed) {
-  GaussianRng rng(seed);
-  const double sd = std::sqrt(0.02);
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    const double v = static_cast<double>(c.data()[i]) + 0.05 + sd * rng.normal();
-    c.data()[i] = static_cast<float>(std::clamp(v, 0.0, 1.0));
-  }
-}
 
 struct StageStore {
   std::map<int, std::vector<float>> t;
@@ -47,18 +30,6 @@ struct StageStore {
               v.begin() + static_cast<std::ptrdiff_t>(first * static_cast<std::size_t>(per)));
   }
 };
-
-double psnr_range(const Image& ref, const Image& x) {
-  double lo = 1e30, hi = -1e30, mse = 0;
-  for (std::size_t i = 0; i < ref.size(); ++i) {
-    lo = std::min(lo, static_cast<double>(ref.data()[i]));
-    hi = std::max(hi, static_cast<double>(ref.data()[i]));
-    const double d = static_cast<double>(ref.data()[i]) - static_cast<double>(x.data()[i]);
-    mse += d * d;
-  }
-  mse /= static_cast<double>(ref.size());
-  return 10.0 * std::log10((hi - lo) * (hi - lo) / std::max(mse, 1e-30));
-}
 
 }  // namespace
 
@@ -78,13 +49,19 @@ int run_calibrate(const CalibrateOptions& o) {
   const auto split = dataset_split(o.size);
   Image out;
   int n = 0;
+  // Clean and with the paper's noise (mean 0.05, variance 0.02): the ranges must cover both.
   for (const SceneSpec& s : split.train) {
     auto cube = generate_scene(s);
     if (!cube) return exit_code(cube.error());
     for (int noisy = 0; noisy < 2; ++noisy) {
       Cube c = *cube;
-      if (noisy != 0) add_noise(c, s.seed * 7 + 1);  // the paper's noise: the engine must cover it
-      const Cube in = encoder_input(c, w->kind);
+      if (noisy != 0) {
+        GaussianRng rng(s.seed * 7 + 1);
+        add_noise(c, 0.05, 0.02, rng);
+      }
+      Cube deriv;
+      if (w->kind != EncoderKind::kImage) band_derivatives(c, w->kind == EncoderKind::kGradX, deriv);
+      const Cube& in = w->kind == EncoderKind::kImage ? c : deriv;
       if (auto st = f.run(in, out); !st) return 3;
       ++n;
     }
@@ -132,8 +109,13 @@ int run_quant_report(const QuantReportOptions& o) {
     if (!cube) return exit_code(cube.error());
     for (int noisy = 0; noisy < 2; ++noisy) {
       Cube c = *cube;
-      if (noisy != 0) add_noise(c, s.seed * 7 + 3);
-      const Cube in = encoder_input(c, w->kind);
+      if (noisy != 0) {
+        GaussianRng rng(s.seed * 7 + 3);
+        add_noise(c, 0.05, 0.02, rng);
+      }
+      Cube deriv;
+      if (w->kind != EncoderKind::kImage) band_derivatives(c, w->kind == EncoderKind::kGradX, deriv);
+      const Cube& in = w->kind == EncoderKind::kImage ? c : deriv;
       StageStore fs, qs;
       f.set_probe(Probe{&StageStore::fn, &fs});
       q.set_probe(Probe{&StageStore::fn, &qs});

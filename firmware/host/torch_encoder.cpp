@@ -6,29 +6,17 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <string>
-#include <chrono>
 #include <vector>
 
+#include "bench_timing.hpp"
 #include "model.hpp"
 
 namespace msvs::bench {
 
 namespace {
-
-template <typename F>
-double median_ms(int reps, F&& f) {
-  f();  // warm-up
-  std::vector<double> t;
-  for (int i = 0; i < reps; ++i) {
-    const auto a = std::chrono::steady_clock::now();
-    f();
-    t.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
-}
 
 torch::Tensor T(const EncoderWeights& w, const std::string& n) {
   const Tensor& t = w.tensors.at(n);

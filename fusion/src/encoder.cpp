@@ -342,11 +342,8 @@ Result<std::unique_ptr<GradientEncoders>> GradientEncoders::create(const Encoder
 }
 
 Status GradientEncoders::gradients(const Cube& cube, Image& gu, Image& gv) {
-  if (dcube_.bands() != cube.bands() || dcube_.width() != cube.width() || dcube_.height() != cube.height())
-    dcube_ = Cube(cube.bands(), cube.width(), cube.height());
   for (int k = 0; k < 2; ++k) {
-    for (int c = 0; c < cube.bands(); ++c)
-      (k == 0 ? derivative_x : derivative_y)(cube.band_view(c), dcube_.band_view(c));
+    band_derivatives(cube, k == 0, dcube_);
     Image& out = k == 0 ? gu : gv;
     FloatEncoder& e = k == 0 ? ex_ : ey_;
     FixedEncoder& q = k == 0 ? qx_ : qy_;

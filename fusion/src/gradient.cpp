@@ -47,6 +47,12 @@ void gradients(ConstImageView in, Image& gx, Image& gy) {
   derivative_y(in, gy.view());
 }
 
+void band_derivatives(const Cube& in, bool horizontal, Cube& out) {
+  if (out.bands() != in.bands() || out.width() != in.width() || out.height() != in.height())
+    out = Cube(in.bands(), in.width(), in.height());
+  for (int c = 0; c < in.bands(); ++c) (horizontal ? derivative_x : derivative_y)(in.band_view(c), out.band_view(c));
+}
+
 }  // namespace msvs
 
 #include <algorithm>

@@ -10,6 +10,7 @@
 #include "msvs/fusion/embedded_models.hpp"
 #include "msvs/fusion/encoder.hpp"
 #include "msvs/fusion/fixed_encoder.hpp"
+#include "msvs/fusion/metrics.hpp"
 
 namespace msvs {
 namespace {
@@ -18,19 +19,6 @@ EncoderWeights embedded_image() {
   auto w = parse_weights(embedded_encoder_image(), "embedded");
   EXPECT_TRUE(w.ok()) << (w.ok() ? "" : w.error().message);
   return w.ok() ? *w : EncoderWeights{};
-}
-
-double psnr_range(const Image& ref, const Image& x) {
-  double lo = 1e30, hi = -1e30, mse = 0;
-  for (std::size_t i = 0; i < ref.size(); ++i) {
-    const double r = ref.data()[i];
-    lo = std::min(lo, r);
-    hi = std::max(hi, r);
-    const double d = r - static_cast<double>(x.data()[i]);
-    mse += d * d;
-  }
-  mse /= static_cast<double>(ref.size());
-  return 10.0 * std::log10((hi - lo) * (hi - lo) / std::max(mse, 1e-30));
 }
 
 Cube crop(const Cube& c, int x0, int y0, int w, int h) {

@@ -43,6 +43,10 @@ class GaussianRng {
   bool has_spare_ = false;
 };
 
+// Adds N(mean, variance) independently to every sample, then clips to [0, 1] (the simulator's and
+// the tools' one noise model; the RNG's state carries over between calls).
+void add_noise(Cube& cube, double mean, double variance, GaussianRng& rng);
+
 class SimCamera {
  public:
   SimCamera(const Intrinsics& cam, const PlanarTarget* target);

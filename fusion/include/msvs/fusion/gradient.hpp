@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "msvs/hal/cube.hpp"
 #include "msvs/hal/image.hpp"
 
 namespace msvs {
@@ -18,6 +19,10 @@ void derivative_y(ConstImageView in, ImageView out);
 
 // Both derivatives, sizing the outputs (no allocation once sized).
 void gradients(ConstImageView in, Image& gx, Image& gy);
+
+// The horizontal (or vertical) derivative of every band: the gradient encoders' input. `out` is
+// sized on first use.
+void band_derivatives(const Cube& in, bool horizontal, Cube& out);
 
 }  // namespace msvs
 
