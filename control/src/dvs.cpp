@@ -351,6 +351,8 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
   for (int a = 0; a < 6; ++a) gv6(a) = g[a];
   const Vec6 delta = A.ldlt().solve(gv6);
   out.delta = delta;
+  out.H = H;
+  out.g = gv6;
   out.mu = mu;
   out.pixels = used;
   out.sse_255 = sse * 255.0 * 255.0;

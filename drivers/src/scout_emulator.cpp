@@ -64,6 +64,14 @@ void ScoutMiniEmulator::on_frame(const CanFrame& f, std::int64_t now_ns) {
   }
 }
 
+void ScoutMiniEmulator::teleport(double x_m, double y_m, double yaw_rad) {
+  truth_.x_m = x_m;
+  truth_.y_m = y_m;
+  truth_.yaw_rad = yaw_rad;
+  truth_.v_mps = 0;
+  truth_.w_radps = 0;
+}
+
 void ScoutMiniEmulator::integrate(std::int64_t now_ns) {
   if (now_ns <= t_) return;
   // Fixed 1 ms sub-steps so the motion does not depend on how often we are called.

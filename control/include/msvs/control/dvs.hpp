@@ -55,6 +55,10 @@ struct DvsStep {
   std::size_t pixels = 0;        // pixels used
   double mu = 0;
   double gain_boost = 1;
+  // The normal equations of this step (H = L^T L, g = L^T e): a reduced law (control/base_servo)
+  // projects them onto the DoF a robot has.
+  Mat6 H = Mat6::Zero();
+  Vec6 g = Vec6::Zero();
 };
 
 // Sum of squared differences in 8-bit grey levels over the pixels inside `border` that are valid in

@@ -75,6 +75,8 @@ class ScoutMiniEmulator {
 
   EmulatorFaults& faults() { return faults_; }
   [[nodiscard]] const GroundTruth& truth() const { return truth_; }
+  // Simulation only: place the base (a person carrying the robot); velocities drop to zero.
+  void teleport(double x_m, double y_m, double yaw_rad);
   [[nodiscard]] ControlMode mode() const { return mode_; }
   [[nodiscard]] const EmulatorCounters& counters() const { return counters_; }
   // Last motion command received (as decoded) and when (-1: never).

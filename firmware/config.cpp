@@ -1,0 +1,392 @@
+// Config schema and parser (see the header). toml++ is built without exceptions, as in drivers/toucan.
+#define TOML_EXCEPTIONS 0
+#include "config.hpp"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <variant>
+
+namespace msvs {
+namespace {
+
+using Member = std::variant<double RunConfig::*, int RunConfig::*, std::int64_t RunConfig::*, bool RunConfig::*,
+                            std::string RunConfig::*, std::vector<std::string> RunConfig::*>;
+
+struct Binding {
+  ParamInfo info;
+  Member member;
+};
+
+
+Binding num(const char* key, double RunConfig::*m, const char* unit, double lo, double hi, bool live, const char* doc) {
+  return {{key, ParamType::kDouble, unit, lo, hi, {}, live, doc}, m};
+}
+Binding integer(const char* key, int RunConfig::*m, const char* unit, double lo, double hi, bool live,
+                const char* doc) {
+  return {{key, ParamType::kInt, unit, lo, hi, {}, live, doc}, m};
+}
+Binding integer64(const char* key, std::int64_t RunConfig::*m, const char* unit, double lo, double hi, bool live,
+                  const char* doc) {
+  return {{key, ParamType::kInt, unit, lo, hi, {}, live, doc}, m};
+}
+Binding flag(const char* key, bool RunConfig::*m, bool live, const char* doc) {
+  return {{key, ParamType::kBool, "", 0, 1, {}, live, doc}, m};
+}
+Binding text(const char* key, std::string RunConfig::*m, std::vector<std::string> choices, bool live, const char* doc) {
+  return {{key, ParamType::kString, "", 0, 0, std::move(choices), live, doc}, m};
+}
+
+const std::vector<Binding>& bindings() {
+  using C = RunConfig;
+  static const std::vector<Binding> b = {
+      num("loop.rate_hz", &C::loop_rate_hz, "Hz", 0.5, 200, false, "control loop rate (absolute deadlines)"),
+      num("loop.budget_capture_ms", &C::loop_budget_capture_ms, "ms", 0, 10000, true, "time budget: frame hand-over"),
+      num("loop.budget_fusion_ms", &C::loop_budget_fusion_ms, "ms", 0, 10000, true, "time budget: fused image"),
+      num("loop.budget_servo_ms", &C::loop_budget_servo_ms, "ms", 0, 10000, true, "time budget: control law"),
+      num("loop.budget_command_ms", &C::loop_budget_command_ms, "ms", 0, 10000, true, "time budget: command hand-over"),
+      flag("loop.autostart", &C::loop_autostart, false, "capture the reference at start-up, then servo"),
+      flag("loop.exit_on_converged", &C::loop_exit_on_converged, false, "exit 0 once CONVERGED (simulation runs)"),
+      integer64("loop.max_cycles", &C::loop_max_cycles, "cycles", 0, 1e12, false, "stop after this many (0: never)"),
+      integer("loop.converge_cycles", &C::loop_converge_cycles, "cycles", 1, 10000, true,
+              "cycles the converged test must hold"),
+      num("loop.converge_t_m", &C::loop_converge_t_m, "m", 0, 1, true, "converged: estimated position error below"),
+      num("loop.converge_r_deg", &C::loop_converge_r_deg, "deg", 0, 45, true,
+          "converged: estimated heading error below"),
+      num("loop.stall_v_mps", &C::loop_stall_v_mps, "m/s", 0, 1, true,
+          "converged (stalled at the law's fixed point): |v| below this for converge_cycles"),
+      num("loop.stall_w_radps", &C::loop_stall_w_radps, "rad/s", 0, 1, true, "... and |omega| below this"),
+      flag("loop.lock_memory", &C::loop_lock_memory, false, "mlockall when allowed"),
+      integer("loop.rt_priority", &C::loop_rt_priority, "", 0, 99, false,
+              "SCHED_FIFO priority of the loop thread when allowed (0: normal)"),
+      text("can.interface", &C::can_interface, {}, false, "SocketCAN interface (can0, vcan0) or sim"),
+      integer("can.control_mode_dlc", &C::can_control_mode_dlc, "bytes", 1, 8, false,
+              "DLC of the 0x421 control-mode frame (1 manual, 8 SDK)"),
+      integer("can.stale_periods", &C::can_stale_periods, "periods", 1, 50, false,
+              "feedback older than this many periods is stale"),
+      text("camera.transport", &C::camera_transport, {"sim", "shm", "replay"}, false, "frame source"),
+      text("camera.ring", &C::camera_ring, {}, false, "shared-memory ring name (shm transport)"),
+      text("camera.calibration", &C::camera_calibration, {}, false, "TOUCAN unit calibration file (\"\": simulated unit)"),
+      integer("camera.size", &C::camera_size, "px", 16, 4096, false, "band width and height"),
+      num("camera.focal_px", &C::camera_focal_px, "px", 0, 1e6, false, "focal length (0: 40-degree field of view)"),
+      num("camera.exposure_ms", &C::camera_exposure_ms, "ms", 0.01, 1000, false, "exposure"),
+      num("camera.gain", &C::camera_gain, "", 0, 64, false, "analogue gain"),
+      num("camera.frame_rate_hz", &C::camera_frame_rate_hz, "Hz", 0.5, 200, false, "frame rate"),
+      num("camera.late_after_ms", &C::camera_late_after_ms, "ms", 1, 10000, false, "a frame older than this is late"),
+      num("camera.max_saturated", &C::camera_max_saturated, "fraction", 0, 1, false,
+          "frames with more saturated pixels are refused"),
+      {{"camera.replay_files", ParamType::kStringList, "", 0, 0, {}, false, "cube files replayed in order (replay)"},
+       &C::camera_replay_files},
+      num("mount.forward_m", &C::mount_forward_m, "m", -5, 5, false, "camera ahead of the base centre"),
+      num("mount.lateral_m", &C::mount_lateral_m, "m", -5, 5, false, "camera left of the base centre"),
+      num("mount.height_m", &C::mount_height_m, "m", 0, 5, false, "camera above the ground"),
+      text("world.scene", &C::world_scene, {"vehicle", "forest", "rocks", "field"}, false,
+           "simulated wall texture (scene family)"),
+      integer64("world.seed", &C::world_seed, "", 0, 1e15, false, "scene and noise seed"),
+      integer("world.texture_size", &C::world_texture_size, "px", 32, 4096, false, "texture resolution"),
+      num("world.wall_distance_m", &C::world_wall_distance_m, "m", 0.1, 50, false, "camera to wall at the desired pose"),
+      num("world.wall_width_m", &C::world_wall_width_m, "m", 0.1, 100, false, "wall width"),
+      num("world.wall_height_m", &C::world_wall_height_m, "m", 0.1, 100, false, "wall height"),
+      num("world.noise_mean", &C::world_noise_mean, "", -1, 1, false, "Gaussian noise mean per band (paper: 0.05)"),
+      num("world.noise_var", &C::world_noise_var, "", 0, 1, false, "Gaussian noise variance per band (paper: 0.020)"),
+      num("world.start_x_m", &C::world_start_x_m, "m", -10, 10, false, "start pose relative to the desired (forward)"),
+      num("world.start_y_m", &C::world_start_y_m, "m", -10, 10, false, "start pose relative to the desired (left)"),
+      num("world.start_yaw_deg", &C::world_start_yaw_deg, "deg", -180, 180, false, "start heading (CCW)"),
+      flag("world.displace_after_reference", &C::world_displace_after_reference, false,
+           "move the simulated base to the start pose once the reference is captured"),
+      text("fusion.method", &C::fusion_method, {"lb", "ps", "mean", "pca"}, false, "fusion method"),
+      text("fusion.weights", &C::fusion_weights, {}, false, "lb weights file (\"\": the embedded model)"),
+      text("fusion.engine", &C::fusion_engine, {"auto", "float", "fixed"}, false, "lb encoder engine"),
+      integer("fusion.threads", &C::fusion_threads, "", 1, 64, false, "fusion worker threads (created at start)"),
+      num("fusion.blur_sigma", &C::fusion_blur_sigma, "px", 0, 10, false, "Gaussian smoothing of the fused image"),
+      integer("fusion.border", &C::fusion_border, "px", 0, 256, false, "pixels ignored at each side"),
+      num("servo.plane_distance_m", &C::servo_plane_distance_m, "m", 0.05, 100, false,
+          "depth of the target plane at the desired pose"),
+      num("servo.mu", &C::servo_mu, "", 0, 10, true, "Levenberg-Marquardt damping"),
+      num("servo.gain_v", &C::servo_gain_v, "", 1e-6, 10, true, "reduced law: translation gain (paper 0.1)"),
+      num("servo.gain_w", &C::servo_gain_w, "", 1e-6, 10, true, "reduced law: rotation gain (paper 0.05)"),
+      flag("servo.adaptive", &C::servo_adaptive, true, "adaptive gain (ViSP's formula, bounded)"),
+      num("servo.adaptive_gain_at_zero", &C::servo_adaptive_gain_at_zero, "", 1e-6, 100, true, "lambda(0)"),
+      num("servo.adaptive_gain_at_infinity", &C::servo_adaptive_gain_at_infinity, "", 1e-6, 100, true,
+          "lambda(inf)"),
+      num("servo.adaptive_slope_at_zero", &C::servo_adaptive_slope_at_zero, "", 0, 1e6, true, "lambda'(0)"),
+      num("servo.boost_max", &C::servo_boost_max, "", 1, 100, true, "bound of the adaptive boost"),
+      num("servo.v_max", &C::servo_v_max, "m/s", 0.001, 3, true, "linear velocity limit (SCOUT MINI: 3 m/s)"),
+      num("servo.w_max", &C::servo_w_max, "rad/s", 0.001, 5, true, "angular velocity limit"),
+      num("servo.a_max", &C::servo_a_max, "m/s^2", 0.001, 10, true, "linear acceleration limit"),
+      num("servo.alpha_max", &C::servo_alpha_max, "rad/s^2", 0.001, 20, true, "angular acceleration limit"),
+      num("safety.frame_stale_ms", &C::safety_frame_stale_ms, "ms", 1, 60000, true,
+          "no good frame for this long: FAULT"),
+      integer("safety.divergence_cycles", &C::safety_divergence_cycles, "cycles", 1, 100000, true,
+              "error above ratio x its minimum this long: FAULT"),
+      num("safety.divergence_ratio", &C::safety_divergence_ratio, "", 1, 1000, true, "divergence threshold"),
+      text("console.device", &C::console_device, {}, false, "\"\" (none), stdio, pty, or a tty path"),
+      text("console.pty_link", &C::console_pty_link, {}, false, "with pty: symlink to the pty created"),
+      integer("console.baud", &C::console_baud, "bit/s", 1200, 4000000, false, "tty speed"),
+      text("log.level", &C::log_level, {"error", "warn", "info", "debug"}, true, "log level"),
+      text("log.telemetry_csv", &C::log_telemetry_csv, {}, false, "per-cycle telemetry file (\"\": none)"),
+  };
+  return b;
+}
+
+const Binding* find_binding(const std::string& key) {
+  for (const Binding& b : bindings())
+    if (b.info.key == key) return &b;
+  return nullptr;
+}
+
+std::string unknown_key_message(const std::string& key) {
+  std::string m = "unknown key '" + key + "'";
+  const std::string s = closest_key(key);
+  if (!s.empty()) m += " (did you mean '" + s + "'?)";
+  return m;
+}
+
+std::string fmt_double(double v) {
+  std::ostringstream o;
+  o.precision(10);
+  o << v;
+  std::string s = o.str();
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string range_text(const ParamInfo& i) {
+  std::ostringstream o;
+  if (i.type == ParamType::kDouble || i.type == ParamType::kInt) {
+    o << "[" << i.min << ", " << i.max << "]";
+  } else if (!i.choices.empty()) {
+    for (std::size_t k = 0; k < i.choices.size(); ++k) o << (k ? "|" : "") << i.choices[k];
+  }
+  return o.str();
+}
+
+// Checks and stores a number.
+Status store_number(RunConfig& c, const Binding& b, double v, bool is_integer, const std::string& where) {
+  const ParamInfo& i = b.info;
+  if (i.type == ParamType::kInt && !is_integer) return bad_input(where + "'" + i.key + "' must be an integer");
+  if (!std::isfinite(v) || v < i.min || v > i.max)
+    return bad_input(where + "'" + i.key + "' = " + fmt_double(v) + " is out of range " + range_text(i) +
+                     (i.unit.empty() ? "" : " " + i.unit));
+  if (auto* d = std::get_if<double RunConfig::*>(&b.member)) {
+    c.*(*d) = v;
+  } else if (auto* n = std::get_if<int RunConfig::*>(&b.member)) {
+    c.*(*n) = static_cast<int>(v);
+  } else if (auto* n64 = std::get_if<std::int64_t RunConfig::*>(&b.member)) {
+    c.*(*n64) = static_cast<std::int64_t>(v);
+  }
+  return ok_status();
+}
+
+Status store_string(RunConfig& c, const Binding& b, const std::string& v, const std::string& where) {
+  const ParamInfo& i = b.info;
+  if (!i.choices.empty() && std::find(i.choices.begin(), i.choices.end(), v) == i.choices.end())
+    return bad_input(where + "'" + i.key + "' = \"" + v + "\" is not one of " + range_text(i));
+  c.*std::get<std::string RunConfig::*>(b.member) = v;
+  return ok_status();
+}
+
+const char* type_name(ParamType t) {
+  switch (t) {
+    case ParamType::kDouble:
+      return "a number";
+    case ParamType::kInt:
+      return "an integer";
+    case ParamType::kBool:
+      return "true or false";
+    case ParamType::kString:
+      return "a string";
+    case ParamType::kStringList:
+      return "an array of strings";
+  }
+  return "?";
+}
+
+Status store_node(RunConfig& c, const Binding& b, const toml::node& n, const std::string& where) {
+  const ParamInfo& i = b.info;
+  const std::string wrong = where + "'" + i.key + "' must be " + type_name(i.type);
+  switch (i.type) {
+    case ParamType::kDouble:
+      if (auto v = n.value_exact<double>()) return store_number(c, b, *v, false, where);
+      if (auto v2 = n.value_exact<std::int64_t>()) return store_number(c, b, static_cast<double>(*v2), true, where);
+      return bad_input(wrong);
+    case ParamType::kInt:
+      if (auto v = n.value_exact<std::int64_t>()) return store_number(c, b, static_cast<double>(*v), true, where);
+      return bad_input(wrong);
+    case ParamType::kBool:
+      if (auto v = n.value_exact<bool>()) {
+        c.*std::get<bool RunConfig::*>(b.member) = *v;
+        return ok_status();
+      }
+      return bad_input(wrong);
+    case ParamType::kString:
+      if (auto v = n.value_exact<std::string>()) return store_string(c, b, *v, where);
+      return bad_input(wrong);
+    case ParamType::kStringList: {
+      const toml::array* a = n.as_array();
+      if (a == nullptr) return bad_input(wrong);
+      std::vector<std::string> out;
+      for (const toml::node& e : *a) {
+        auto s = e.value_exact<std::string>();
+        if (!s) return bad_input(wrong);
+        out.push_back(*s);
+      }
+      c.*std::get<std::vector<std::string> RunConfig::*>(b.member) = std::move(out);
+      return ok_status();
+    }
+  }
+  return bad_input(wrong);
+}
+
+}  // namespace
+
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j)
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0u : 1u)});
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+const std::vector<ParamInfo>& config_schema() {
+  static const std::vector<ParamInfo> s = [] {
+    std::vector<ParamInfo> v;
+    for (const Binding& b : bindings()) v.push_back(b.info);
+    return v;
+  }();
+  return s;
+}
+
+std::string closest_key(const std::string& key) {
+  std::string best;
+  std::size_t bd = 4;  // at most 3 edits, or the same name in another section
+  for (const Binding& b : bindings()) {
+    std::size_t d = edit_distance(key, b.info.key);
+    const auto dot = b.info.key.find('.');
+    if (key.find('.') == std::string::npos && b.info.key.substr(dot + 1) == key) d = 1;
+    if (d < bd) {
+      bd = d;
+      best = b.info.key;
+    }
+  }
+  return best;
+}
+
+Result<RunConfig> parse_run_config(const std::string& text, const std::string& origin) {
+  toml::parse_result pr = toml::parse(text, origin);
+  if (!pr) {
+    std::ostringstream m;
+    m << origin << ":" << pr.error().source().begin.line << ": " << pr.error().description();
+    return bad_input(m.str());
+  }
+  RunConfig c;
+  for (const auto& [sec, node] : pr.table()) {
+    const std::string section(sec.str());
+    const toml::table* t = node.as_table();
+    if (t == nullptr) {
+      const std::string where = origin + ":" + std::to_string(node.source().begin.line) + ": ";
+      return bad_input(where + "top-level key '" + section + "' is not a [section]" +
+                       (closest_key(section).empty() ? "" : " (did you mean '" + closest_key(section) + "'?)"));
+    }
+    for (const auto& [k, v] : *t) {
+      const std::string key = section + "." + std::string(k.str());
+      const std::string where = origin + ":" + std::to_string(v.source().begin.line) + ": ";
+      const Binding* b = find_binding(key);
+      if (b == nullptr) return bad_input(where + unknown_key_message(key));
+      if (auto st = store_node(c, *b, v, where); !st) return st.error();
+    }
+  }
+  if (auto st = validate_run_config(c, origin); !st) return st.error();
+  return c;
+}
+
+Status validate_run_config(const RunConfig& c, const std::string& origin) {
+  const std::string w = origin + ": ";
+  if (c.camera_transport == "replay" && c.camera_replay_files.empty())
+    return bad_input(w + "camera.transport = \"replay\" needs camera.replay_files");
+  if (c.servo_adaptive_gain_at_zero < c.servo_adaptive_gain_at_infinity)
+    return bad_input(w + "servo.adaptive_gain_at_zero must be >= servo.adaptive_gain_at_infinity (the gain rises)");
+  if (c.camera_transport == "sim" && c.can_interface != "sim")
+    return bad_input(w + "camera.transport = \"sim\" renders from the in-process base: it needs can.interface = \"sim\"");
+  if (!c.console_pty_link.empty() && c.console_device != "pty")
+    return bad_input(w + "console.pty_link needs console.device = \"pty\"");
+  return ok_status();
+}
+
+Result<RunConfig> load_run_config(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return bad_input("config: cannot open '" + path + "'");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return parse_run_config(ss.str(), path);
+}
+
+Result<std::string> get_param(const RunConfig& c, const std::string& key) {
+  const Binding* b = find_binding(key);
+  if (b == nullptr) return bad_input(unknown_key_message(key));
+  return std::visit(
+      [&](auto m) -> std::string {
+        using T = std::decay_t<decltype(c.*m)>;
+        if constexpr (std::is_same_v<T, double>) {
+          return fmt_double(c.*m);
+        } else if constexpr (std::is_same_v<T, bool>) {
+          return c.*m ? "true" : "false";
+        } else if constexpr (std::is_same_v<T, std::string>) {
+          return "\"" + c.*m + "\"";
+        } else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+          std::string s = "[";
+          for (std::size_t i = 0; i < (c.*m).size(); ++i) s += (i ? ", \"" : "\"") + (c.*m)[i] + "\"";
+          return s + "]";
+        } else {
+          return std::to_string(c.*m);
+        }
+      },
+      b->member);
+}
+
+Status set_param(RunConfig& c, const std::string& key, const std::string& value, bool live_only) {
+  const Binding* b = find_binding(key);
+  if (b == nullptr) return bad_input(unknown_key_message(key));
+  if (live_only && !b->info.live) return bad_input("'" + key + "' is fixed at start-up (edit the config file)");
+  // The value is parsed as the right-hand side of a TOML assignment, so the console and the file
+  // accept the same spellings; a bare word is taken as a string.
+  std::string v = value;
+  if (b->info.type == ParamType::kString && (v.empty() || v.front() != '"')) v = "\"" + v + "\"";
+  toml::parse_result pr = toml::parse("x = " + v);
+  if (!pr) return bad_input("'" + key + "': cannot read value '" + value + "'");
+  RunConfig n = c;
+  if (auto st = store_node(n, *b, *pr.table().get("x"), ""); !st) return st;
+  if (auto st = validate_run_config(n, "param"); !st) return st;
+  c = std::move(n);
+  return ok_status();
+}
+
+std::string dump_run_config(const RunConfig& c) {
+  std::ostringstream o;
+  std::string section;
+  for (const Binding& b : bindings()) {
+    const auto dot = b.info.key.find('.');
+    const std::string sec = b.info.key.substr(0, dot);
+    if (sec != section) {
+      o << (section.empty() ? "" : "\n") << "[" << sec << "]\n";
+      section = sec;
+    }
+    o << "# " << b.info.doc;
+    if (!b.info.unit.empty()) o << "; " << b.info.unit;
+    const std::string r = range_text(b.info);
+    if (!r.empty()) o << "; " << r;
+    if (b.info.live) o << "; live";
+    o << "\n" << b.info.key.substr(dot + 1) << " = " << get_param(c, b.info.key).value() << "\n";
+  }
+  return o.str();
+}
+
+}  // namespace msvs

@@ -1,0 +1,428 @@
+#include "servo_loop.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+#include <cstdlib>
+
+#include "msvs/fusion/gradient.hpp"
+
+namespace msvs {
+
+const char* to_string(LoopState s) {
+  switch (s) {
+    case LoopState::kIdle:
+      return "IDLE";
+    case LoopState::kReference:
+      return "REFERENCE";
+    case LoopState::kServoing:
+      return "SERVOING";
+    case LoopState::kConverged:
+      return "CONVERGED";
+    case LoopState::kFault:
+      return "FAULT";
+    case LoopState::kStopped:
+      return "STOPPED";
+  }
+  return "?";
+}
+
+const char* stage_name(int s) {
+  static const char* const n[] = {"capture", "fusion", "servo", "command", "cycle"};
+  return s >= 0 && s < kStageCount ? n[s] : "?";
+}
+
+namespace {
+
+double ms_between(std::int64_t a, std::int64_t b) { return static_cast<double>(b - a) * 1e-6; }
+
+}  // namespace
+
+ServoLoop::ServoLoop(const RunConfig& cfg, FrameSource& frames, BaseCommander& base, Fusion& fusion)
+    : cfg_(cfg), frames_(frames), base_(base), fusion_(fusion), staged_(cfg), pub_cfg_(cfg) {}
+
+Intrinsics run_intrinsics(const RunConfig& c) {
+  const double n = c.camera_size;
+  // 0: a 40-degree horizontal field of view, f = (n / 2) / tan(20 deg).
+  const double f = c.camera_focal_px > 0 ? c.camera_focal_px : 0.5 * n / std::tan(20.0 * 3.14159265358979 / 180.0);
+  return {f, f, (n - 1) / 2.0, (n - 1) / 2.0, c.camera_size, c.camera_size};
+}
+
+void ServoLoop::apply_config() {
+  BaseServoConfig b;
+  b.bMc = camera_on_base(cfg_.mount_forward_m, cfg_.mount_lateral_m, cfg_.mount_height_m);
+  b.mu = cfg_.servo_mu;
+  b.gain_v = cfg_.servo_gain_v;
+  b.gain_w = cfg_.servo_gain_w;
+  if (cfg_.servo_adaptive)
+    b.adaptive = AdaptiveGain{cfg_.servo_adaptive_gain_at_zero, cfg_.servo_adaptive_gain_at_infinity,
+                              cfg_.servo_adaptive_slope_at_zero};
+  b.boost_max = cfg_.servo_boost_max;
+  b.limits = {cfg_.servo_v_max, cfg_.servo_w_max, cfg_.servo_a_max, cfg_.servo_alpha_max};
+  const BaseCommand last = servo_.last();
+  if (auto st = servo_.configure(b); !st) log(0, 0, "param: %s", st.error().message.c_str());
+  servo_.reset(last);
+  SafetyConfig s;
+  s.frame_stale_ns = static_cast<std::int64_t>(cfg_.safety_frame_stale_ms * 1e6);
+  s.divergence_cycles = cfg_.safety_divergence_cycles;
+  s.divergence_ratio = cfg_.safety_divergence_ratio;
+  safety_.configure(s);
+  perf_.stage[kStageCapture].budget_ms = cfg_.loop_budget_capture_ms;
+  perf_.stage[kStageFusion].budget_ms = cfg_.loop_budget_fusion_ms;
+  perf_.stage[kStageServo].budget_ms = cfg_.loop_budget_servo_ms;
+  perf_.stage[kStageCommand].budget_ms = cfg_.loop_budget_command_ms;
+  perf_.stage[kStageCycle].budget_ms = 1000.0 / cfg_.loop_rate_hz;
+}
+
+Status ServoLoop::init() {
+  DvsConfig d;
+  d.cam = run_intrinsics(cfg_);
+  d.border = std::max(cfg_.fusion_border, filter_support(static_cast<float>(cfg_.fusion_blur_sigma)));
+  d.interaction = InteractionAt::kMean;
+  d.plane = {Eigen::Vector3d(0, 0, 1), cfg_.servo_plane_distance_m};
+  if (auto st = dvs_.configure(d); !st) return st;
+  apply_config();
+  if (auto st = servo_.configure(servo_.config()); !st) return st;
+  goals_.assign(10000, Eigen::Vector3d::Zero());
+  if (cfg_.loop_autostart) enter(LoopState::kReference, 0, "autostart");
+  return ok_status();
+}
+
+void ServoLoop::log(int level, std::int64_t now, const char* fmt, ...) {
+  const int want = cfg_.log_level == "error" ? 0 : cfg_.log_level == "warn" ? 1 : cfg_.log_level == "info" ? 2 : 3;
+  if (level > want) return;
+  LogLine l{};
+  l.t_ns = now;
+  l.level = level;
+  va_list ap;
+  va_start(ap, fmt);
+  std::vsnprintf(l.text, sizeof l.text, fmt, ap);
+  va_end(ap);
+  (void)log_.push(l);
+}
+
+void ServoLoop::enter(LoopState s, std::int64_t now, const char* why) {
+  if (s == state_) return;
+  log(2, now, "state %s -> %s (%s)", to_string(state_), to_string(s), why);
+  state_ = s;
+  if (s == LoopState::kServoing) {
+    safety_.reset();
+    servo_.reset(cmd_);
+    iteration_ = 0;
+    goals_n_ = 0;
+    goals_pos_ = 0;
+    stalled_ = 0;
+    prev_stamp_ = -1;
+    start_ns_ = now;
+  }
+  if (s != LoopState::kServoing) cmd_ = {};
+}
+
+void ServoLoop::fault(std::uint32_t causes, std::int64_t now, const char* what) {
+  fault_causes_ = causes;
+  std::snprintf(fault_text_.data(), fault_text_.size(), "%s", what);
+  log(0, now, "FAULT: %s", what);
+  enter(LoopState::kFault, now, what);
+}
+
+void ServoLoop::post(Request r) {
+  std::lock_guard<std::mutex> l(req_m_);
+  if (req_n_ < req_.size()) req_[req_n_++] = r;
+}
+
+Status ServoLoop::post_param(const std::string& key, const std::string& value) {
+  std::lock_guard<std::mutex> l(req_m_);
+  if (auto st = set_param(staged_, key, value, true); !st) return st;
+  params_.emplace_back(key, value);
+  params_dirty_ = true;
+  return ok_status();
+}
+
+RunConfig ServoLoop::config_copy() const {
+  std::lock_guard<std::mutex> l(status_m_);
+  return pub_cfg_;
+}
+
+void ServoLoop::apply_requests(std::int64_t now) {
+  std::array<Request, 16> reqs{};
+  std::size_t n = 0;
+  {
+    std::unique_lock<std::mutex> l(req_m_, std::try_to_lock);
+    if (!l.owns_lock()) return;  // the console holds it for a moment: next cycle
+    n = req_n_;
+    reqs = req_;
+    req_n_ = 0;
+    if (params_dirty_) {
+      for (const auto& [k, v] : params_) {
+        if (auto st = set_param(cfg_, k, v, true); !st) log(0, now, "param %s: %s", k.c_str(), st.error().message.c_str());
+        else log(2, now, "param %s = %s", k.c_str(), v.c_str());
+      }
+      params_.clear();
+      params_dirty_ = false;
+      apply_config();
+      std::lock_guard<std::mutex> s(status_m_);
+      pub_cfg_ = cfg_;
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    switch (reqs[i]) {
+      case Request::kStart:
+        if (estop_) {
+          log(1, now, "start refused: e-stop latched (clear first)");
+        } else if (!ref_ready_) {
+          log(1, now, "start refused: no reference (ref capture first)");
+        } else if (state_ == LoopState::kFault) {
+          log(1, now, "start refused: FAULT (clear first)");
+        } else {
+          enter(LoopState::kServoing, now, "start");
+        }
+        break;
+      case Request::kStop:
+        enter(LoopState::kStopped, now, "stop");
+        break;
+      case Request::kEstop:
+        estop_ = true;
+        enter(LoopState::kStopped, now, "e-stop");
+        break;
+      case Request::kRefCapture:
+        if (state_ == LoopState::kServoing) {
+          log(1, now, "ref capture refused while SERVOING (stop first)");
+        } else {
+          enter(LoopState::kReference, now, "ref capture");
+        }
+        break;
+      case Request::kClear:
+        estop_ = false;
+        fault_causes_ = 0;
+        fault_text_[0] = 0;
+        base_.clear_errors(now);
+        if (state_ == LoopState::kFault || state_ == LoopState::kStopped) enter(LoopState::kIdle, now, "clear");
+        break;
+    }
+  }
+}
+
+Status ServoLoop::prepare_image(const Cube& cube) {
+  if (cube.width() != cfg_.camera_size || cube.height() != cfg_.camera_size)
+    return runtime_error("loop: frame is " + std::to_string(cube.width()) + "x" + std::to_string(cube.height()) +
+                         ", camera.size is " + std::to_string(cfg_.camera_size));
+  if (auto st = fusion_.fuse(cube, fused_); !st) return st;
+  if (valid_.width() != fused_.width() || valid_.height() != fused_.height()) {
+    valid_ = Mask(fused_.width(), fused_.height(), 1);
+  }
+  ConstImageView ci = fused_.view();
+  const float sigma = static_cast<float>(cfg_.fusion_blur_sigma);
+  if (sigma > 0) {
+    gaussian_blur(fused_.view(), sigma, smooth_, tmp_);
+    ci = smooth_.view();
+  }
+  gradients(ci, gu_, gv_);
+  return ok_status();
+}
+
+Status ServoLoop::capture_reference(const Cube& cube, std::int64_t now) {
+  if (auto st = fusion_.fit_reference(cube, nullptr); !st) return st;
+  if (auto st = prepare_image(cube); !st) return st;
+  const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
+  if (auto st = dvs_.set_reference(ci, gu_.view(), gv_.view(), &valid_); !st) return st;
+  ref_ready_ = true;
+  log(2, now, "reference captured (%dx%d, %s)", cube.width(), cube.height(), std::string(fusion_.name()).c_str());
+  return ok_status();
+}
+
+bool ServoLoop::converged_now() {
+  const auto need = static_cast<std::size_t>(cfg_.loop_converge_cycles);
+  if (goals_n_ < need) return false;
+  if (stalled_ >= cfg_.loop_converge_cycles) return true;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < need; ++k) mean += goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
+  mean /= static_cast<double>(need);
+  return std::hypot(mean(0), mean(1)) < cfg_.loop_converge_t_m &&
+         std::abs(mean(2)) * 180.0 / 3.14159265358979 < cfg_.loop_converge_r_deg;
+}
+
+Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
+  const double period = 1.0 / cfg_.loop_rate_hz;
+  double dt = prev_stamp_ < 0 ? period : static_cast<double>(stamp - prev_stamp_) * 1e-9;
+  if (!(dt > 0) || dt > 5 * period) dt = period;  // first step, or a gap: the nominal period
+  prev_stamp_ = stamp;
+  const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
+  if (auto st = dvs_.step(ci, gu_.view(), gv_.view(), &valid_, iteration_, dt, step_); !st) return st;
+  if (auto st = servo_.step(step_, dt, bstep_); !st) return st;
+  if (std::getenv("MSVS_TRACE2")) std::printf("g %g %g %g %g %g %g  H %g %g %g %g %g %g px %zu d %g %g %g\n", step_.g(0), step_.g(1), step_.g(2), step_.g(3), step_.g(4), step_.g(5), step_.H(0,0), step_.H(1,1), step_.H(2,2), step_.H(3,3), step_.H(4,4), step_.H(5,5), step_.pixels, step_.delta(0), step_.delta(1), step_.delta(2));
+  ++iteration_;
+  goals_[goals_pos_] = bstep_.goal;
+  goals_pos_ = (goals_pos_ + 1) % goals_.size();
+  goals_n_ = std::min(goals_n_ + 1, goals_.size());
+  out = bstep_.command;
+  const bool still = std::abs(out.v) < cfg_.loop_stall_v_mps && std::abs(out.w) < cfg_.loop_stall_w_radps;
+  stalled_ = still ? stalled_ + 1 : 0;
+  pub_dt_ = dt;
+  return ok_status();
+}
+
+void ServoLoop::time_stage(int s, double ms) {
+  StagePerf& p = perf_.stage[static_cast<std::size_t>(s)];
+  p.last_ms = ms;
+  p.max_ms = std::max(p.max_ms, ms);
+  p.sum_ms += ms;
+  ++p.count;
+  if (p.budget_ms > 0 && ms > p.budget_ms) ++p.overruns;
+}
+
+void ServoLoop::cycle(const Clock& clock) {
+  const std::int64_t t0 = clock.now_ns();
+  apply_requests(t0);
+
+  // Capture: the newest good frame (hand-over only: the camera thread demosaicked it).
+  const std::optional<FrameRef> fr = frames_.take_fresh();
+  if (fr) {
+    last_good_frame_ = fr->stamp_ns;
+    frame_seq_ = fr->sequence;
+    frameless_ = 0;
+  } else {
+    ++perf_.no_frame;
+    ++frameless_;
+  }
+  const BaseSnapshot base = base_.snapshot(t0);
+  const std::int64_t t1 = clock.now_ns();
+  time_stage(kStageCapture, ms_between(t0, t1));
+
+  // Fusion (and the reference when asked).
+  bool have_image = false;
+  Status stage_st;
+  if (fr && state_ == LoopState::kReference) {
+    if (auto st = capture_reference(*fr->cube, t1); !st) {
+      stage_st = st;
+    } else {
+      if (on_reference_captured) on_reference_captured();
+      enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, t1, "reference ready");
+    }
+  } else if (fr && state_ == LoopState::kServoing) {
+    stage_st = prepare_image(*fr->cube);
+    have_image = stage_st.ok();
+  }
+  const std::int64_t t2 = clock.now_ns();
+  if (have_image || state_ == LoopState::kReference) time_stage(kStageFusion, ms_between(t1, t2));
+
+  // Servo: law, adaptive gain, safety, convergence.
+  BaseCommand cmd{};
+  if (!stage_st) {
+    fault(kSafetyStageError, t2, stage_st.error().message.c_str());
+  } else if (state_ == LoopState::kServoing) {
+    if (have_image) {
+      if (auto st = servo_step(fr->stamp_ns, cmd); !st) fault(kSafetyNonFinite, t2, st.error().message.c_str());
+      ++perf_.frames_used;
+    } else {
+      // No fresh frame: hold the last command for one cycle, then zero (staleness faults later).
+      cmd = frameless_ <= 1 ? cmd_ : BaseCommand{};
+    }
+  }
+  SafetyInputs in;
+  in.now_ns = t2;
+  in.last_good_frame_ns = last_good_frame_;
+  in.base_ready = base.ready;
+  in.servoing = state_ == LoopState::kServoing;
+  in.rmse = step_.rmse;
+  in.rmse_valid = have_image;
+  in.estop = estop_;
+  std::uint32_t causes = safety_.check(in);
+  if (state_ == LoopState::kReference) causes &= kSafetyFrameStale;  // the base need not be ready
+  if ((state_ == LoopState::kServoing || state_ == LoopState::kReference) && (causes & ~kSafetyEstop) != 0) {
+    char what[120];
+    std::snprintf(what, sizeof what, "%s (base %s%s)", safety_cause_names(causes).c_str(), base.state,
+                  base.faults != 0 ? ", faults" : "");
+    fault(causes, t2, what);
+  }
+  if (state_ == LoopState::kServoing && converged_now()) {
+    log(2, t2, "converged after %d iterations (%s): estimated residual x %.1f mm, y %.1f mm, yaw %.2f deg", iteration_,
+        stalled_ >= cfg_.loop_converge_cycles ? "the law's fixed point" : "estimate below the thresholds",
+        1000.0 * bstep_.goal(0), 1000.0 * bstep_.goal(1), bstep_.goal(2) * 57.29577951308232);
+    enter(LoopState::kConverged, t2, "converged");
+  }
+  if (state_ != LoopState::kServoing) cmd = {};
+  if (sanitize(cmd, servo_.config().limits)) fault(kSafetyNonFinite, t2, "non-finite command");
+  cmd_ = cmd;
+  const std::int64_t t3 = clock.now_ns();
+  time_stage(kStageServo, ms_between(t2, t3));
+
+  // Command: hand the twist to the CAN thread (it sends 0x111 at 50 Hz).
+  base_.command(cmd_.v, cmd_.w, t3);
+  const std::int64_t t4 = clock.now_ns();
+  time_stage(kStageCommand, ms_between(t3, t4));
+  time_stage(kStageCycle, ms_between(t0, t4));
+  ++perf_.cycles;
+
+  TelemetryRow row{};
+  row.t_ns = t0;
+  row.cycle = perf_.cycles;
+  row.state = static_cast<int>(state_);
+  row.iteration = iteration_;
+  row.rmse = step_.rmse;
+  row.gx = bstep_.goal(0);
+  row.gy = bstep_.goal(1);
+  row.gyaw = bstep_.goal(2);
+  row.v = cmd_.v;
+  row.w = cmd_.w;
+  row.boost = bstep_.boost;
+  row.dt = pub_dt_;
+  for (int s = 0; s < kStageCount; ++s) row.ms[s] = perf_.stage[static_cast<std::size_t>(s)].last_ms;
+  row.safety = causes;
+  (void)telemetry_.push(row);
+
+  std::unique_lock<std::mutex> l(status_m_, std::try_to_lock);
+  if (l.owns_lock()) {
+    LoopStatus& s = pub_status_;
+    s.state = state_;
+    s.reference_ready = ref_ready_;
+    s.estop = estop_;
+    s.cycle = perf_.cycles;
+    s.iteration = iteration_;
+    s.rmse = step_.rmse;
+    s.goal = bstep_.goal;
+    s.command = cmd_;
+    s.boost = bstep_.boost;
+    s.dt = pub_dt_;
+    s.safety = causes;
+    s.fault = fault_causes_;
+    s.base = base;
+    s.frame_sequence = frame_seq_;
+    s.frame_age_ns = last_good_frame_ < 0 ? -1 : t4 - last_good_frame_;
+    std::memcpy(s.fault_text, fault_text_.data(), sizeof s.fault_text);
+    pub_perf_ = perf_;
+  }
+}
+
+void ServoLoop::read_status(LoopStatus& s, LoopPerf& p) const {
+  std::lock_guard<std::mutex> l(status_m_);
+  s = pub_status_;
+  p = pub_perf_;
+}
+
+RateStats run_fixed_rate(ServoLoop& loop, const Clock& clock, Sleeper& sleeper, double rate_hz,
+                         std::int64_t max_cycles, const std::atomic<bool>& stop, const std::function<bool()>& done) {
+  RateStats st;
+  const auto period = static_cast<std::int64_t>(1e9 / rate_hz);
+  std::int64_t next = clock.now_ns();
+  while (!stop.load(std::memory_order_relaxed)) {
+    loop.cycle(clock);
+    ++st.cycles;
+    if (max_cycles > 0 && static_cast<std::int64_t>(st.cycles) >= max_cycles) break;
+    if (done && done()) break;
+    next += period;
+    const std::int64_t now = clock.now_ns();
+    if (now > next) {
+      // Missed one or more deadlines: skip to the next one ahead instead of bursting to catch up.
+      const std::int64_t missed = (now - next) / period + 1;
+      next += missed * period;
+      st.slips += static_cast<std::uint64_t>(missed);
+      loop.count_slips(static_cast<std::uint64_t>(missed));
+    }
+    sleeper.sleep_until(next);
+  }
+  return st;
+}
+
+}  // namespace msvs

@@ -1,0 +1,226 @@
+// The servo loop: one cycle = capture -> fusion -> servo (DVS + base law + adaptive gain) -> command,
+// with the state machine, the safety supervisor and per-stage timing. It sees interfaces only (a
+// frame source, a base commander, a fusion stage, a clock); the composition (firmware/run.cpp)
+// builds them from the config and owns the threads. No heap allocation per cycle once warmed up
+// (tests/unit/test_servo_loop.cpp counts operator new over many cycles).
+//
+// States (transitions are logged):
+//   IDLE --ref capture--> REFERENCE --reference fused--> IDLE (or SERVOING with loop.autostart)
+//   IDLE | CONVERGED | STOPPED --start (reference ready)--> SERVOING --estimate held small--> CONVERGED
+//   any --stop--> STOPPED;  any --estop--> STOPPED (latched until clear)
+//   REFERENCE | SERVOING --safety cause--> FAULT --clear (causes gone)--> IDLE
+// Every state but SERVOING commands zero; SERVOING commands the sanitised law output.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "config.hpp"
+#include "msvs/control/base_servo.hpp"
+#include "msvs/control/dvs.hpp"
+#include "msvs/control/safety.hpp"
+#include "msvs/fusion/fusion.hpp"
+#include "msvs/hal/camera_model.hpp"
+#include "msvs/hal/can.hpp"
+#include "msvs/hal/cube.hpp"
+#include "spsc_ring.hpp"
+
+namespace msvs {
+
+// Camera intrinsics of a run (camera.size, camera.focal_px).
+Intrinsics run_intrinsics(const RunConfig& c);
+
+enum class LoopState { kIdle, kReference, kServoing, kConverged, kFault, kStopped };
+const char* to_string(LoopState s);
+
+struct FrameRef {
+  const Cube* cube = nullptr;  // valid until the next take_fresh()
+  std::int64_t stamp_ns = 0;   // exposure time stamp (monotonic)
+  std::uint64_t sequence = 0;
+};
+
+// The newest good frame not yet taken; nullopt is "no fresh frame" (bad frames never come out).
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  virtual std::optional<FrameRef> take_fresh() = 0;
+};
+
+struct BaseSnapshot {
+  bool ready = false;
+  const char* state = "unknown";
+  std::uint32_t faults = 0;
+  double v_measured = 0, w_measured = 0;
+  double v_sent = 0, w_sent = 0;
+};
+
+// The base as the loop sees it (thread-safe in the composition: the CAN thread owns the driver).
+class BaseCommander {
+ public:
+  virtual ~BaseCommander() = default;
+  virtual void command(double v_mps, double w_radps, std::int64_t now_ns) = 0;
+  [[nodiscard]] virtual BaseSnapshot snapshot(std::int64_t now_ns) const = 0;
+  virtual void clear_errors(std::int64_t now_ns) = 0;
+};
+
+enum Stage : int { kStageCapture = 0, kStageFusion, kStageServo, kStageCommand, kStageCycle, kStageCount };
+const char* stage_name(int s);
+
+struct StagePerf {
+  double last_ms = 0, max_ms = 0, sum_ms = 0;
+  std::uint64_t count = 0, overruns = 0;
+  double budget_ms = 0;
+};
+
+struct LoopPerf {
+  std::array<StagePerf, kStageCount> stage{};
+  std::uint64_t cycles = 0;
+  std::uint64_t slips = 0;          // periods missed (skipped, not burst)
+  std::uint64_t no_frame = 0;       // cycles without a fresh frame
+  std::uint64_t frames_used = 0;
+};
+
+// What the console and telemetry see (copied out under a mutex the loop only try-locks).
+struct LoopStatus {
+  LoopState state = LoopState::kIdle;
+  bool reference_ready = false;
+  bool estop = false;
+  std::uint64_t cycle = 0;
+  int iteration = 0;  // control iterations of the current run
+  double rmse = 0;
+  Eigen::Vector3d goal = Eigen::Vector3d::Zero();  // estimated goal in the base frame (x, y m, yaw rad)
+  BaseCommand command{};
+  double boost = 1;
+  double dt = 0;
+  std::uint32_t safety = 0;   // active causes
+  std::uint32_t fault = 0;    // causes that put the loop in FAULT
+  BaseSnapshot base{};
+  std::uint64_t frame_sequence = 0;
+  std::int64_t frame_age_ns = -1;
+  char fault_text[120] = {};
+};
+
+struct TelemetryRow {
+  std::int64_t t_ns;
+  std::uint64_t cycle;
+  int state;
+  int iteration;
+  double rmse, gx, gy, gyaw, v, w, boost, dt;
+  double ms[kStageCount];
+  std::uint32_t safety;
+};
+
+struct LogLine {
+  std::int64_t t_ns;
+  int level;  // 0 error, 1 warn, 2 info, 3 debug
+  char text[160];
+};
+
+enum class Request : int { kStart, kStop, kEstop, kRefCapture, kClear };
+
+class ServoLoop {
+ public:
+  ServoLoop(const RunConfig& cfg, FrameSource& frames, BaseCommander& base, Fusion& fusion);
+  // Configures the law and safety from the config; no allocation happens after the first frames.
+  Status init();
+  // One period. `now_ns` is the cycle's start (its deadline); stage times come from `clock`.
+  void cycle(const Clock& clock);
+  // Operator requests (any thread; applied at the start of the next cycle, in order).
+  void post(Request r);
+  // A live parameter change (validated now against a copy; applied between cycles).
+  Status post_param(const std::string& key, const std::string& value);
+  // The slip counter lives here so the console shows it with the stage timings.
+  void count_slips(std::uint64_t n) { perf_.slips += n; }
+
+  [[nodiscard]] LoopState state() const { return state_; }
+  [[nodiscard]] const LoopPerf& perf() const { return perf_; }
+  // Copies of the status and perf, safe from any thread.
+  void read_status(LoopStatus& s, LoopPerf& p) const;
+  [[nodiscard]] RunConfig config_copy() const;
+  // Called (loop thread) right after the reference was captured; the simulation moves the base.
+  std::function<void()> on_reference_captured;
+
+  SpscRing<LogLine, 256>& log_ring() { return log_; }
+  SpscRing<TelemetryRow, 1024>& telemetry_ring() { return telemetry_; }
+
+ private:
+  void apply_requests(std::int64_t now);
+  void enter(LoopState s, std::int64_t now, const char* why);
+  void fault(std::uint32_t causes, std::int64_t now, const char* what);
+  Status prepare_image(const Cube& cube);
+  Status capture_reference(const Cube& cube, std::int64_t now);
+  Status servo_step(std::int64_t stamp, BaseCommand& out);
+  bool converged_now();
+  void apply_config();
+  void log(int level, std::int64_t now, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
+  void time_stage(int s, double ms);
+
+  RunConfig cfg_;
+  FrameSource& frames_;
+  BaseCommander& base_;
+  Fusion& fusion_;
+  Dvs dvs_;
+  BaseServo servo_;
+  SafetyMonitor safety_;
+  DvsStep step_{};
+  BaseServoStep bstep_{};
+
+  LoopState state_ = LoopState::kIdle;
+  bool ref_ready_ = false, estop_ = false;
+  int iteration_ = 0;
+  std::int64_t last_good_frame_ = -1, prev_stamp_ = -1, start_ns_ = -1;
+  std::uint64_t frame_seq_ = 0;
+  int frameless_ = 0;
+  int stalled_ = 0;
+  BaseCommand cmd_{};
+  std::uint32_t fault_causes_ = 0;
+  std::array<char, 120> fault_text_{};
+
+  // Images, sized on the first frame and reused.
+  Image fused_, smooth_, tmp_, gu_, gv_;
+  Mask valid_;
+  std::vector<std::uint8_t> erode_tmp_;
+  std::vector<Eigen::Vector3d> goals_;  // ring of the last converge_cycles estimates
+  std::size_t goals_n_ = 0, goals_pos_ = 0;
+
+  LoopPerf perf_{};
+  mutable std::mutex status_m_;
+  LoopStatus pub_status_{};
+  LoopPerf pub_perf_{};
+
+  std::mutex req_m_;
+  std::array<Request, 16> req_{};
+  std::size_t req_n_ = 0;
+  std::vector<std::pair<std::string, std::string>> params_;  // pending live changes
+  RunConfig staged_;                                         // config with pending changes (validation)
+  RunConfig pub_cfg_;                                        // the config in force, for the console
+  double pub_dt_ = 0;
+  bool params_dirty_ = false;
+
+  SpscRing<LogLine, 256> log_;
+  SpscRing<TelemetryRow, 1024> telemetry_;
+};
+
+// Fixed-rate driver of a loop on absolute deadlines: wakes at start + k period, runs one cycle, and
+// when a cycle ran past one or more deadlines skips them (counted as slips) instead of bursting.
+class Sleeper {
+ public:
+  virtual ~Sleeper() = default;
+  virtual void sleep_until(std::int64_t mono_ns) = 0;
+};
+
+struct RateStats {
+  std::uint64_t cycles = 0, slips = 0;
+};
+
+// Runs until `stop` is set, max_cycles (0: no limit) or `done()` returns true.
+RateStats run_fixed_rate(ServoLoop& loop, const Clock& clock, Sleeper& sleeper, double rate_hz,
+                         std::int64_t max_cycles, const std::atomic<bool>& stop, const std::function<bool()>& done);
+
+}  // namespace msvs

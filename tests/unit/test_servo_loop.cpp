@@ -1,0 +1,318 @@
+// The servo loop as a component: a steppable clock, a frame source rendering the wall world at the
+// pose of a kinematic base, fault-injecting fakes. The real SocketCAN + emulated base version of the
+// closed loop is the HIL test (tests/hil/test_hil_loop.cpp).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+
+#include "config.hpp"
+#include "fusion_factory.hpp"
+#include "msvs/drivers/wall_world.hpp"
+#include "servo_loop.hpp"
+
+// Heap allocations counted per thread (the loop runs on the test's thread here).
+namespace {
+thread_local std::uint64_t g_allocs = 0;
+}
+void* operator new(std::size_t n) {
+  ++g_allocs;
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) {
+  ++g_allocs;
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace msvs {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+
+struct StepClock final : Clock {
+  std::int64_t t = 1'000 * kMs;
+  [[nodiscard]] std::int64_t now_ns() const override { return t; }
+};
+
+// Unicycle with the commanded twist applied over each period (acceleration limits are the law's).
+struct KinematicBase final : BaseCommander {
+  BasePose2 pose;
+  double v = 0, w = 0;
+  bool ready = true;
+  std::uint64_t nonzero_while_not_servoing = 0;
+  void command(double v_mps, double w_radps, std::int64_t) override {
+    v = v_mps;
+    w = w_radps;
+  }
+  [[nodiscard]] BaseSnapshot snapshot(std::int64_t) const override {
+    BaseSnapshot s;
+    s.ready = ready;
+    s.state = ready ? "READY" : "FAULT";
+    return s;
+  }
+  void clear_errors(std::int64_t) override {}
+  void advance(double dt) {
+    const double ym = pose.yaw + 0.5 * w * dt;
+    pose.x += v * std::cos(ym) * dt;
+    pose.y += v * std::sin(ym) * dt;
+    pose.yaw += w * dt;
+  }
+};
+
+struct WorldFrames final : FrameSource {
+  WallWorld* world = nullptr;
+  const KinematicBase* base = nullptr;
+  const StepClock* clock = nullptr;
+  Cube cube;
+  Mask valid;
+  std::uint64_t seq = 0;
+  bool dead = false;
+  std::optional<FrameRef> take_fresh() override {
+    if (dead) return std::nullopt;
+    world->render(base->pose, cube, valid);
+    return FrameRef{&cube, clock->t, ++seq};
+  }
+};
+
+struct Rig {
+  RunConfig cfg;
+  StepClock clock;
+  KinematicBase base;
+  WorldFrames frames;
+  std::unique_ptr<WallWorld> world;
+  std::unique_ptr<Fusion> fusion;
+  std::unique_ptr<ServoLoop> loop;
+
+  explicit Rig(const std::string& method, int size = 96, double noise_var = 0, double noise_mean = 0) {
+    cfg.camera_size = size;
+    cfg.fusion_method = method;
+    cfg.loop_autostart = true;
+    cfg.loop_rate_hz = 10;
+    if (const char* b = std::getenv("MSVS_BLUR")) cfg.fusion_blur_sigma = std::atof(b);
+    if (const char* b = std::getenv("MSVS_SIZE")) cfg.camera_size = std::atoi(b);
+    if (const char* b = std::getenv("MSVS_START")) std::sscanf(b, "%lf %lf %lf", &cfg.world_start_x_m, &cfg.world_start_y_m, &cfg.world_start_yaw_deg);
+    if (const char* b = std::getenv("MSVS_WALL")) std::sscanf(b, "%lf %lf %lf", &cfg.world_wall_width_m, &cfg.world_wall_height_m, &cfg.world_wall_distance_m);
+    WallWorldConfig w;
+    w.cam = run_intrinsics(cfg);
+    w.bMc = camera_on_base(cfg.mount_forward_m, cfg.mount_lateral_m, cfg.mount_height_m);
+    w.wall_distance_m = cfg.world_wall_distance_m;
+    w.wall_width_m = cfg.world_wall_width_m;
+    w.wall_height_m = cfg.world_wall_height_m;
+    w.noise = {noise_mean, noise_var, 7};
+    world = std::move(WallWorld::create(w).value());
+    frames.world = world.get();
+    frames.base = &base;
+    frames.clock = &clock;
+  }
+  void build() {
+    fusion = std::move(compose_fusion(cfg.fusion_method, "", "auto").value());
+    loop = std::make_unique<ServoLoop>(cfg, frames, base, *fusion);
+    ASSERT_TRUE(loop->init().ok());
+    loop->on_reference_captured = [this] {
+      base.pose = {cfg.world_start_x_m, cfg.world_start_y_m, cfg.world_start_yaw_deg * M_PI / 180};
+    };
+  }
+  void step() {
+    loop->cycle(clock);
+    if (std::getenv("MSVS_TRACE") != nullptr) {
+      LoopStatus s;
+      LoopPerf p;
+      loop->read_status(s, p);
+      std::printf("%3llu %-10s rmse %.4f goal %+.4f %+.4f %+.3f cmd %+.3f %+.3f pose %+.4f %+.4f %+.3f valid %zu\n",
+                  static_cast<unsigned long long>(s.cycle), to_string(s.state), s.rmse, s.goal(0), s.goal(1),
+                  s.goal(2), s.command.v, s.command.w, base.pose.x, base.pose.y, base.pose.yaw, frames.valid.count());
+    }
+    const double dt = 1.0 / cfg.loop_rate_hz;
+    base.advance(dt);
+    clock.t += static_cast<std::int64_t>(dt * 1e9);
+  }
+  int run_until(LoopState s, int max_cycles) {
+    for (int i = 0; i < max_cycles; ++i) {
+      step();
+      if (loop->state() == s) return i + 1;
+    }
+    return -1;
+  }
+  [[nodiscard]] double t_err() const { return std::hypot(base.pose.x, base.pose.y); }
+  [[nodiscard]] double r_err_deg() const { return std::abs(base.pose.yaw) * 180 / M_PI; }
+};
+
+TEST(ServoLoop, ReachesTheGoalWhenNoSidewaysCorrectionIsNeeded) {
+  // 0.3 m behind on the goal's axis: learned fusion with the paper's noise (0.05 / 0.020 per band).
+  Rig r("lb", 96, 0.02, 0.05);
+  r.cfg.world_start_x_m = -0.3;
+  r.cfg.world_start_y_m = 0;
+  r.cfg.world_start_yaw_deg = 0;
+  r.build();
+  const int n = r.run_until(LoopState::kConverged, 900);
+  ASSERT_GT(n, 0) << "did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " " << r.base.pose.yaw;
+  EXPECT_LT(r.t_err(), 0.01);
+  EXPECT_LT(r.r_err_deg(), 0.5);
+  EXPECT_EQ(r.base.v, 0.0);  // CONVERGED commands zero
+  std::printf("lb, noise 0.05/0.02, 0.3 m behind: converged in %d cycles, %.2f mm, %.3f deg\n", n, 1000 * r.t_err(),
+              r.r_err_deg());
+}
+
+TEST(ServoLoop, FromTheHilStartTheReducedLawStopsInItsValley) {
+  // 0.5 m behind, 0.1 m to the side, 10 degrees off: the forward error goes, the lateral offset is
+  // traded for yaw (control/base_servo.hpp) and the loop reports the law's fixed point.
+  Rig r("mean");
+  r.build();
+  const int n = r.run_until(LoopState::kConverged, 900);
+  ASSERT_GT(n, 0);
+  EXPECT_LT(std::abs(r.base.pose.x), 0.03) << "the forward error must go";
+  EXPECT_GT(std::abs(r.base.pose.y), 0.01) << "a lateral offset remains (2 DoF)";
+  LoopStatus s;
+  LoopPerf p;
+  r.loop->read_status(s, p);
+  EXPECT_LT(s.goal(1), -0.02) << "the planar estimate sees the goal to the right";
+  std::printf("HIL start, mean fusion: fixed point after %d cycles: x %.1f mm, y %.1f mm, yaw %.2f deg\n", n,
+              1000 * r.base.pose.x, 1000 * r.base.pose.y, r.base.pose.yaw * 180 / M_PI);
+}
+
+TEST(ServoLoop, NoHeapAllocationPerCycle) {
+  Rig r("lb", 64);
+  r.build();
+  for (int i = 0; i < 20; ++i) r.step();  // reference, first frames: buffers sized
+  ASSERT_EQ(r.loop->state(), LoopState::kServoing);
+  const std::uint64_t before = g_allocs;
+  for (int i = 0; i < 100; ++i) r.step();
+  EXPECT_EQ(g_allocs - before, 0u) << "operator new called in the cycle";
+  EXPECT_EQ(r.loop->perf().cycles, 120u);
+}
+
+TEST(ServoLoop, StaleCameraFaultsWithZeroCommand) {
+  Rig r("mean");
+  r.cfg.safety_frame_stale_ms = 300;
+  r.build();
+  for (int i = 0; i < 10; ++i) r.step();
+  ASSERT_EQ(r.loop->state(), LoopState::kServoing);
+  r.frames.dead = true;
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kServoing);  // one frameless cycle is tolerated
+  int cycles = 0;
+  while (r.loop->state() == LoopState::kServoing && cycles < 20) {
+    r.step();
+    ++cycles;
+  }
+  EXPECT_EQ(r.loop->state(), LoopState::kFault);
+  EXPECT_LE(cycles, 4);  // 300 ms at 10 Hz
+  EXPECT_EQ(r.base.v, 0.0);
+  EXPECT_EQ(r.base.w, 0.0);
+  LoopStatus s;
+  LoopPerf p;
+  r.loop->read_status(s, p);
+  EXPECT_NE(std::string(s.fault_text).find("camera-stale"), std::string::npos) << s.fault_text;
+  // Clear needs the cause gone; then start resumes.
+  r.frames.dead = false;
+  r.loop->post(Request::kClear);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kIdle);
+  r.loop->post(Request::kStart);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kServoing);
+  EXPECT_GE(p.no_frame, 3u);
+}
+
+TEST(ServoLoop, BaseFaultStopsServoing) {
+  Rig r("mean");
+  r.build();
+  for (int i = 0; i < 5; ++i) r.step();
+  ASSERT_EQ(r.loop->state(), LoopState::kServoing);
+  r.base.ready = false;
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kFault);
+  EXPECT_EQ(r.base.v, 0.0);
+}
+
+TEST(ServoLoop, DivergenceFaults) {
+  // A reference that the scene cannot match: start far off with the law pushing the wrong way
+  // (negative gains are refused by the schema, so the scene moves instead).
+  Rig r("mean");
+  r.cfg.safety_divergence_cycles = 5;
+  r.build();
+  for (int i = 0; i < 5; ++i) r.step();
+  ASSERT_EQ(r.loop->state(), LoopState::kServoing);
+  int n = 0;
+  while (r.loop->state() == LoopState::kServoing && n < 100) {
+    r.base.pose.x -= 0.03;  // something drags the robot away
+    r.base.pose.yaw += 0.01;
+    r.step();
+    ++n;
+  }
+  EXPECT_EQ(r.loop->state(), LoopState::kFault);
+  LoopStatus s;
+  LoopPerf p;
+  r.loop->read_status(s, p);
+  EXPECT_NE(std::string(s.fault_text).find("divergence"), std::string::npos) << s.fault_text;
+}
+
+TEST(ServoLoop, OperatorRequestsAndLiveParameters) {
+  Rig r("mean");
+  r.cfg.loop_autostart = false;
+  r.build();
+  r.loop->post(Request::kStart);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kIdle) << "start without a reference is refused";
+  r.loop->post(Request::kRefCapture);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kIdle);
+  r.loop->post(Request::kStart);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kServoing);
+  r.loop->post(Request::kEstop);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kStopped);
+  EXPECT_EQ(r.base.v, 0.0);
+  r.loop->post(Request::kStart);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kStopped) << "e-stop is latched";
+  EXPECT_FALSE(r.loop->post_param("servo.v_max", "-1").ok());
+  EXPECT_FALSE(r.loop->post_param("loop.rate_hz", "20").ok()) << "not live";
+  EXPECT_FALSE(r.loop->post_param("servo.vmax", "0.1").ok());
+  ASSERT_TRUE(r.loop->post_param("servo.v_max", "0.05").ok());
+  r.loop->post(Request::kClear);
+  r.loop->post(Request::kStart);
+  r.step();
+  EXPECT_EQ(r.loop->state(), LoopState::kServoing);
+  EXPECT_EQ(r.loop->config_copy().servo_v_max, 0.05);
+  for (int i = 0; i < 30; ++i) {
+    r.step();
+    EXPECT_LE(std::abs(r.base.v), 0.05 + 1e-12);
+  }
+}
+
+TEST(FixedRate, SkipsMissedPeriodsInsteadOfBursting) {
+  Rig r("mean");
+  r.cfg.loop_autostart = false;
+  r.build();
+  struct SlowSleeper final : Sleeper {
+    StepClock* c;
+    int calls = 0;
+    void sleep_until(std::int64_t t) override {
+      ++calls;
+      // Every 5th cycle takes 350 ms instead of sleeping to the 100 ms deadline.
+      c->t = calls % 5 == 0 ? c->t + 350 * kMs : std::max(c->t, t);
+    }
+  } sl;
+  sl.c = &r.clock;
+  std::atomic<bool> stop{false};
+  const std::int64_t t0 = r.clock.t;
+  const RateStats st = run_fixed_rate(*r.loop, r.clock, sl, 10, 20, stop, {});
+  EXPECT_EQ(st.cycles, 20u);
+  EXPECT_GT(st.slips, 0u);
+  // Wake-ups stay on the 100 ms grid (absolute deadlines).
+  EXPECT_EQ((r.clock.t - t0) % (100 * kMs), 0);
+  EXPECT_EQ(r.loop->perf().slips, st.slips);
+}
+
+}  // namespace
+}  // namespace msvs
