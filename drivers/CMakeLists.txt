@@ -16,7 +16,8 @@ add_library(msvs_drivers STATIC
   src/toucan.cpp
   src/camera_sources.cpp
   src/shm_ring.cpp
-  src/wall_world.cpp)
+  src/wall_world.cpp
+  src/sim_can_bus.cpp)
 target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_drivers PUBLIC msvs_hal msvs_fusion Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png msvs_toml msvs_eigen)
 

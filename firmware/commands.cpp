@@ -1,4 +1,5 @@
 #include "commands.hpp"
+#include "run.hpp"
 
 #include "encoder_bench.hpp"
 #include "msvs/fusion/fixed_encoder.hpp"
@@ -328,6 +329,11 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   fuse->add_option("--json", fo.json, "Write statistics as JSON");
 
   EncoderBenchOptions bo;
+  RunCli run_cli_opts;
+  auto* run = app.add_subcommand("run", "The robot service: fixed-rate loop on real or simulated hardware");
+  run->add_option("--config", run_cli_opts.config, "TOML config file (see --check-config for every key)")->required();
+  run->add_flag("--check-config", run_cli_opts.check_config, "Validate the config, print every key resolved, exit");
+  run->add_option("--json", run_cli_opts.json, "Write a summary of the run as JSON");
   auto* bench = app.add_subcommand("bench", "Benchmarks on this machine");
   auto* bench_enc = bench->add_subcommand("encoder", "Time the fusion encoder (float and fixed-point; contract.md)");
   bench->require_subcommand(1, 1);
@@ -357,6 +363,7 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
     return cmd_scene(so);
   }
   if (app.got_subcommand("sim")) return cmd_sim(sim_cli, ext);
+  if (app.got_subcommand("run")) return cmd_run(run_cli_opts);
   if (ext.run_commands) {
     if (const int rc = ext.run_commands(app); rc >= 0) return rc;
   }

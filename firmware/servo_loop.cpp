@@ -107,6 +107,7 @@ void ServoLoop::enter(LoopState s, std::int64_t now, const char* why) {
   if (s == state_) return;
   log(2, now, "state %s -> %s (%s)", to_string(state_), to_string(s), why);
   state_ = s;
+  state_since_ = now;
   if (s == LoopState::kServoing) {
     safety_.reset();
     servo_.reset(cmd_);
@@ -274,6 +275,7 @@ void ServoLoop::time_stage(int s, double ms) {
 
 void ServoLoop::cycle(const Clock& clock) {
   const std::int64_t t0 = clock.now_ns();
+  if (state_since_ <= 0) state_since_ = t0;  // entered at init, before the clock ran
   apply_requests(t0);
 
   // Capture: the newest good frame (hand-over only: the camera thread demosaicked it).
@@ -322,7 +324,9 @@ void ServoLoop::cycle(const Clock& clock) {
   }
   SafetyInputs in;
   in.now_ns = t2;
-  in.last_good_frame_ns = last_good_frame_;
+  // Staleness counts from the newest good frame, or from entering the state (a camera gets the
+  // stale timeout to deliver its first frame).
+  in.last_good_frame_ns = std::max(last_good_frame_, state_since_);
   in.base_ready = base.ready;
   in.servoing = state_ == LoopState::kServoing;
   in.rmse = step_.rmse;

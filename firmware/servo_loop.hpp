@@ -178,6 +178,7 @@ class ServoLoop {
   std::uint64_t frame_seq_ = 0;
   int frameless_ = 0;
   int stalled_ = 0;
+  std::int64_t state_since_ = 0;
   BaseCommand cmd_{};
   std::uint32_t fault_causes_ = 0;
   std::array<char, 120> fault_text_{};
