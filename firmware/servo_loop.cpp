@@ -86,6 +86,7 @@ Status ServoLoop::init() {
   apply_config();
   if (auto st = servo_.configure(servo_.config()); !st) return st;
   goals_.assign(10000, Eigen::Vector3d::Zero());
+  cmds_.assign(10000, BaseCommand{});
   if (cfg_.loop_autostart) enter(LoopState::kReference, 0, "autostart");
   return ok_status();
 }
@@ -236,7 +237,7 @@ Status ServoLoop::capture_reference(const Cube& cube, std::int64_t now) {
 bool ServoLoop::converged_now() {
   const auto need = static_cast<std::size_t>(cfg_.loop_converge_cycles);
   if (goals_n_ < need) return false;
-  if (stalled_ >= cfg_.loop_converge_cycles) return true;
+  if (stalled_ >= 1) return true;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (std::size_t k = 0; k < need; ++k) mean += goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
   mean /= static_cast<double>(need);
@@ -258,8 +259,22 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   goals_pos_ = (goals_pos_ + 1) % goals_.size();
   goals_n_ = std::min(goals_n_ + 1, goals_.size());
   out = bstep_.command;
-  const bool still = std::abs(out.v) < cfg_.loop_stall_v_mps && std::abs(out.w) < cfg_.loop_stall_w_radps;
-  stalled_ = still ? stalled_ + 1 : 0;
+  // Stalled: the signed mean command over the convergence window is below the thresholds (noise
+  // jitter averages out, a systematic approach does not).
+  cmds_[cmds_pos_] = out;
+  cmds_pos_ = (cmds_pos_ + 1) % cmds_.size();
+  const auto win = std::min<std::size_t>(static_cast<std::size_t>(cfg_.loop_converge_cycles), cmds_.size());
+  if (static_cast<std::size_t>(iteration_) >= win) {
+    double mv = 0, mw = 0;
+    for (std::size_t k = 0; k < win; ++k) {
+      const BaseCommand& c = cmds_[(cmds_pos_ + cmds_.size() - 1 - k) % cmds_.size()];
+      mv += c.v;
+      mw += c.w;
+    }
+    mv /= static_cast<double>(win);
+    mw /= static_cast<double>(win);
+    stalled_ = std::abs(mv) < cfg_.loop_stall_v_mps && std::abs(mw) < cfg_.loop_stall_w_radps ? stalled_ + 1 : 0;
+  }
   pub_dt_ = dt;
   return ok_status();
 }
@@ -279,7 +294,11 @@ void ServoLoop::cycle(const Clock& clock) {
   apply_requests(t0);
 
   // Capture: the newest good frame (hand-over only: the camera thread demosaicked it).
-  const std::optional<FrameRef> fr = frames_.take_fresh();
+  std::optional<FrameRef> fr = frames_.take_fresh();
+  // A frame exposed before the reference capture or the run began shows the world as it was
+  // before the operator's request (the robot may have been moved since): not fresh for this state.
+  if (fr && (state_ == LoopState::kReference || state_ == LoopState::kServoing) && fr->stamp_ns < state_since_)
+    fr.reset();
   if (fr) {
     last_good_frame_ = fr->stamp_ns;
     frame_seq_ = fr->sequence;
@@ -342,7 +361,7 @@ void ServoLoop::cycle(const Clock& clock) {
   }
   if (state_ == LoopState::kServoing && converged_now()) {
     log(2, t2, "converged after %d iterations (%s): estimated residual x %.1f mm, y %.1f mm, yaw %.2f deg", iteration_,
-        stalled_ >= cfg_.loop_converge_cycles ? "the law's fixed point" : "estimate below the thresholds",
+        stalled_ >= 1 ? "the law's fixed point" : "estimate below the thresholds",
         1000.0 * bstep_.goal(0), 1000.0 * bstep_.goal(1), bstep_.goal(2) * 57.29577951308232);
     enter(LoopState::kConverged, t2, "converged");
   }

@@ -189,6 +189,8 @@ class ServoLoop {
   std::vector<std::uint8_t> erode_tmp_;
   std::vector<Eigen::Vector3d> goals_;  // ring of the last converge_cycles estimates
   std::size_t goals_n_ = 0, goals_pos_ = 0;
+  std::vector<BaseCommand> cmds_;  // ring of the last commands (stall test)
+  std::size_t cmds_pos_ = 0;
 
   LoopPerf perf_{};
   mutable std::mutex status_m_;

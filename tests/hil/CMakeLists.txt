@@ -1,15 +1,20 @@
 # vcan hardware-in-the-loop: static programs that run inside a qemu VM booted with Debian's kernel
 # (this machine's kernel has no CAN), or natively where the host has vcan (run_hil.sh decides).
 add_executable(msvs-scout-emu scout_emu_main.cpp)
-target_link_libraries(msvs-scout-emu PRIVATE msvs_drivers msvs_warnings)
+target_link_libraries(msvs-scout-emu PRIVATE msvs_app msvs_drivers msvs_warnings)
 msvs_static_executable(msvs-scout-emu)
 
 add_executable(test_hil_can test_hil_can.cpp)
 target_link_libraries(test_hil_can PRIVATE msvs_drivers GTest::gtest_main msvs_warnings)
 msvs_static_executable(test_hil_can)
 
+add_executable(test_hil_loop test_hil_loop.cpp)
+target_link_libraries(test_hil_loop PRIVATE msvs_drivers GTest::gtest_main msvs_warnings)
+msvs_static_executable(test_hil_loop)
+
 set(MSVS_HIL_CACHE "${CMAKE_SOURCE_DIR}/.cache/hil" CACHE PATH "Debian kernel for the HIL VM (scripts/fetch-kernel.sh)")
 add_test(NAME hil_vcan
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_hil.sh ${CMAKE_CURRENT_BINARY_DIR} ${MSVS_HIL_CACHE}
-                 $<TARGET_FILE:test_hil_can> $<TARGET_FILE:msvs-scout-emu>)
-set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 600)
+                 $<TARGET_FILE:test_hil_can> $<TARGET_FILE:msvs-scout-emu>
+                 $<TARGET_FILE:test_hil_loop> $<TARGET_FILE:msvs> ${CMAKE_CURRENT_SOURCE_DIR}/hil.toml)
+set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 1500)

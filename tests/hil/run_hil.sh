@@ -35,6 +35,9 @@ if [ -e /sys/class/net/vcan0 ] || { ip link add dev vcan0 type vcan 2>/dev/null 
   echo "run_hil: native vcan0"
   MSVS_HIL_LOG_DIR="$logdir" MSVS_SCOUT_EMU="$emu_exe" "$test_exe"
   check_log
+  if [ ${#extra[@]} -ge 3 ]; then
+    MSVS_HIL_LOG_DIR="$logdir" MSVS_SCOUT_EMU="$emu_exe" MSVS_FIRMWARE="${extra[1]}" MSVS_HIL_CONFIG="${extra[2]}" "${extra[0]}"
+  fi
   exit 0
 fi
 
@@ -63,12 +66,19 @@ cat >"$work/root/init" <<'INIT'
 mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
+mkdir -p /dev/shm /dev/pts
+mount -t tmpfs shm /dev/shm
+mount -t devpts devpts /dev/pts
 for m in can can-raw can-dev vcan; do insmod /mod/$m.ko || echo "HIL: insmod $m failed"; done
 ip link add dev vcan0 type vcan && ip link set vcan0 up || echo "HIL: vcan0 not created"
 mkdir -p /tmp/logs
 cd /tmp
 MSVS_HIL_LOG_DIR=/tmp/logs MSVS_SCOUT_EMU=/bin/msvs-scout-emu /bin/test_hil --gtest_color=no
 rc=$?
+if [ -x /bin/test_hil_loop ]; then
+  MSVS_HIL_LOG_DIR=/tmp/logs /bin/test_hil_loop --gtest_color=no || rc=1
+  echo "HIL-FW-LOG-BEGIN"; tail -40 /tmp/logs/msvs-run.log; echo "HIL-FW-LOG-END"
+fi
 echo "HIL-LOG-BEGIN"
 gzip -c /tmp/logs/DriveOdometryAndStop.log | base64
 echo "HIL-LOG-END"
@@ -80,7 +90,7 @@ chmod +x "$work/root/init"
 
 echo "run_hil: booting $kernel under qemu (TCG)"
 # TCG: a KVM boot hung on this machine (verified-recipes.md).
-timeout 500 qemu-system-x86_64 -machine accel=tcg -cpu max -smp 2 -m 512 -nographic -no-reboot \
+timeout 1400 qemu-system-x86_64 -machine accel=tcg -cpu max -smp 2 -m 512 -nographic -no-reboot \
   -kernel "$kernel" -initrd "$work/initrd.gz" -append "console=ttyS0 panic=-1 loglevel=3" \
   </dev/null >"$work/console.log" 2>&1 || true
 tr -d '\r' <"$work/console.log" >"$work/console.txt"

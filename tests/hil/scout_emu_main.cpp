@@ -6,17 +6,33 @@
 //   flood MS       send frames back to back for MS milliseconds (bus flood)
 //   busoff|restart send a controller error frame (bus-off / restarted) as a real controller would
 //   pose           -> "pose x y yaw v w mode estop accepted ignored cmd_v cmd_w cmd_age_ms left right"
+//   teleport X Y YAW_DEG   place the base (a person carrying the robot)
 //   quit
+// With --world CONFIG --ring NAME it is also the robot's camera: a thread renders the wall world of
+// the msvs config ([world], [camera], [mount]) from the true pose, re-mosaics it with the simulated
+// TOUCAN unit and publishes the raw frames into the shared-memory ring the firmware reads (the same
+// ring the Aravis bridge writes on a real robot).
 #include <poll.h>
 #include <unistd.h>
 
 #include <linux/can/error.h>
 
+#include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
+
+#include "config.hpp"
+#include "msvs/control/base_servo.hpp"
+#include "msvs/drivers/shm_ring.hpp"
+#include "msvs/drivers/toucan.hpp"
+#include "msvs/drivers/wall_world.hpp"
+#include "servo_loop.hpp"  // run_intrinsics
 
 #include "msvs/drivers/scout_emulator.hpp"
 #include "msvs/drivers/socketcan.hpp"
@@ -69,13 +85,17 @@ struct Garbage {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string iface = "vcan0";
+  std::string iface = "vcan0", world_cfg, ring_name;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if ((a == "--iface" || a == "-i") && i + 1 < argc) {
       iface = argv[++i];
+    } else if (a == "--world" && i + 1 < argc) {
+      world_cfg = argv[++i];
+    } else if (a == "--ring" && i + 1 < argc) {
+      ring_name = argv[++i];
     } else if (a == "--help" || a == "-h") {
-      std::puts("usage: msvs-scout-emu [--iface vcan0]   (commands on stdin, see the source header)");
+      std::puts("usage: msvs-scout-emu [--iface vcan0] [--world CONFIG --ring NAME]   (commands on stdin, see the source header)");
       return 0;
     } else {
       std::fprintf(stderr, "msvs-scout-emu: unknown option '%s'\n", a.c_str());
@@ -88,7 +108,71 @@ int main(int argc, char** argv) {
     return 3;
   }
   ScoutMiniEmulator emu;
+  std::mutex emu_m;  // the camera thread reads the true pose
   emu.start(monotonic_ns());
+  std::atomic<bool> stop_camera{false};
+  std::thread camera;
+  if (!world_cfg.empty()) {
+    auto cfg = load_run_config(world_cfg);
+    if (!cfg) {
+      std::fprintf(stderr, "msvs-scout-emu: %s\n", cfg.error().message.c_str());
+      return 2;
+    }
+    const RunConfig c = cfg.value();
+    WallWorldConfig w;
+    w.scene = c.world_scene;
+    w.seed = static_cast<std::uint64_t>(c.world_seed);
+    w.texture_size = c.world_texture_size;
+    w.wall_distance_m = c.world_wall_distance_m;
+    w.wall_width_m = c.world_wall_width_m;
+    w.wall_height_m = c.world_wall_height_m;
+    w.cam = run_intrinsics(c);
+    w.bMc = camera_on_base(c.mount_forward_m, c.mount_lateral_m, c.mount_height_m);
+    w.noise = {c.world_noise_mean, c.world_noise_var, static_cast<std::uint64_t>(c.world_seed)};
+    auto world = WallWorld::create(w);
+    if (!world) {
+      std::fprintf(stderr, "msvs-scout-emu: %s\n", world.error().message.c_str());
+      return 2;
+    }
+    const ToucanCalibration cal = simulated_toucan_calibration(c.camera_size, 12);
+    auto ring = ShmRing::create(ring_name.empty() ? c.camera_ring : ring_name, 4, static_cast<std::uint32_t>(cal.width),
+                                static_cast<std::uint32_t>(cal.height), static_cast<std::uint32_t>(cal.bit_depth));
+    if (!ring) {
+      std::fprintf(stderr, "msvs-scout-emu: %s\n", ring.error().message.c_str());
+      return 3;
+    }
+    const auto period = static_cast<std::int64_t>(1e9 / c.camera_frame_rate_hz);
+    camera = std::thread([&stop_camera, &emu, &emu_m, period, cal, wd = std::move(world.value()),
+                          rg = std::move(ring.value())]() mutable {
+      Cube cube;
+      Mask mask;
+      RawFrame raw;
+      std::uint64_t seq = 0;
+      std::int64_t next = monotonic_ns();
+      while (!stop_camera) {
+        GroundTruth t;
+        {
+          std::lock_guard<std::mutex> l(emu_m);
+          t = emu.truth();
+        }
+        const std::int64_t stamp = monotonic_ns();
+        wd->render({t.x_m, t.y_m, t.yaw_rad}, cube, mask);
+        if (mosaic(cube, cal, raw).ok()) rg->publish(raw.pixels.data(), raw.pixels.size(), ++seq, stamp);
+        next += period;
+        const std::int64_t now = monotonic_ns();
+        if (next < now) next = now;  // rendering slower than the rate: as fast as it can
+        std::this_thread::sleep_for(std::chrono::nanoseconds(next - now));
+      }
+    });
+  }
+  struct CameraJoin {
+    std::atomic<bool>& s;
+    std::thread& t;
+    ~CameraJoin() {
+      s = true;
+      if (t.joinable()) t.join();
+    }
+  } camera_join{stop_camera, camera};
   std::vector<CanFrame> out;
   Garbage garbage;
   std::int64_t flood_until = 0;
@@ -99,7 +183,9 @@ int main(int argc, char** argv) {
   for (;;) {
     std::int64_t now = monotonic_ns();
     out.clear();
+    std::unique_lock<std::mutex> lock(emu_m);
     emu.step(now, out);
+    lock.unlock();
     for (const CanFrame& f : out) (void)(*bus)->send(f, now + 5'000'000);
     if (now < flood_until) {
       CanFrame f;
@@ -115,7 +201,9 @@ int main(int argc, char** argv) {
         }
       }
     }
+    lock.lock();
     const std::int64_t wake = now < flood_until ? now : emu.next_deadline();
+    lock.unlock();
     int timeout_ms = static_cast<int>((wake - now + 999'999) / 1'000'000);
     if (timeout_ms < 0) timeout_ms = 0;
     pollfd fds[2] = {{(*bus)->fd(), POLLIN, 0}, {STDIN_FILENO, POLLIN, 0}};
@@ -123,6 +211,7 @@ int main(int argc, char** argv) {
     for (;;) {
       auto rx = (*bus)->receive(0);
       if (!rx || !rx->has_value()) break;
+      std::lock_guard<std::mutex> l(emu_m);
       emu.on_frame((*rx)->frame, (*rx)->mono_time_ns);
     }
     if ((fds[1].revents & (POLLIN | POLLHUP)) == 0) continue;
@@ -137,6 +226,7 @@ int main(int argc, char** argv) {
       char word[32] = {};
       long arg = 0;
       const int got = std::sscanf(cmd.c_str(), "%31s %ld", word, &arg);
+      std::lock_guard<std::mutex> l(emu_m);
       const std::string w = got >= 1 ? word : "";
       EmulatorFaults& f = emu.faults();
       now = monotonic_ns();
@@ -167,6 +257,14 @@ int main(int argc, char** argv) {
           std::fflush(stdout);
           continue;
         }
+      } else if (w == "teleport") {
+        double x = 0, y = 0, yaw = 0;
+        if (std::sscanf(cmd.c_str(), "%*s %lf %lf %lf", &x, &y, &yaw) != 3) {
+          std::puts("error usage: teleport X Y YAW_DEG");
+          std::fflush(stdout);
+          continue;
+        }
+        emu.teleport(x, y, yaw * M_PI / 180.0);
       } else if (w == "pose") {
         const GroundTruth& t = emu.truth();
         const std::int64_t age = emu.last_command_ns() < 0 ? -1 : (now - emu.last_command_ns()) / 1'000'000;

@@ -1,0 +1,111 @@
+// Helpers of the HIL tests: the emulated SCOUT MINI (msvs-scout-emu) as a child process with its
+// stdin/stdout as a command channel.
+#pragma once
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace msvs::agilex {
+
+// The emulator process with its stdin/stdout as a command channel.
+class EmuProcess {
+ public:
+  bool start(const std::string& exe, const std::string& iface, const std::vector<std::string>& extra = {}) {
+    int in[2], out[2];
+    if (::pipe(in) != 0 || ::pipe(out) != 0) return false;
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::dup2(in[0], STDIN_FILENO);
+      ::dup2(out[1], STDOUT_FILENO);
+      ::close(in[1]);
+      ::close(out[0]);
+      std::vector<std::string> args = {exe, "--iface", iface};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (auto& x : args) argv.push_back(x.data());
+      argv.push_back(nullptr);
+      ::execv(exe.c_str(), argv.data());
+      std::_Exit(127);
+    }
+    ::close(in[0]);
+    ::close(out[1]);
+    to_ = in[1];
+    from_ = out[0];
+    return pid_ > 0 && read_line(5000) == "ready";
+  }
+  ~EmuProcess() { stop(); }
+  // Kills it at once (the base losing power).
+  void kill_now() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      int st = 0;
+      ::waitpid(pid_, &st, 0);
+      ::close(to_);
+      ::close(from_);
+      pid_ = -1;
+    }
+  }
+  void stop() {
+    if (pid_ > 0) {
+      (void)ask("quit");
+      ::close(to_);
+      int st = 0;
+      for (int i = 0; i < 100 && ::waitpid(pid_, &st, WNOHANG) == 0; ++i) ::usleep(10'000);
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, &st, 0);
+      ::close(from_);
+      pid_ = -1;
+    }
+  }
+  std::string ask(const std::string& cmd) {
+    const std::string l = cmd + "\n";
+    if (::write(to_, l.data(), l.size()) != static_cast<ssize_t>(l.size())) return "";
+    return read_line(2000);
+  }
+  struct Pose {
+    double x = 0, y = 0, yaw = 0, v = 0, w = 0;
+    int mode = -1, estop = 0;
+    unsigned long long accepted = 0, ignored = 0;
+    double cmd_v = 0, cmd_w = 0;
+    long long cmd_age_ms = -1;
+    double left = 0, right = 0;
+  };
+  Pose pose() {
+    Pose p;
+    std::istringstream s(ask("pose"));
+    std::string tag;
+    s >> tag >> p.x >> p.y >> p.yaw >> p.v >> p.w >> p.mode >> p.estop >> p.accepted >> p.ignored >> p.cmd_v >>
+        p.cmd_w >> p.cmd_age_ms >> p.left >> p.right;
+    return p;
+  }
+
+ private:
+  std::string read_line(int timeout_ms) {
+    for (;;) {
+      const std::size_t nl = buf_.find('\n');
+      if (nl != std::string::npos) {
+        std::string l = buf_.substr(0, nl);
+        buf_.erase(0, nl + 1);
+        return l;
+      }
+      pollfd p{from_, POLLIN, 0};
+      if (::poll(&p, 1, timeout_ms) <= 0) return "";
+      char b[512];
+      const ssize_t n = ::read(from_, b, sizeof b);
+      if (n <= 0) return "";
+      buf_.append(b, static_cast<std::size_t>(n));
+    }
+  }
+  pid_t pid_ = -1;
+  int to_ = -1, from_ = -1;
+  std::string buf_;
+};
+
+}  // namespace msvs::agilex

@@ -1,0 +1,208 @@
+// Closed-loop HIL: msvs (real SocketCAN on vcan0) drives the emulated SCOUT MINI (its own process),
+// whose true pose feeds the simulated camera rendering the wall into the shared-memory ring the
+// firmware reads. The test is the operator: it drives the serial console over the firmware's pty
+// (ref capture, start, status), moves the base to the start pose, and finally kills the base
+// mid-run. Paths: MSVS_FIRMWARE, MSVS_SCOUT_EMU, MSVS_HIL_CONFIG (defaults: next to this program).
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <termios.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <regex>
+#include <thread>
+
+#include "hil_process.hpp"
+#include "msvs/drivers/socketcan.hpp"
+#include "msvs/drivers/agilex_v2.hpp"
+
+namespace msvs::agilex {
+namespace {
+
+std::string env_or(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return v != nullptr && *v != 0 ? v : fallback;
+}
+
+std::string self_dir() {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return ".";
+  std::string p(buf, static_cast<std::size_t>(n));
+  return p.substr(0, p.rfind('/'));
+}
+
+// The firmware as a child process (stderr to a log file).
+class Firmware {
+ public:
+  bool start(const std::string& exe, const std::string& config, const std::string& log) {
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(fd, STDERR_FILENO);
+      ::dup2(fd, STDOUT_FILENO);
+      ::execl(exe.c_str(), exe.c_str(), "run", "--config", config.c_str(), "--json", "/tmp/hil-run.json",
+              static_cast<char*>(nullptr));
+      std::_Exit(127);
+    }
+    return pid_ > 0;
+  }
+  int stop() {
+    if (pid_ <= 0) return -1;
+    ::kill(pid_, SIGTERM);
+    int st = 0;
+    ::waitpid(pid_, &st, 0);
+    pid_ = -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  }
+  ~Firmware() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+// The serial console seen from the operator's side of the pty (as picocom would).
+class ConsoleClient {
+ public:
+  bool open(const std::string& path, int timeout_ms) {
+    for (int t = 0; t < timeout_ms; t += 100) {
+      fd_ = ::open(path.c_str(), O_RDWR | O_NOCTTY);
+      if (fd_ >= 0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    if (fd_ < 0) return false;
+    termios t{};
+    tcgetattr(fd_, &t);
+    cfmakeraw(&t);
+    tcsetattr(fd_, TCSANOW, &t);
+    (void)read_until_prompt(3000);  // banner
+    return true;
+  }
+  ~ConsoleClient() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  // Sends a line; returns the reply (echo removed).
+  std::string ask(const std::string& cmd) {
+    const std::string l = cmd + "\r";
+    if (::write(fd_, l.data(), l.size()) != static_cast<ssize_t>(l.size())) return "";
+    std::string r = read_until_prompt(5000);
+    std::string out;
+    for (char c : r)
+      if (c != '\r') out += c;
+    const auto nl = out.find('\n');  // the first line is the echo of the command
+    return nl == std::string::npos ? out : out.substr(nl + 1);
+  }
+
+ private:
+  std::string read_until_prompt(int timeout_ms) {
+    std::string s;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+    while (std::chrono::steady_clock::now() < end) {
+      if (s.size() >= 6 && s.compare(s.size() - 6, 6, "msvs> ") == 0) {
+        s.resize(s.size() - 6);
+        return s;
+      }
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) continue;
+      char b[1024];
+      const ssize_t n = ::read(fd_, b, sizeof b);
+      if (n > 0) s.append(b, static_cast<std::size_t>(n));
+    }
+    return s;
+  }
+  int fd_ = -1;
+};
+
+std::string field(const std::string& status, const std::string& key) {
+  std::smatch m;
+  const std::regex re(key + " ([^ \n]+)");
+  return std::regex_search(status, m, re) ? m[1].str() : "";
+}
+
+bool wait_for(ConsoleClient& c, const std::function<bool(const std::string&)>& pred, int timeout_s, std::string& last) {
+  for (int i = 0; i < timeout_s * 2; ++i) {
+    last = c.ask("status");
+    if (pred(last)) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  }
+  return false;
+}
+
+TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
+  const std::string dir = self_dir();
+  const std::string fw_exe = env_or("MSVS_FIRMWARE", dir + "/msvs");
+  const std::string emu_exe = env_or("MSVS_SCOUT_EMU", dir + "/msvs-scout-emu");
+  const std::string config = env_or("MSVS_HIL_CONFIG", dir + "/hil.toml");
+  const std::string logdir = env_or("MSVS_HIL_LOG_DIR", "/tmp");
+  const std::string iface = env_or("MSVS_HIL_IFACE", "vcan0");
+
+  EmuProcess emu;
+  ASSERT_TRUE(emu.start(emu_exe, iface, {"--world", config})) << "emulator did not start";
+  Firmware fw;
+  ASSERT_TRUE(fw.start(fw_exe, config, logdir + "/msvs-run.log"));
+  ConsoleClient con;
+  ASSERT_TRUE(con.open("/tmp/msvs-console", 20000)) << "no console pty";
+
+  std::string st;
+  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("base READY") != std::string::npos &&
+                                                              field(s, "frame") != "0"; }, 30, st))
+      << st;
+  EXPECT_NE(con.ask("stauts").find("did you mean 'status'"), std::string::npos);
+  EXPECT_NE(con.ask("param set servo.v_max 9").find("out of range"), std::string::npos);
+  // Operator: capture the reference at the desired pose, carry the robot to the start, servo.
+  EXPECT_NE(con.ask("ref capture").find("ok"), std::string::npos);
+  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("reference ready") != std::string::npos; }, 20, st))
+      << st;
+  EXPECT_EQ(emu.ask("teleport -0.5 0.1 10"), "ok");
+  EXPECT_NE(con.ask("start").find("ok"), std::string::npos);
+  const auto t0 = std::chrono::steady_clock::now();
+  const bool converged =
+      wait_for(con, [](const std::string& s) { return s.find("state CONVERGED") != std::string::npos ||
+                                                      s.find("state FAULT") != std::string::npos; }, 400, st);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const EmuProcess::Pose p = emu.pose();
+  const double t_err = std::hypot(p.x, p.y), r_err = std::abs(p.yaw) * 180 / M_PI;
+  std::printf("HIL closed loop: %s after %.0f s; true error %.1f mm (x %.1f, y %.1f), %.2f deg\n%s\n",
+              converged ? "ended" : "timed out", secs, 1000 * t_err, 1000 * p.x, 1000 * p.y, r_err, st.c_str());
+  std::printf("%s\n", con.ask("perf").c_str());
+  ASSERT_TRUE(converged);
+  EXPECT_NE(st.find("state CONVERGED"), std::string::npos);
+  EXPECT_LT(std::abs(p.x), 0.03) << "the forward error goes";
+  EXPECT_LT(t_err, 0.5 * std::hypot(0.5, 0.1));
+
+  // Servo again from a new offset, then the base dies mid-run.
+  EXPECT_EQ(emu.ask("teleport -0.3 0 0"), "ok");
+  EXPECT_NE(con.ask("start").find("ok"), std::string::npos);
+  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("state SERVOING") != std::string::npos; }, 10, st));
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  emu.kill_now();
+  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("state FAULT") != std::string::npos; }, 10, st))
+      << st;
+  EXPECT_NE(st.find("command v +0.0000 m/s w +0.0000 rad/s"), std::string::npos) << st;
+  // What is on the bus now: the firmware's motion frames, all zero.
+  auto bus = SocketCan::open(iface);
+  ASSERT_TRUE(bus.ok());
+  int motion = 0, nonzero = 0;
+  const std::int64_t end = monotonic_ns() + 500'000'000;
+  while (monotonic_ns() < end) {
+    auto rx = (*bus)->receive(end);
+    if (!rx || !rx->has_value()) continue;
+    const CanFrame& f = (*rx)->frame;
+    if (f.id != kIdMotionCommand) continue;
+    ++motion;
+    for (int k = 0; k < f.dlc; ++k) nonzero += f.data[static_cast<std::size_t>(k)] != 0 ? 1 : 0;
+  }
+  std::printf("after the base died: %d motion frames in 500 ms, %d non-zero bytes\n%s\n", motion, nonzero, st.c_str());
+  EXPECT_GT(motion, 0) << "the driver keeps sending (zero) motion frames";
+  EXPECT_EQ(nonzero, 0);
+  EXPECT_EQ(fw.stop(), 0) << "SIGTERM: clean exit";
+}
+
+}  // namespace
+}  // namespace msvs::agilex
