@@ -24,6 +24,7 @@ struct RunConfig {
   bool loop_exit_on_converged = false;
   std::int64_t loop_max_cycles = 0;  // 0: run until stopped
   int loop_converge_cycles = 10;
+  int loop_reference_frames = 30;
   double loop_converge_t_m = 0.003;
   double loop_converge_r_deg = 0.2;
   double loop_stall_v_mps = 0.002;  // the law's fixed point: command below these for converge_cycles
@@ -44,7 +45,7 @@ struct RunConfig {
   double camera_gain = 1;
   double camera_frame_rate_hz = 30;
   double camera_late_after_ms = 200;
-  double camera_max_saturated = 0.05;
+  double camera_max_saturated = 0.05;  // (the simulated configs raise it: additive noise clips)
   std::vector<std::string> camera_replay_files;
   // [mount]
   double mount_forward_m = 0.2;
@@ -80,6 +81,11 @@ struct RunConfig {
   double servo_adaptive_gain_at_infinity = 1.0;
   double servo_adaptive_slope_at_zero = 30.0;
   double servo_boost_max = 4.0;
+  bool servo_dock = true;  // after the DVS law's fixed point: align on the tracked planar pose
+  double servo_dock_v_max = 0.12;
+  double servo_dock_back_off_max_m = 0.45;
+  double servo_track_filter_gain = 0.3;
+  double servo_track_near_m = 0.25;
   double servo_v_max = 0.3;
   double servo_w_max = 0.5;
   double servo_a_max = 0.5;

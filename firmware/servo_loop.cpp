@@ -64,6 +64,15 @@ void ServoLoop::apply_config() {
   const BaseCommand last = servo_.last();
   if (auto st = servo_.configure(b); !st) log(0, 0, "param: %s", st.error().message.c_str());
   servo_.reset(last);
+  DockingConfig dc;
+  dc.v_max = cfg_.servo_dock_v_max;
+  dc.w_max = std::min(cfg_.servo_w_max, 0.3);
+  dc.back_off_max_m = cfg_.servo_dock_back_off_max_m;
+  dc.done_translation_m = cfg_.loop_converge_t_m;
+  dc.final_x_m = 0.5 * cfg_.loop_converge_t_m;
+  dc.lateral_tolerance_m = 0.7 * cfg_.loop_converge_t_m;
+  dc.done_rotation_rad = cfg_.loop_converge_r_deg * 3.14159265358979 / 180.0;
+  if (auto st = dock_.configure(dc); !st) log(0, 0, "param: %s", st.error().message.c_str());
   SafetyConfig s;
   s.frame_stale_ns = static_cast<std::int64_t>(cfg_.safety_frame_stale_ms * 1e6);
   s.divergence_cycles = cfg_.safety_divergence_cycles;
@@ -83,6 +92,12 @@ Status ServoLoop::init() {
   d.interaction = InteractionAt::kMean;
   d.plane = {Eigen::Vector3d(0, 0, 1), cfg_.servo_plane_distance_m};
   if (auto st = dvs_.configure(d); !st) return st;
+  PlanarTrackerConfig tc;
+  tc.cam = d.cam;
+  tc.plane = d.plane;
+  tc.bMc = camera_on_base(cfg_.mount_forward_m, cfg_.mount_lateral_m, cfg_.mount_height_m);
+  tc.border = d.border;
+  if (auto st = tracker_.configure(tc); !st) return st;
   apply_config();
   if (auto st = servo_.configure(servo_.config()); !st) return st;
   goals_.assign(10000, Eigen::Vector3d::Zero());
@@ -109,7 +124,9 @@ void ServoLoop::enter(LoopState s, std::int64_t now, const char* why) {
   log(2, now, "state %s -> %s (%s)", to_string(state_), to_string(s), why);
   state_ = s;
   state_since_ = now;
+  if (s == LoopState::kReference) ref_count_ = 0;
   if (s == LoopState::kServoing) {
+    docking_ = false;
     safety_.reset();
     servo_.reset(cmd_);
     iteration_ = 0;
@@ -229,15 +246,39 @@ Status ServoLoop::capture_reference(const Cube& cube, std::int64_t now) {
   if (auto st = prepare_image(cube); !st) return st;
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
   if (auto st = dvs_.set_reference(ci, gu_.view(), gv_.view(), &valid_); !st) return st;
+  if (auto st = tracker_.set_reference(ci); !st) return st;
   ref_ready_ = true;
   log(2, now, "reference captured (%dx%d, %s)", cube.width(), cube.height(), std::string(fusion_.name()).c_str());
   return ok_status();
 }
 
 bool ServoLoop::converged_now() {
-  const auto need = static_cast<std::size_t>(cfg_.loop_converge_cycles);
+  auto need = static_cast<std::size_t>(cfg_.loop_converge_cycles);
+  if (docking_) {
+    // Docked: in the final phase (or done) for three windows, and the tracked pose averaged over
+    // them inside the tolerances. Lateral offset and yaw are nearly interchangeable in the image
+    // (the weak mode), so under the paper's noise single frames are not enough.
+    final_cycles_ = dock_.phase() == DockPhase::kFinal || dock_.phase() == DockPhase::kDone ? final_cycles_ + 1 : 0;
+    need *= 3;
+    if (final_cycles_ < static_cast<int>(need)) return false;
+  }
   if (goals_n_ < need) return false;
-  if (stalled_ >= 1) return true;
+  if (stalled_ >= 1) {
+    if (!cfg_.servo_dock) return true;
+    // The reduced law is at its fixed point: align on the tracked pose for the rest.
+    TrackResult r;
+    const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
+    if (!tracker_.track(ci, gu_.view(), gv_.view(), PlanarPose{}, r).ok()) return true;
+    est_ = r.pose;
+    dock_.reset(est_);
+    docking_ = true;
+    stalled_ = 0;
+    final_cycles_ = 0;
+    goals_n_ = 0;
+    log(2, prev_stamp_, "DVS law at its fixed point; docking from tracked x %.1f mm y %.1f mm yaw %.2f deg (%s)",
+        1000 * est_.x, 1000 * est_.y, est_.yaw * 57.29577951308232, to_string(dock_.phase()));
+    return false;
+  }
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (std::size_t k = 0; k < need; ++k) mean += goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
   mean /= static_cast<double>(need);
@@ -252,6 +293,47 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   prev_stamp_ = stamp;
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
   if (auto st = dvs_.step(ci, gu_.view(), gv_.view(), &valid_, iteration_, dt, step_); !st) return st;
+  if (docking_) {
+    // Predict the pose with the base's measured velocities (odometry), then correct with the
+    // alignment, blended (a complementary filter: the alignment's noise is averaged over a few
+    // frames). Far from the goal (|x| above servo.track_near_m) the alignment is unreliable (the
+    // reference view is small in the image, lateral and yaw blur together).
+    const double vm = base_v_, wm = base_w_;
+    PlanarPose pred = est_;
+    const double ym = pred.yaw + 0.5 * wm * dt;
+    pred.x += vm * std::cos(ym) * dt;
+    pred.y += vm * std::sin(ym) * dt;
+    pred.yaw += wm * dt;
+    // Backing off, the reference view shrinks and drifts in the image: dead reckoning only.
+    const bool near = std::abs(pred.x) < cfg_.servo_track_near_m && dock_.phase() != DockPhase::kBackOff;
+    const Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_);
+    if (!ts && near) {
+      log(1, prev_stamp_, "tracking lost near the goal (%s): back to the DVS law", ts.error().message.c_str());
+      docking_ = false;
+    } else {
+      // Standing at the goal (final phase) the base only turns: average longer.
+      const double k = !(ts && near) ? 0.0
+                       : dock_.phase() == DockPhase::kFinal ? cfg_.servo_track_filter_gain / 10
+                                                            : cfg_.servo_track_filter_gain;
+      est_.x = pred.x + k * (tres_.pose.x - pred.x);
+      est_.y = pred.y + k * (tres_.pose.y - pred.y);
+      est_.yaw = pred.yaw + k * (tres_.pose.yaw - pred.yaw);
+      const DockPhase before = dock_.phase();
+      BaseCommand c = dock_.step(est_);
+      if (dock_.phase() != before) log(2, prev_stamp_, "docking: %s -> %s at x %.1f mm y %.1f mm yaw %.2f deg",
+                                       to_string(before), to_string(dock_.phase()), 1000 * est_.x, 1000 * est_.y,
+                                       est_.yaw * 57.29577951308232);
+      limit_command(c, cmd_, servo_.config().limits, dt);
+      out = c;
+      ++iteration_;
+      pub_dt_ = dt;
+      bstep_.goal = Eigen::Vector3d(-est_.x, -est_.y, -est_.yaw);  // reported as the goal (small angles)
+      goals_[goals_pos_] = bstep_.goal;
+      goals_pos_ = (goals_pos_ + 1) % goals_.size();
+      goals_n_ = std::min(goals_n_ + 1, goals_.size());
+      return ok_status();
+    }
+  }
   if (auto st = servo_.step(step_, dt, bstep_); !st) return st;
   if (std::getenv("MSVS_TRACE2")) std::printf("g %g %g %g %g %g %g  H %g %g %g %g %g %g px %zu d %g %g %g\n", step_.g(0), step_.g(1), step_.g(2), step_.g(3), step_.g(4), step_.g(5), step_.H(0,0), step_.H(1,1), step_.H(2,2), step_.H(3,3), step_.H(4,4), step_.H(5,5), step_.pixels, step_.delta(0), step_.delta(1), step_.delta(2));
   ++iteration_;
@@ -308,6 +390,8 @@ void ServoLoop::cycle(const Clock& clock) {
     ++frameless_;
   }
   const BaseSnapshot base = base_.snapshot(t0);
+  base_v_ = base.v_measured;
+  base_w_ = base.w_measured;
   const std::int64_t t1 = clock.now_ns();
   time_stage(kStageCapture, ms_between(t0, t1));
 
@@ -315,11 +399,23 @@ void ServoLoop::cycle(const Clock& clock) {
   bool have_image = false;
   Status stage_st;
   if (fr && state_ == LoopState::kReference) {
-    if (auto st = capture_reference(*fr->cube, t1); !st) {
-      stage_st = st;
-    } else {
-      if (on_reference_captured) on_reference_captured();
-      enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, t1, "reference ready");
+    // The reference is the mean of loop.reference_frames captures (the robot stands still): its
+    // noise would otherwise be a fixed bias of every later comparison.
+    const Cube& c = *fr->cube;
+    if (ref_count_ == 0 || ref_acc_.size() != c.size()) ref_acc_ = c;
+    else
+      for (std::size_t i = 0; i < c.size(); ++i) ref_acc_.data()[i] += c.data()[i];
+    ++ref_count_;
+    if (ref_count_ >= cfg_.loop_reference_frames) {
+      const float k = 1.0F / static_cast<float>(ref_count_);
+      for (std::size_t i = 0; i < ref_acc_.size(); ++i) ref_acc_.data()[i] *= k;
+      ref_count_ = 0;
+      if (auto st = capture_reference(ref_acc_, t1); !st) {
+        stage_st = st;
+      } else {
+        if (on_reference_captured) on_reference_captured();
+        enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, t1, "reference ready");
+      }
     }
   } else if (fr && state_ == LoopState::kServoing) {
     stage_st = prepare_image(*fr->cube);
@@ -349,9 +445,12 @@ void ServoLoop::cycle(const Clock& clock) {
   in.base_ready = base.ready;
   in.servoing = state_ == LoopState::kServoing;
   in.rmse = step_.rmse;
-  in.rmse_valid = have_image;
+  // While docking the photometric error rises by design (the base backs off): divergence is judged
+  // on the tracked pose instead (farther from the goal than the manoeuvre ever goes).
+  in.rmse_valid = have_image && !docking_;
   in.estop = estop_;
   std::uint32_t causes = safety_.check(in);
+  if (docking_ && std::hypot(est_.x, est_.y) > 1.5 * cfg_.servo_dock_back_off_max_m + 0.1) causes |= kSafetyDivergence;
   if (state_ == LoopState::kReference) causes &= kSafetyFrameStale;  // the base need not be ready
   if ((state_ == LoopState::kServoing || state_ == LoopState::kReference) && (causes & ~kSafetyEstop) != 0) {
     char what[120];
@@ -361,7 +460,7 @@ void ServoLoop::cycle(const Clock& clock) {
   }
   if (state_ == LoopState::kServoing && converged_now()) {
     log(2, t2, "converged after %d iterations (%s): estimated residual x %.1f mm, y %.1f mm, yaw %.2f deg", iteration_,
-        stalled_ >= 1 ? "the law's fixed point" : "estimate below the thresholds",
+        docking_ ? "docked" : stalled_ >= 1 ? "the law's fixed point" : "estimate below the thresholds",
         1000.0 * bstep_.goal(0), 1000.0 * bstep_.goal(1), bstep_.goal(2) * 57.29577951308232);
     enter(LoopState::kConverged, t2, "converged");
   }
@@ -413,6 +512,8 @@ void ServoLoop::cycle(const Clock& clock) {
     s.base = base;
     s.frame_sequence = frame_seq_;
     s.frame_age_ns = last_good_frame_ < 0 ? -1 : t4 - last_good_frame_;
+    s.docking = docking_;
+    s.dock_phase = docking_ ? to_string(dock_.phase()) : "";
     std::memcpy(s.fault_text, fault_text_.data(), sizeof s.fault_text);
     pub_perf_ = perf_;
   }

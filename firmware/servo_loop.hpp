@@ -23,7 +23,9 @@
 
 #include "config.hpp"
 #include "msvs/control/base_servo.hpp"
+#include "msvs/control/docking.hpp"
 #include "msvs/control/dvs.hpp"
+#include "msvs/control/planar_tracker.hpp"
 #include "msvs/control/safety.hpp"
 #include "msvs/fusion/fusion.hpp"
 #include "msvs/hal/camera_model.hpp"
@@ -103,6 +105,8 @@ struct LoopStatus {
   BaseSnapshot base{};
   std::uint64_t frame_sequence = 0;
   std::int64_t frame_age_ns = -1;
+  bool docking = false;
+  const char* dock_phase = "";
   char fault_text[120] = {};
 };
 
@@ -168,6 +172,15 @@ class ServoLoop {
   Dvs dvs_;
   BaseServo servo_;
   SafetyMonitor safety_;
+  PlanarTracker tracker_;
+  DockingLaw dock_;
+  bool docking_ = false;
+  PlanarPose est_{};
+  double base_v_ = 0, base_w_ = 0;
+  int final_cycles_ = 0;  // measured by the base (odometry for the docking prediction)
+  TrackResult tres_{};
+  Cube ref_acc_;
+  int ref_count_ = 0;
   DvsStep step_{};
   BaseServoStep bstep_{};
 

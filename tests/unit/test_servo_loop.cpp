@@ -56,6 +56,8 @@ struct KinematicBase final : BaseCommander {
     BaseSnapshot s;
     s.ready = ready;
     s.state = ready ? "READY" : "FAULT";
+    s.v_measured = v;
+    s.w_measured = w;
     return s;
   }
   void clear_errors(std::int64_t) override {}
@@ -96,6 +98,7 @@ struct Rig {
     cfg.fusion_method = method;
     cfg.loop_autostart = true;
     cfg.loop_rate_hz = 10;
+    cfg.loop_reference_frames = 1;  // one capture: a clean scene needs no averaging
     if (const char* b = std::getenv("MSVS_BLUR")) cfg.fusion_blur_sigma = std::atof(b);
     if (const char* b = std::getenv("MSVS_SIZE")) cfg.camera_size = std::atoi(b);
     if (const char* b = std::getenv("MSVS_START")) std::sscanf(b, "%lf %lf %lf", &cfg.world_start_x_m, &cfg.world_start_y_m, &cfg.world_start_yaw_deg);
@@ -151,6 +154,7 @@ TEST(ServoLoop, ReachesTheGoalWhenNoSidewaysCorrectionIsNeeded) {
   r.cfg.world_start_x_m = -0.3;
   r.cfg.world_start_y_m = 0;
   r.cfg.world_start_yaw_deg = 0;
+  r.cfg.loop_reference_frames = 30;
   r.build();
   const int n = r.run_until(LoopState::kConverged, 900);
   ASSERT_GT(n, 0) << "did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " " << r.base.pose.yaw;
@@ -163,8 +167,9 @@ TEST(ServoLoop, ReachesTheGoalWhenNoSidewaysCorrectionIsNeeded) {
 
 TEST(ServoLoop, FromTheHilStartTheReducedLawStopsInItsValley) {
   // 0.5 m behind, 0.1 m to the side, 10 degrees off: the forward error goes, the lateral offset is
-  // traded for yaw (control/base_servo.hpp) and the loop reports the law's fixed point.
+  // traded for yaw (control/base_servo.hpp) and, without docking, the loop reports the law's fixed point.
   Rig r("mean");
+  r.cfg.servo_dock = false;
   r.build();
   const int n = r.run_until(LoopState::kConverged, 900);
   ASSERT_GT(n, 0);
@@ -178,6 +183,20 @@ TEST(ServoLoop, FromTheHilStartTheReducedLawStopsInItsValley) {
               1000 * r.base.pose.x, 1000 * r.base.pose.y, r.base.pose.yaw * 180 / M_PI);
 }
 
+TEST(ServoLoop, FromTheHilStartDockingTakesOutTheLateralOffset) {
+  // The same start; after the DVS law's fixed point the loop tracks the planar pose and backs off and
+  // approaches along the goal's axis (control/docking.hpp). Learned fusion, the paper's noise.
+  Rig r("lb", 96, 0.02, 0.05);
+  r.cfg.loop_reference_frames = 30;
+  r.build();
+  const int n = r.run_until(LoopState::kConverged, 2000);
+  ASSERT_GT(n, 0) << "did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " " << r.base.pose.yaw;
+  EXPECT_LT(r.t_err(), 0.01);
+  EXPECT_LT(r.r_err_deg(), 0.5);
+  std::printf("HIL start, lb, noise 0.05/0.02, docking: converged in %d cycles, %.2f mm, %.3f deg\n", n,
+              1000 * r.t_err(), r.r_err_deg());
+}
+
 TEST(ServoLoop, NoHeapAllocationPerCycle) {
   Rig r("lb", 64);
   r.build();
@@ -187,6 +206,18 @@ TEST(ServoLoop, NoHeapAllocationPerCycle) {
   for (int i = 0; i < 100; ++i) r.step();
   EXPECT_EQ(g_allocs - before, 0u) << "operator new called in the cycle";
   EXPECT_EQ(r.loop->perf().cycles, 120u);
+  // The docking phase (tracker + manoeuvre) too.
+  LoopStatus s;
+  LoopPerf p;
+  for (int i = 0; i < 400 && !s.docking; ++i) {
+    r.step();
+    r.loop->read_status(s, p);
+  }
+  ASSERT_TRUE(s.docking);
+  r.step();
+  const std::uint64_t before_dock = g_allocs;
+  for (int i = 0; i < 50; ++i) r.step();
+  EXPECT_EQ(g_allocs - before_dock, 0u) << "operator new called in a docking cycle";
 }
 
 TEST(ServoLoop, StaleCameraFaultsWithZeroCommand) {

@@ -1,0 +1,145 @@
+// Planar pose tracking against the wall world's ground truth, and the docking manoeuvre on a
+// kinematic base with the tracked pose in the loop.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "msvs/control/base_servo.hpp"
+#include "msvs/control/docking.hpp"
+#include "msvs/control/planar_tracker.hpp"
+#include "msvs/drivers/wall_world.hpp"
+#include "msvs/fusion/fusion.hpp"
+#include "msvs/fusion/gradient.hpp"
+#include "fusion_factory.hpp"
+
+namespace msvs {
+namespace {
+
+struct Scene {
+  WallWorldConfig wc;
+  std::unique_ptr<WallWorld> world;
+  std::unique_ptr<Fusion> fusion;
+  int ref_frames = 1;
+  PlanarTracker tracker;
+  Cube cube;
+  Mask mask;
+  Image fused, smooth, tmp, gu, gv;
+  explicit Scene(int n, double noise_var = 0, double noise_mean = 0, const std::string& method = "mean",
+                 int reference_frames = 1) {
+    fusion = std::move(compose_fusion(method, "", "auto").value());
+    const double f = 0.5 * n / std::tan(20.0 * M_PI / 180);
+    wc.cam = {f, f, (n - 1) / 2.0, (n - 1) / 2.0, n, n};
+    wc.bMc = camera_on_base(0.2, 0, 0.3);
+    wc.wall_width_m = 4;
+    wc.wall_height_m = 2.5;
+    wc.noise = {noise_mean, noise_var, 3};
+    world = std::move(WallWorld::create(wc).value());
+    PlanarTrackerConfig tc;
+    tc.cam = wc.cam;
+    tc.plane = {Eigen::Vector3d(0, 0, 1), 1.0};
+    tc.bMc = wc.bMc;
+    EXPECT_TRUE(tracker.configure(tc).ok());
+    // The reference: the mean of reference_frames captures at the desired pose.
+    Cube acc;
+    for (int k = 0; k < reference_frames; ++k) {
+      world->render({0, 0, 0}, cube, mask);
+      if (k == 0) acc = cube;
+      else
+        for (std::size_t i = 0; i < cube.size(); ++i) acc.data()[i] += cube.data()[i];
+    }
+    for (std::size_t i = 0; i < acc.size(); ++i) acc.data()[i] /= static_cast<float>(reference_frames);
+    EXPECT_TRUE(fusion->fuse(acc, fused).ok());
+    gaussian_blur(fused.view(), 1.0F, smooth, tmp);
+    EXPECT_TRUE(tracker.set_reference(smooth.view()).ok());
+  }
+  void image(const BasePose2& p) {
+    world->render(p, cube, mask);
+    ASSERT_TRUE(fusion->fuse(cube, fused).ok());
+    gaussian_blur(fused.view(), 1.0F, smooth, tmp);
+    gradients(smooth.view(), gu, gv);
+  }
+  TrackResult track(const BasePose2& truth, const PlanarPose& init) {
+    image(truth);
+    TrackResult r;
+    EXPECT_TRUE(tracker.track(smooth.view(), gu.view(), gv.view(), init, r).ok());
+    return r;
+  }
+};
+
+TEST(PlanarTracker, ResolvesTheLateralOffsetThatTheReducedLawLeaves) {
+  Scene s(96);
+  // Where the reduced law stops from the HIL start: 13 cm to the side, yaw compensating.
+  const BasePose2 valley{0.019, 0.134, -5.64 * M_PI / 180};
+  const TrackResult r = s.track(valley, {});
+  std::printf("valley: tracked %.4f %.4f %.3f deg in %d iterations, rmse %.4f\n", r.pose.x, r.pose.y,
+              r.pose.yaw * 180 / M_PI, r.iterations, r.rmse);
+  EXPECT_NEAR(r.pose.x, valley.x, 0.003);
+  EXPECT_NEAR(r.pose.y, valley.y, 0.003);
+  EXPECT_NEAR(r.pose.yaw, valley.yaw, 0.003);
+}
+
+TEST(PlanarTracker, FollowsABackOffWarmStarted) {
+  Scene s(96);
+  PlanarPose est{0.019, 0.134, -5.64 * M_PI / 180};
+  for (int k = 1; k <= 20; ++k) {  // 2 cm per frame back and to the goal axis
+    const BasePose2 truth{0.019 - 0.02 * k, 0.134 - 0.006 * k, (-5.64 + 0.3 * k) * M_PI / 180};
+    const TrackResult r = s.track(truth, est);
+    est = r.pose;
+    ASSERT_NEAR(est.x, truth.x, 0.006) << k;
+    ASSERT_NEAR(est.y, truth.y, 0.006) << k;
+    ASSERT_NEAR(est.yaw, truth.yaw, 0.006) << k;
+  }
+}
+
+TEST(PlanarTracker, WithThePapersNoiseAveragedOverFrames) {
+  // 96 px, learned fusion, a reference averaged over 30 captures (as the loop takes it). One noisy
+  // frame is off along the weak lateral/yaw mode by centimetres; the mean over 20 frames (what the
+  // loop's filter does at the goal) is not.
+  Scene s(96, 0.02, 0.05, "lb", 30);
+  const BasePose2 truth{-0.1, 0.05, 2 * M_PI / 180};
+  PlanarPose mean;
+  double worst_y = 0;
+  const int n = 20;
+  for (int k = 0; k < n; ++k) {
+    const TrackResult r = s.track(truth, {});
+    mean.x += r.pose.x / n;
+    mean.y += r.pose.y / n;
+    mean.yaw += r.pose.yaw / n;
+    worst_y = std::max(worst_y, std::abs(r.pose.y - truth.y));
+  }
+  std::printf("noisy 96 px: mean of %d frames %.4f %.4f %.3f deg (truth %.3f %.3f %.2f); worst single-frame y error %.1f mm\n",
+              n, mean.x, mean.y, mean.yaw * 180 / M_PI, truth.x, truth.y, truth.yaw * 180 / M_PI, 1000 * worst_y);
+  EXPECT_NEAR(mean.x, truth.x, 0.005);
+  EXPECT_NEAR(mean.y, truth.y, 0.01);
+  EXPECT_NEAR(mean.yaw, truth.yaw, 0.5 * M_PI / 180);
+}
+
+TEST(Docking, TakesOutALateralOffsetOnAUnicycle) {
+  DockingLaw d;
+  ASSERT_TRUE(d.configure({}).ok());
+  PlanarPose p{0.019, 0.134, -5.64 * M_PI / 180};
+  d.reset(p);
+  EXPECT_EQ(d.phase(), DockPhase::kBackOff);
+  const double dt = 0.1;
+  double min_x = 0, max_abs_yaw = 0;
+  int k = 0;
+  for (; k < 2000 && d.phase() != DockPhase::kDone; ++k) {
+    const BaseCommand c = d.step(p);
+    const double ym = p.yaw + 0.5 * c.w * dt;
+    p.x += c.v * std::cos(ym) * dt;
+    p.y += c.v * std::sin(ym) * dt;
+    p.yaw += c.w * dt;
+    min_x = std::min(min_x, p.x);
+    max_abs_yaw = std::max(max_abs_yaw, std::abs(p.yaw));
+  }
+  std::printf("docking: %d steps, back to %.2f m, max yaw %.1f deg, end %.4f %.4f %.3f deg\n", k, min_x,
+              max_abs_yaw * 180 / M_PI, p.x, p.y, p.yaw * 180 / M_PI);
+  EXPECT_EQ(d.phase(), DockPhase::kDone);
+  EXPECT_LT(std::hypot(p.x, p.y), 0.005);
+  EXPECT_LT(std::abs(p.yaw), 0.005);
+  EXPECT_LT(max_abs_yaw, 40 * M_PI / 180) << "the camera must keep facing the wall";
+}
+
+}  // namespace
+}  // namespace msvs
