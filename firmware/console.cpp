@@ -72,6 +72,9 @@ Status Console::open(const std::string& device, const std::string& link, int bau
       return runtime_error(std::string("console: cannot create a pty: ") + std::strerror(errno));
     const char* name = ::ptsname(m);
     pty_path_ = name != nullptr ? name : "";
+    // Our writes are the slave's input: without raw mode its line discipline would echo them back
+    // to us (and a banner would read as a command). termios on the master sets the slave's.
+    make_raw(m, 0);
     in_fd_ = out_fd_ = m;
     own_fd_ = true;
     echo_ = true;
