@@ -319,7 +319,7 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
       est_.y = pred.y + k * (tres_.pose.y - pred.y);
       est_.yaw = pred.yaw + k * (tres_.pose.yaw - pred.yaw);
       const DockPhase before = dock_.phase();
-      BaseCommand c = dock_.step(est_);
+      BaseCommand c = dock_.step(est_, dt);
       if (dock_.phase() != before) log(2, prev_stamp_, "docking: %s -> %s at x %.1f mm y %.1f mm yaw %.2f deg",
                                        to_string(before), to_string(dock_.phase()), 1000 * est_.x, 1000 * est_.y,
                                        est_.yaw * 57.29577951308232);

@@ -39,22 +39,25 @@ void DockingLaw::reset(const PlanarPose& cur) {
   phase_ = std::abs(cur.y) < cfg_.lateral_tolerance_m ? DockPhase::kApproach : DockPhase::kBackOff;
 }
 
-BaseCommand DockingLaw::step(const PlanarPose& cur) {
+BaseCommand DockingLaw::step(const PlanarPose& cur, double dt) {
   BaseCommand out;
   const double th = wrap_pi(cur.yaw);
+  const double cap = dt > 0 ? 0.8 / dt : 1e9;
+  const double k_theta = std::min(cfg_.k_theta, cap), k_x = std::min(cfg_.k_x, cap), k_yaw = std::min(cfg_.k_yaw, cap);
+  const double v_max = std::min(cfg_.v_max, cap / cfg_.k_y);
   if (phase_ == DockPhase::kBackOff) {
     // Backwards the rear leads: heading towards +y moves the base to -y.
     const double ref = std::clamp(cfg_.k_y * cur.y, -cfg_.theta_max, cfg_.theta_max);
-    out = {-cfg_.v_max, cfg_.k_theta * (ref - th)};
+    out = {-v_max, k_theta * (ref - th)};
     if (cur.x <= -leg_) phase_ = DockPhase::kApproach;
   }
   if (phase_ == DockPhase::kApproach) {
     const double ref = std::clamp(-cfg_.k_y * cur.y, -cfg_.theta_max, cfg_.theta_max);
-    out = {std::min(cfg_.k_x * (-cur.x), cfg_.v_max), cfg_.k_theta * (ref - th)};
+    out = {std::min(k_x * (-cur.x), v_max), k_theta * (ref - th)};
     if (cur.x > -cfg_.final_x_m) phase_ = DockPhase::kFinal;
   }
   if (phase_ == DockPhase::kFinal) {
-    out = {0, -cfg_.k_yaw * th};
+    out = {0, -k_yaw * th};
     if (std::abs(cur.y) > cfg_.lateral_tolerance_m || cur.x < -3 * cfg_.final_x_m || cur.x > 3 * cfg_.final_x_m) {
       reset(cur);  // still off: another leg
     } else if (std::hypot(cur.x, cur.y) < cfg_.done_translation_m && std::abs(th) < cfg_.done_rotation_rad) {
@@ -62,7 +65,7 @@ BaseCommand DockingLaw::step(const PlanarPose& cur) {
     }
   }
   if (phase_ == DockPhase::kDone) out = {};
-  out.v = std::clamp(out.v, -cfg_.v_max, cfg_.v_max);
+  out.v = std::clamp(out.v, -v_max, v_max);
   out.w = std::clamp(out.w, -cfg_.w_max, cfg_.w_max);
   return out;
 }

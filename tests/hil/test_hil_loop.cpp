@@ -164,7 +164,7 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
   const auto t0 = std::chrono::steady_clock::now();
   const bool converged =
       wait_for(con, [](const std::string& s) { return s.find("state CONVERGED") != std::string::npos ||
-                                                      s.find("state FAULT") != std::string::npos; }, 400, st);
+                                                      s.find("state FAULT") != std::string::npos; }, 900, st);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const EmuProcess::Pose p = emu.pose();
   const double t_err = std::hypot(p.x, p.y), r_err = std::abs(p.yaw) * 180 / M_PI;
@@ -173,8 +173,9 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
   std::printf("%s\n", con.ask("perf").c_str());
   ASSERT_TRUE(converged);
   EXPECT_NE(st.find("state CONVERGED"), std::string::npos);
-  EXPECT_LT(std::abs(p.x), 0.03) << "the forward error goes";
-  EXPECT_LT(t_err, 0.5 * std::hypot(0.5, 0.1));
+  // The acceptance: within 1 cm and 0.5 degrees of the reference pose (ground truth).
+  EXPECT_LT(t_err, 0.01);
+  EXPECT_LT(r_err, 0.5);
 
   // Servo again from a new offset, then the base dies mid-run.
   EXPECT_EQ(emu.ask("teleport -0.3 0 0"), "ok");

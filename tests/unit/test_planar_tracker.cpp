@@ -125,7 +125,7 @@ TEST(Docking, TakesOutALateralOffsetOnAUnicycle) {
   double min_x = 0, max_abs_yaw = 0;
   int k = 0;
   for (; k < 2000 && d.phase() != DockPhase::kDone; ++k) {
-    const BaseCommand c = d.step(p);
+    const BaseCommand c = d.step(p, dt);
     const double ym = p.yaw + 0.5 * c.w * dt;
     p.x += c.v * std::cos(ym) * dt;
     p.y += c.v * std::sin(ym) * dt;

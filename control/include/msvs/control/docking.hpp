@@ -40,8 +40,10 @@ class DockingLaw {
   Status configure(const DockingConfig& cfg);
   // Starts a manoeuvre from the current pose (in the goal frame).
   void reset(const PlanarPose& current);
-  // Twist for the current pose (goal frame: the goal is the origin, heading 0).
-  BaseCommand step(const PlanarPose& current);
+  // Twist for the current pose (goal frame: the goal is the origin, heading 0), held for dt seconds.
+  // The gains are continuous-time; each is capped so that gain x dt stays below 0.8 (a slow loop,
+  // e.g. the HIL VM's, stays stable) and the speed so that the lateral loop k_y v dt does too.
+  BaseCommand step(const PlanarPose& current, double dt);
   [[nodiscard]] DockPhase phase() const { return phase_; }
   [[nodiscard]] const DockingConfig& config() const { return cfg_; }
 
