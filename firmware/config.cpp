@@ -132,6 +132,8 @@ const std::vector<Binding>& bindings() {
       num("servo.alpha_max", &C::servo_alpha_max, "rad/s^2", 0.001, 20, true, "angular acceleration limit"),
       num("safety.frame_stale_ms", &C::safety_frame_stale_ms, "ms", 1, 60000, true,
           "no good frame for this long: FAULT"),
+      num("safety.base_ready_timeout_ms", &C::safety_base_ready_timeout_ms, "ms", 0, 60000, true,
+          "a run may wait this long for the base to become READY"),
       integer("safety.divergence_cycles", &C::safety_divergence_cycles, "cycles", 1, 100000, true,
               "error above ratio x its minimum this long: FAULT"),
       num("safety.divergence_ratio", &C::safety_divergence_ratio, "", 1, 1000, true, "divergence threshold"),

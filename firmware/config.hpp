@@ -92,6 +92,7 @@ struct RunConfig {
   double servo_alpha_max = 1.0;
   // [safety]
   double safety_frame_stale_ms = 500;
+  double safety_base_ready_timeout_ms = 3000;
   int safety_divergence_cycles = 20;
   double safety_divergence_ratio = 1.5;
   // [console]

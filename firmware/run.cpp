@@ -399,7 +399,11 @@ int cmd_run(const RunCli& cli) {
 
   Console console;
   if (!cfg.console_device.empty()) {
-    if (auto st = console.open(cfg.console_device, cfg.console_pty_link, cfg.console_baud); !st) return fail(st.error());
+    if (auto st = console.open(cfg.console_device, cfg.console_pty_link, cfg.console_baud); !st) {
+      // A missing serial adapter must not keep the robot's controller down; a pty is a test's.
+      if (cfg.console_device == "pty") return fail(st.error());
+      std::fprintf(stderr, "msvs run: warning: %s (running without the console)\n", st.error().message.c_str());
+    }
     if (!console.pty_path().empty()) std::fprintf(stderr, "msvs run: console on %s\n", console.pty_path().c_str());
   }
   std::FILE* telemetry = nullptr;
@@ -555,19 +559,6 @@ int cmd_run(const RunCli& cli) {
                        to_string(static_cast<LoopState>(t.state)), t.iteration, t.rmse, t.gx, t.gy, t.gyaw, t.v, t.w,
                        t.boost, t.dt, t.ms[0], t.ms[1], t.ms[2], t.ms[3], t.ms[4], t.safety);
       if (stopping) break;
-      if (simbus && std::getenv("MSVS_TRACE_TRUTH") != nullptr) {
-        static std::int64_t last_tr = 0;
-        if (clock.now_ns() - last_tr > 250'000'000) {
-          last_tr = clock.now_ns();
-          LoopStatus s;
-          LoopPerf p;
-          loop.read_status(s, p);
-          const agilex::GroundTruth gt = simbus->truth();
-          std::fprintf(stderr, "trace %s %-9s est %+7.1f %+7.1f %+6.2f truth %+7.1f %+7.1f %+6.2f cmd %+.3f %+.3f\n",
-                       to_string(s.state), s.dock_phase, -1000 * s.goal(0), -1000 * s.goal(1), -s.goal(2) * 57.3,
-                       1000 * gt.x_m, 1000 * gt.y_m, gt.yaw_rad * 57.3, s.command.v, s.command.w);
-        }
-      }
       // Health: every stage's thread makes progress and the camera delivers.
       const std::int64_t now = clock.now_ns();
       if (now - last_health_check > 1'000'000'000) {

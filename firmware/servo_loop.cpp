@@ -5,7 +5,6 @@
 #include <cstdarg>
 #include <cstdio>
 #include <cstring>
-#include <cstdlib>
 
 #include "msvs/fusion/gradient.hpp"
 
@@ -68,10 +67,8 @@ void ServoLoop::apply_config() {
   dc.v_max = cfg_.servo_dock_v_max;
   dc.w_max = std::min(cfg_.servo_w_max, 0.3);
   dc.back_off_max_m = cfg_.servo_dock_back_off_max_m;
-  dc.done_translation_m = cfg_.loop_converge_t_m;
   dc.final_x_m = 0.5 * cfg_.loop_converge_t_m;
   dc.lateral_tolerance_m = 0.7 * cfg_.loop_converge_t_m;
-  dc.done_rotation_rad = cfg_.loop_converge_r_deg * 3.14159265358979 / 180.0;
   if (auto st = dock_.configure(dc); !st) log(0, 0, "param: %s", st.error().message.c_str());
   SafetyConfig s;
   s.frame_stale_ns = static_cast<std::int64_t>(cfg_.safety_frame_stale_ms * 1e6);
@@ -255,10 +252,10 @@ Status ServoLoop::capture_reference(const Cube& cube, std::int64_t now) {
 bool ServoLoop::converged_now() {
   auto need = static_cast<std::size_t>(cfg_.loop_converge_cycles);
   if (docking_) {
-    // Docked: in the final phase (or done) for three windows, and the tracked pose averaged over
+    // Docked: in the final phase for three windows, and the tracked pose averaged over
     // them inside the tolerances. Lateral offset and yaw are nearly interchangeable in the image
     // (the weak mode), so under the paper's noise single frames are not enough.
-    final_cycles_ = dock_.phase() == DockPhase::kFinal || dock_.phase() == DockPhase::kDone ? final_cycles_ + 1 : 0;
+    final_cycles_ = dock_.phase() == DockPhase::kFinal ? final_cycles_ + 1 : 0;
     need *= 3;
     if (final_cycles_ < static_cast<int>(need)) return false;
   }
@@ -279,11 +276,20 @@ bool ServoLoop::converged_now() {
         1000 * est_.x, 1000 * est_.y, est_.yaw * 57.29577951308232, to_string(dock_.phase()));
     return false;
   }
+  // The windowed mean inside the thresholds, and no oscillation through them (mean magnitude).
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (std::size_t k = 0; k < need; ++k) mean += goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
-  mean /= static_cast<double>(need);
-  return std::hypot(mean(0), mean(1)) < cfg_.loop_converge_t_m &&
-         std::abs(mean(2)) * 180.0 / 3.14159265358979 < cfg_.loop_converge_r_deg;
+  double mt = 0, mr = 0;
+  for (std::size_t k = 0; k < need; ++k) {
+    const Eigen::Vector3d& g = goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
+    mean += g;
+    mt += std::hypot(g(0), g(1));
+    mr += std::abs(g(2));
+  }
+  const double n = static_cast<double>(need);
+  mean /= n;
+  const double rad = 3.14159265358979 / 180.0;
+  return std::hypot(mean(0), mean(1)) < cfg_.loop_converge_t_m && std::abs(mean(2)) < cfg_.loop_converge_r_deg * rad &&
+         mt / n < 3 * cfg_.loop_converge_t_m && mr / n < 3 * cfg_.loop_converge_r_deg * rad;
 }
 
 Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
@@ -335,7 +341,6 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
     }
   }
   if (auto st = servo_.step(step_, dt, bstep_); !st) return st;
-  if (std::getenv("MSVS_TRACE2")) std::printf("g %g %g %g %g %g %g  H %g %g %g %g %g %g px %zu d %g %g %g\n", step_.g(0), step_.g(1), step_.g(2), step_.g(3), step_.g(4), step_.g(5), step_.H(0,0), step_.H(1,1), step_.H(2,2), step_.H(3,3), step_.H(4,4), step_.H(5,5), step_.pixels, step_.delta(0), step_.delta(1), step_.delta(2));
   ++iteration_;
   goals_[goals_pos_] = bstep_.goal;
   goals_pos_ = (goals_pos_ + 1) % goals_.size();
@@ -347,15 +352,23 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   cmds_pos_ = (cmds_pos_ + 1) % cmds_.size();
   const auto win = std::min<std::size_t>(static_cast<std::size_t>(cfg_.loop_converge_cycles), cmds_.size());
   if (static_cast<std::size_t>(iteration_) >= win) {
-    double mv = 0, mw = 0;
+    double mv = 0, mw = 0, av = 0, aw = 0;
     for (std::size_t k = 0; k < win; ++k) {
       const BaseCommand& c = cmds_[(cmds_pos_ + cmds_.size() - 1 - k) % cmds_.size()];
       mv += c.v;
       mw += c.w;
+      av += std::abs(c.v);
+      aw += std::abs(c.w);
     }
-    mv /= static_cast<double>(win);
-    mw /= static_cast<double>(win);
-    stalled_ = std::abs(mv) < cfg_.loop_stall_v_mps && std::abs(mw) < cfg_.loop_stall_w_radps ? stalled_ + 1 : 0;
+    const double n = static_cast<double>(win);
+    mv /= n;
+    mw /= n;
+    av /= n;
+    aw /= n;
+    // The mean near zero but not an oscillation through zero (its mean magnitude is large).
+    const bool still = std::abs(mv) < cfg_.loop_stall_v_mps && std::abs(mw) < cfg_.loop_stall_w_radps &&
+                       av < 10 * cfg_.loop_stall_v_mps && aw < 10 * cfg_.loop_stall_w_radps;
+    stalled_ = still ? stalled_ + 1 : 0;
   }
   pub_dt_ = dt;
   return ok_status();
@@ -395,6 +408,14 @@ void ServoLoop::cycle(const Clock& clock) {
   const std::int64_t t1 = clock.now_ns();
   time_stage(kStageCapture, ms_between(t0, t1));
 
+  // A run may start while the base is still enabling its CAN mode: zero command, no law, for up to
+  // safety.base_ready_timeout_ms, then base-not-ready is a fault like any other.
+  auto waiting_for_base = [&] {
+    return state_ == LoopState::kServoing && !base.ready &&
+           t0 - std::min(t0, state_since_) < static_cast<std::int64_t>(cfg_.safety_base_ready_timeout_ms * 1e6);
+  };
+  const bool waiting_base = waiting_for_base();
+
   // Fusion (and the reference when asked).
   bool have_image = false;
   Status stage_st;
@@ -417,18 +438,19 @@ void ServoLoop::cycle(const Clock& clock) {
         enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, t1, "reference ready");
       }
     }
-  } else if (fr && state_ == LoopState::kServoing) {
+  } else if (fr && state_ == LoopState::kServoing && !waiting_base) {
     stage_st = prepare_image(*fr->cube);
     have_image = stage_st.ok();
   }
   const std::int64_t t2 = clock.now_ns();
   if (have_image || state_ == LoopState::kReference) time_stage(kStageFusion, ms_between(t1, t2));
 
-  // Servo: law, adaptive gain, safety, convergence.
+  // Servo: law, adaptive gain, safety, convergence (the state may have changed above).
+  const bool waiting_now = waiting_for_base();
   BaseCommand cmd{};
   if (!stage_st) {
     fault(kSafetyStageError, t2, stage_st.error().message.c_str());
-  } else if (state_ == LoopState::kServoing) {
+  } else if (state_ == LoopState::kServoing && !waiting_now) {
     if (have_image) {
       if (auto st = servo_step(fr->stamp_ns, cmd); !st) fault(kSafetyNonFinite, t2, st.error().message.c_str());
       ++perf_.frames_used;
@@ -438,7 +460,7 @@ void ServoLoop::cycle(const Clock& clock) {
     }
   }
   SafetyInputs in;
-  in.now_ns = t2;
+  in.now_ns = t0;  // staleness as of the hand-over (a slow fusion stage does not age the frame)
   // Staleness counts from the newest good frame, or from entering the state (a camera gets the
   // stale timeout to deliver its first frame).
   in.last_good_frame_ns = std::max(last_good_frame_, state_since_);
@@ -452,6 +474,7 @@ void ServoLoop::cycle(const Clock& clock) {
   std::uint32_t causes = safety_.check(in);
   if (docking_ && std::hypot(est_.x, est_.y) > 1.5 * cfg_.servo_dock_back_off_max_m + 0.1) causes |= kSafetyDivergence;
   if (state_ == LoopState::kReference) causes &= kSafetyFrameStale;  // the base need not be ready
+  if (waiting_now) causes &= ~static_cast<std::uint32_t>(kSafetyBaseNotReady);
   if ((state_ == LoopState::kServoing || state_ == LoopState::kReference) && (causes & ~kSafetyEstop) != 0) {
     char what[120];
     std::snprintf(what, sizeof what, "%s (base %s%s)", safety_cause_names(causes).c_str(), base.state,

@@ -81,6 +81,12 @@ Status BaseServo::step(const DvsStep& dvs, double dt, BaseServoStep& out) {
   BaseCommand c;
   c.v = -cfg_.gain_v * d2(0) * boost / dt;
   c.w = -cfg_.gain_w * d2(1) * boost / dt;
+  // Braking bound: never faster than the base can stop within the remaining step
+  // (|v| <= sqrt(2 a_max |delta|)), or a high gain overshoots against the acceleration limit.
+  const double vb = std::sqrt(2 * cfg_.limits.a_max * std::abs(d2(0)));
+  const double wb = std::sqrt(2 * cfg_.limits.alpha_max * std::abs(d2(1)));
+  c.v = std::clamp(c.v, -vb, vb);
+  c.w = std::clamp(c.w, -wb, wb);
   out.boost = boost;
   out.unlimited = c;
   if (!std::isfinite(c.v) || !std::isfinite(c.w) || !out.goal.allFinite()) {

@@ -18,8 +18,6 @@ const char* to_string(DockPhase p) {
       return "approach";
     case DockPhase::kFinal:
       return "final";
-    case DockPhase::kDone:
-      return "done";
   }
   return "?";
 }
@@ -58,13 +56,9 @@ BaseCommand DockingLaw::step(const PlanarPose& cur, double dt) {
   }
   if (phase_ == DockPhase::kFinal) {
     out = {0, -k_yaw * th};
-    if (std::abs(cur.y) > cfg_.lateral_tolerance_m || cur.x < -3 * cfg_.final_x_m || cur.x > 3 * cfg_.final_x_m) {
+    if (std::abs(cur.y) > cfg_.lateral_tolerance_m || cur.x < -3 * cfg_.final_x_m || cur.x > 3 * cfg_.final_x_m)
       reset(cur);  // still off: another leg
-    } else if (std::hypot(cur.x, cur.y) < cfg_.done_translation_m && std::abs(th) < cfg_.done_rotation_rad) {
-      phase_ = DockPhase::kDone;
-    }
   }
-  if (phase_ == DockPhase::kDone) out = {};
   out.v = std::clamp(out.v, -v_max, v_max);
   out.w = std::clamp(out.w, -cfg_.w_max, cfg_.w_max);
   return out;

@@ -70,3 +70,15 @@ set_tests_properties(cli_fuse_missing_weights PROPERTIES DEPENDS cli_scene_small
 msvs_sim_test(lb_clean 0 MAX_T_MM 2.0 MAX_R_DEG 0.2 ARGS --fusion lb --size 256x256 --max-iters 150)
 # The simulated TOUCAN transport: every frame goes raw 12-bit mosaic -> frame health -> demosaic.
 msvs_sim_test(toucan_camera 0 MAX_ITERS 60 MAX_T_MM 1.0 MAX_R_DEG 0.1 ARGS --camera toucan --fusion ps --size 256x256)
+
+# The robot service (issue: firmware). Config checks, a short run on simulated hardware, the unit.
+msvs_cli_test(run_check_default_config 0 "interface = \"can0\"" run --config ${CMAKE_SOURCE_DIR}/firmware/config/msvs.toml --check-config)
+msvs_cli_test(run_config_typo 2 "run_typo.toml:3: unknown key 'servo.gian_v' \\(did you mean 'servo.gain_v'\\?\\)" run --config ${CMAKE_CURRENT_SOURCE_DIR}/run_typo.toml)
+msvs_cli_test(run_config_missing 2 "cannot open '.*nope.toml'" run --config ${_tmp}/nope.toml)
+msvs_cli_test(run_sim_quick 0 "msvs run: CONVERGED after" run --config ${CMAKE_CURRENT_SOURCE_DIR}/run_quick.toml --json ${_tmp}/run_quick.json)
+find_program(SYSTEMD_ANALYZE systemd-analyze)
+if(SYSTEMD_ANALYZE AND NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME service_unit_verify
+           COMMAND ${SYSTEMD_ANALYZE} verify ${CMAKE_BINARY_DIR}/firmware/test-unit/msvs.service)
+  set_tests_properties(service_unit_verify PROPERTIES LABELS cli)
+endif()

@@ -124,7 +124,8 @@ TEST(Docking, TakesOutALateralOffsetOnAUnicycle) {
   const double dt = 0.1;
   double min_x = 0, max_abs_yaw = 0;
   int k = 0;
-  for (; k < 2000 && d.phase() != DockPhase::kDone; ++k) {
+  int final_steps = 0;
+  for (; k < 2000 && final_steps < 30; ++k) {
     const BaseCommand c = d.step(p, dt);
     const double ym = p.yaw + 0.5 * c.w * dt;
     p.x += c.v * std::cos(ym) * dt;
@@ -132,10 +133,11 @@ TEST(Docking, TakesOutALateralOffsetOnAUnicycle) {
     p.yaw += c.w * dt;
     min_x = std::min(min_x, p.x);
     max_abs_yaw = std::max(max_abs_yaw, std::abs(p.yaw));
+    final_steps = d.phase() == DockPhase::kFinal ? final_steps + 1 : 0;
   }
   std::printf("docking: %d steps, back to %.2f m, max yaw %.1f deg, end %.4f %.4f %.3f deg\n", k, min_x,
               max_abs_yaw * 180 / M_PI, p.x, p.y, p.yaw * 180 / M_PI);
-  EXPECT_EQ(d.phase(), DockPhase::kDone);
+  EXPECT_EQ(d.phase(), DockPhase::kFinal);
   EXPECT_LT(std::hypot(p.x, p.y), 0.005);
   EXPECT_LT(std::abs(p.yaw), 0.005);
   EXPECT_LT(max_abs_yaw, 40 * M_PI / 180) << "the camera must keep facing the wall";

@@ -99,10 +99,6 @@ struct Rig {
     cfg.loop_autostart = true;
     cfg.loop_rate_hz = 10;
     cfg.loop_reference_frames = 1;  // one capture: a clean scene needs no averaging
-    if (const char* b = std::getenv("MSVS_BLUR")) cfg.fusion_blur_sigma = std::atof(b);
-    if (const char* b = std::getenv("MSVS_SIZE")) cfg.camera_size = std::atoi(b);
-    if (const char* b = std::getenv("MSVS_START")) std::sscanf(b, "%lf %lf %lf", &cfg.world_start_x_m, &cfg.world_start_y_m, &cfg.world_start_yaw_deg);
-    if (const char* b = std::getenv("MSVS_WALL")) std::sscanf(b, "%lf %lf %lf", &cfg.world_wall_width_m, &cfg.world_wall_height_m, &cfg.world_wall_distance_m);
     WallWorldConfig w;
     w.cam = run_intrinsics(cfg);
     w.bMc = camera_on_base(cfg.mount_forward_m, cfg.mount_lateral_m, cfg.mount_height_m);

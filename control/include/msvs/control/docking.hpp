@@ -6,8 +6,9 @@
 //                                                                 of travel), omega = k_theta (theta_ref - theta)
 //   kBackOff:  reverse until x <= -L (L from the lateral offset: |y| / sin(theta_max), clamped);
 //   kApproach: forward with v = k_x (-x), slowing down to the goal;
-//   kFinal:    within final_x of the goal: turn in place to heading 0; kDone inside both tolerances,
-//              or another back-off leg when the lateral offset is still above its tolerance.
+//   kFinal:    within final_x of the goal: turn in place to heading 0, or another back-off leg when
+//              the lateral offset is still above its tolerance. The caller decides when the pose,
+//              averaged over time, is good enough (the loop's convergence window).
 // If the lateral offset is already within tolerance, kBackOff is skipped. Pure: pose in, twist out.
 #pragma once
 
@@ -26,13 +27,11 @@ struct DockingConfig {
   double final_x_m = 0.004;
   double k_yaw = 0.8;
   double lateral_tolerance_m = 0.005;   // skip the back-off when |y| is below
-  double done_translation_m = 0.005;
-  double done_rotation_rad = 0.004;     // 0.23 deg
   double v_max = 0.12;                  // m/s during the manoeuvre
   double w_max = 0.3;
 };
 
-enum class DockPhase { kBackOff, kApproach, kFinal, kDone };
+enum class DockPhase { kBackOff, kApproach, kFinal };
 const char* to_string(DockPhase p);
 
 class DockingLaw {
@@ -49,7 +48,7 @@ class DockingLaw {
 
  private:
   DockingConfig cfg_;
-  DockPhase phase_ = DockPhase::kDone;
+  DockPhase phase_ = DockPhase::kFinal;
   double leg_ = 0;  // back-off distance of the current leg
 };
 
