@@ -22,7 +22,6 @@ struct Binding {
   Member member;
 };
 
-
 Binding num(const char* key, double RunConfig::*m, const char* unit, double lo, double hi, bool live, const char* doc) {
   return {{key, ParamType::kDouble, unit, lo, hi, {}, live, doc}, m};
 }
@@ -72,7 +71,8 @@ const std::vector<Binding>& bindings() {
               "feedback older than this many periods is stale"),
       text("camera.transport", &C::camera_transport, {"sim", "shm", "replay"}, false, "frame source"),
       text("camera.ring", &C::camera_ring, {}, false, "shared-memory ring name (shm transport)"),
-      text("camera.calibration", &C::camera_calibration, {}, false, "TOUCAN unit calibration file (\"\": simulated unit)"),
+      text("camera.calibration", &C::camera_calibration, {}, false,
+           "TOUCAN unit calibration file (\"\": simulated unit)"),
       integer("camera.size", &C::camera_size, "px", 16, 4096, false, "band width and height"),
       num("camera.focal_px", &C::camera_focal_px, "px", 0, 1e6, false, "focal length (0: 40-degree field of view)"),
       num("camera.exposure_ms", &C::camera_exposure_ms, "ms", 0.01, 1000, false, "exposure"),
@@ -90,7 +90,8 @@ const std::vector<Binding>& bindings() {
            "simulated wall texture (scene family)"),
       integer64("world.seed", &C::world_seed, "", 0, 1e15, false, "scene and noise seed"),
       integer("world.texture_size", &C::world_texture_size, "px", 32, 4096, false, "texture resolution"),
-      num("world.wall_distance_m", &C::world_wall_distance_m, "m", 0.1, 50, false, "camera to wall at the desired pose"),
+      num("world.wall_distance_m", &C::world_wall_distance_m, "m", 0.1, 50, false,
+          "camera to wall at the desired pose"),
       num("world.wall_width_m", &C::world_wall_width_m, "m", 0.1, 100, false, "wall width"),
       num("world.wall_height_m", &C::world_wall_height_m, "m", 0.1, 100, false, "wall height"),
       num("world.noise_mean", &C::world_noise_mean, "", -1, 1, false, "Gaussian noise mean per band (paper: 0.05)"),
@@ -113,8 +114,7 @@ const std::vector<Binding>& bindings() {
       num("servo.gain_w", &C::servo_gain_w, "", 1e-6, 10, true, "reduced law: rotation gain (paper 0.05)"),
       flag("servo.adaptive", &C::servo_adaptive, true, "adaptive gain (ViSP's formula, bounded)"),
       num("servo.adaptive_gain_at_zero", &C::servo_adaptive_gain_at_zero, "", 1e-6, 100, true, "lambda(0)"),
-      num("servo.adaptive_gain_at_infinity", &C::servo_adaptive_gain_at_infinity, "", 1e-6, 100, true,
-          "lambda(inf)"),
+      num("servo.adaptive_gain_at_infinity", &C::servo_adaptive_gain_at_infinity, "", 1e-6, 100, true, "lambda(inf)"),
       num("servo.adaptive_slope_at_zero", &C::servo_adaptive_slope_at_zero, "", 0, 1e6, true, "lambda'(0)"),
       num("servo.boost_max", &C::servo_boost_max, "", 1, 100, true, "bound of the adaptive boost"),
       flag("servo.dock", &C::servo_dock, true,
@@ -328,7 +328,8 @@ Status validate_run_config(const RunConfig& c, const std::string& origin) {
   if (c.servo_adaptive_gain_at_zero < c.servo_adaptive_gain_at_infinity)
     return bad_input(w + "servo.adaptive_gain_at_zero must be >= servo.adaptive_gain_at_infinity (the gain rises)");
   if (c.camera_transport == "sim" && c.can_interface != "sim")
-    return bad_input(w + "camera.transport = \"sim\" renders from the in-process base: it needs can.interface = \"sim\"");
+    return bad_input(w +
+                     "camera.transport = \"sim\" renders from the in-process base: it needs can.interface = \"sim\"");
   if (!c.console_pty_link.empty() && c.console_device != "pty")
     return bad_input(w + "console.pty_link needs console.device = \"pty\"");
   return ok_status();

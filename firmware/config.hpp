@@ -96,7 +96,7 @@ struct RunConfig {
   int safety_divergence_cycles = 20;
   double safety_divergence_ratio = 1.5;
   // [console]
-  std::string console_device;  // "": none; stdio; pty; or a tty path (e.g. /dev/ttyS1)
+  std::string console_device;    // "": none; stdio; pty; or a tty path (e.g. /dev/ttyS1)
   std::string console_pty_link;  // with pty: a symlink to the pty's path
   int console_baud = 115200;
   // [log]

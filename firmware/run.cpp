@@ -12,9 +12,9 @@
 
 #include <atomic>
 #include <cerrno>
+#include <cmath>
 #include <cstdarg>
 #include <cstddef>
-#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -111,8 +111,8 @@ class CanWorker final : public BaseCommander {
     std::lock_guard<std::mutex> l(m_);
     const agilex::BaseCounters& c = base_.counters();
     std::ostringstream o;
-    o << "bus " << bus_.name() << ": tx " << s.tx << " tx_full " << s.tx_full << " rx " << s.rx << " errors " << s.errors
-      << " overflow " << s.overflow << " bus_off " << s.bus_off << " io_errors " << s.io_errors << "\n"
+    o << "bus " << bus_.name() << ": tx " << s.tx << " tx_full " << s.tx_full << " rx " << s.rx << " errors "
+      << s.errors << " overflow " << s.overflow << " bus_off " << s.bus_off << " io_errors " << s.io_errors << "\n"
       << "base " << agilex::to_string(base_.state()) << " faults [" << agilex::fault_names(base_.faults())
       << "]: frames " << c.frames << " decoded " << c.decoded << " unknown_id " << c.unknown_id << " bad_dlc "
       << c.bad_dlc << " bad_format " << c.bad_format << " motion_sent " << c.motion_sent << " fault_entries "
@@ -176,7 +176,9 @@ class CameraWorker final : public FrameSource {
  public:
   CameraWorker(RawCamera& cam, const ToucanCalibration& cal, const CameraSettings& s, std::int64_t late_ns,
                double max_sat, const Clock& clock, bool pace)
-      : svc_(cam, cal, s, late_ns, max_sat), clock_(clock), period_ns_(static_cast<std::int64_t>(1e9 / s.frame_rate_hz)),
+      : svc_(cam, cal, s, late_ns, max_sat),
+        clock_(clock),
+        period_ns_(static_cast<std::int64_t>(1e9 / s.frame_rate_hz)),
         pace_(pace) {}
   ~CameraWorker() override { stop(); }
   void start() {
@@ -270,8 +272,8 @@ std::string fmt(const char* f, ...) {
   return b;
 }
 
-const std::vector<std::string> kCommands = {"help",  "status", "perf", "param", "start",   "stop",
-                                            "estop", "clear",  "ref",  "can",   "camera", "log",  "version"};
+const std::vector<std::string> kCommands = {"help",  "status", "perf", "param",  "start", "stop",   "estop",
+                                            "clear", "ref",    "can",  "camera", "log",   "version"};
 
 const char* kHelp =
     "help                     this text\n"
@@ -410,8 +412,9 @@ int cmd_run(const RunCli& cli) {
   if (!cfg.log_telemetry_csv.empty()) {
     telemetry = std::fopen(cfg.log_telemetry_csv.c_str(), "w");
     if (telemetry == nullptr) return fail(bad_input("log.telemetry_csv: cannot write '" + cfg.log_telemetry_csv + "'"));
-    std::fprintf(telemetry, "t_s,cycle,state,iteration,rmse,goal_x_m,goal_y_m,goal_yaw_rad,v,w,boost,dt,capture_ms,"
-                            "fusion_ms,servo_ms,command_ms,cycle_ms,safety\n");
+    std::fprintf(telemetry,
+                 "t_s,cycle,state,iteration,rmse,goal_x_m,goal_y_m,goal_yaw_rad,v,w,boost,dt,capture_ms,"
+                 "fusion_ms,servo_ms,command_ms,cycle_ms,safety\n");
   }
 
   // Memory: lock when it cannot starve later allocations (privileged, or no limit).
@@ -440,8 +443,7 @@ int cmd_run(const RunCli& cli) {
     }
     LinuxSleeper sleeper;
     rate = run_fixed_rate(loop, clock, sleeper, cfg.loop_rate_hz, cfg.loop_max_cycles, stop, [&] {
-      return cfg.loop_exit_on_converged &&
-             (loop.state() == LoopState::kConverged || loop.state() == LoopState::kFault);
+      return cfg.loop_exit_on_converged && (loop.state() == LoopState::kConverged || loop.state() == LoopState::kFault);
     });
     loop_done = true;
   });
@@ -464,9 +466,9 @@ int cmd_run(const RunCli& cli) {
                           static_cast<unsigned long long>(s.cycle));
       r += fmt("rmse %.5f estimate x %+.4f m y %+.4f m yaw %+.3f deg boost %.2f dt %.3f s\n", s.rmse, s.goal(0),
                s.goal(1), s.goal(2) * 180 / M_PI, s.boost, s.dt);
-      r += fmt("command v %+.4f m/s w %+.4f rad/s; base %s sent v %+.4f w %+.4f measured v %+.4f w %+.4f\n",
-               s.command.v, s.command.w, s.base.state, s.base.v_sent, s.base.w_sent, s.base.v_measured,
-               s.base.w_measured);
+      r +=
+          fmt("command v %+.4f m/s w %+.4f rad/s; base %s sent v %+.4f w %+.4f measured v %+.4f w %+.4f\n", s.command.v,
+              s.command.w, s.base.state, s.base.v_sent, s.base.w_sent, s.base.v_measured, s.base.w_measured);
       r += fmt("safety [%s] fault [%s] %s\n", safety_cause_names(s.safety).c_str(), safety_cause_names(s.fault).c_str(),
                s.fault_text);
       r += fmt("frame %llu age %.1f ms", static_cast<unsigned long long>(s.frame_sequence),
@@ -528,8 +530,7 @@ int cmd_run(const RunCli& cli) {
       return st ? "ok: log level " + b : "error: " + st.error().message;
     }
     const std::string sug = suggest_command(w, kCommands);
-    return "error: unknown command '" + w + "'" + (sug.empty() ? "" : " (did you mean '" + sug + "'?)") +
-           "; type help";
+    return "error: unknown command '" + w + "'" + (sug.empty() ? "" : " (did you mean '" + sug + "'?)") + "; type help";
   };
 
   std::atomic<bool> op_stop{false};
@@ -554,7 +555,8 @@ int cmd_run(const RunCli& cli) {
       TelemetryRow t;
       while (loop.telemetry_ring().pop(t))
         if (telemetry != nullptr)
-          std::fprintf(telemetry, "%.6f,%llu,%s,%d,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.3f,%.4f,%.3f,%.3f,%.3f,%.3f,%.3f,%u\n",
+          std::fprintf(telemetry,
+                       "%.6f,%llu,%s,%d,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.3f,%.4f,%.3f,%.3f,%.3f,%.3f,%.3f,%u\n",
                        static_cast<double>(t.t_ns) * 1e-9, static_cast<unsigned long long>(t.cycle),
                        to_string(static_cast<LoopState>(t.state)), t.iteration, t.rmse, t.gx, t.gy, t.gyaw, t.v, t.w,
                        t.boost, t.dt, t.ms[0], t.ms[1], t.ms[2], t.ms[3], t.ms[4], t.safety);
@@ -626,18 +628,20 @@ int cmd_run(const RunCli& cli) {
   std::fprintf(stderr, "msvs run: %s after %llu cycles (%d iterations), %llu slips, fusion mean %.1f ms%s%s\n",
                to_string(final_state), static_cast<unsigned long long>(p.cycles), s.iteration,
                static_cast<unsigned long long>(rate.slips),
-               p.stage[kStageFusion].count ? p.stage[kStageFusion].sum_ms / static_cast<double>(p.stage[kStageFusion].count)
-                                           : 0.0,
+               p.stage[kStageFusion].count
+                   ? p.stage[kStageFusion].sum_ms / static_cast<double>(p.stage[kStageFusion].count)
+                   : 0.0,
                truth.c_str(), sig != 0 ? " (signal)" : "");
   if (!cli.json.empty()) {
     std::ofstream j(cli.json);
-    j << "{\"state\": \"" << to_string(final_state) << "\", \"cycles\": " << p.cycles << ", \"iterations\": " << s.iteration
-      << ", \"slips\": " << rate.slips << ", \"no_frame\": " << p.no_frame << ", \"fault\": \""
-      << safety_cause_names(s.fault) << "\", \"estimate\": [" << s.goal(0) << ", " << s.goal(1) << ", " << s.goal(2)
-      << "], \"stages_ms_mean\": {";
+    j << "{\"state\": \"" << to_string(final_state) << "\", \"cycles\": " << p.cycles
+      << ", \"iterations\": " << s.iteration << ", \"slips\": " << rate.slips << ", \"no_frame\": " << p.no_frame
+      << ", \"fault\": \"" << safety_cause_names(s.fault) << "\", \"estimate\": [" << s.goal(0) << ", " << s.goal(1)
+      << ", " << s.goal(2) << "], \"stages_ms_mean\": {";
     for (int k = 0; k < kStageCount; ++k) {
       const StagePerf& sp = p.stage[static_cast<std::size_t>(k)];
-      j << (k ? ", " : "") << "\"" << stage_name(k) << "\": " << (sp.count ? sp.sum_ms / static_cast<double>(sp.count) : 0.0);
+      j << (k ? ", " : "") << "\"" << stage_name(k)
+        << "\": " << (sp.count ? sp.sum_ms / static_cast<double>(sp.count) : 0.0);
     }
     j << "}, \"overruns\": {";
     for (int k = 0; k < kStageCount; ++k)
@@ -645,7 +649,8 @@ int cmd_run(const RunCli& cli) {
     j << "}, \"truth_translation_error_m\": " << (te < 0 ? std::string("null") : std::to_string(te))
       << ", \"truth_rotation_error_deg\": " << (re < 0 ? std::string("null") : std::to_string(re)) << "}\n";
   }
-  if (cfg.loop_exit_on_converged && final_state != LoopState::kConverged) return final_state == LoopState::kFault ? 3 : 1;
+  if (cfg.loop_exit_on_converged && final_state != LoopState::kConverged)
+    return final_state == LoopState::kFault ? 3 : 1;
   return 0;
 }
 

@@ -172,8 +172,10 @@ void ServoLoop::apply_requests(std::int64_t now) {
     req_n_ = 0;
     if (params_dirty_) {
       for (const auto& [k, v] : params_) {
-        if (auto st = set_param(cfg_, k, v, true); !st) log(0, now, "param %s: %s", k.c_str(), st.error().message.c_str());
-        else log(2, now, "param %s = %s", k.c_str(), v.c_str());
+        if (auto st = set_param(cfg_, k, v, true); !st)
+          log(0, now, "param %s: %s", k.c_str(), st.error().message.c_str());
+        else
+          log(2, now, "param %s = %s", k.c_str(), v.c_str());
       }
       params_.clear();
       params_dirty_ = false;
@@ -318,7 +320,7 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
       docking_ = false;
     } else {
       // Standing at the goal (final phase) the base only turns: average longer.
-      const double k = !(ts && near) ? 0.0
+      const double k = !(ts && near)                        ? 0.0
                        : dock_.phase() == DockPhase::kFinal ? cfg_.servo_track_filter_gain / 10
                                                             : cfg_.servo_track_filter_gain;
       est_.x = pred.x + k * (tres_.pose.x - pred.x);
@@ -326,9 +328,9 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
       est_.yaw = pred.yaw + k * (tres_.pose.yaw - pred.yaw);
       const DockPhase before = dock_.phase();
       BaseCommand c = dock_.step(est_, dt);
-      if (dock_.phase() != before) log(2, prev_stamp_, "docking: %s -> %s at x %.1f mm y %.1f mm yaw %.2f deg",
-                                       to_string(before), to_string(dock_.phase()), 1000 * est_.x, 1000 * est_.y,
-                                       est_.yaw * 57.29577951308232);
+      if (dock_.phase() != before)
+        log(2, prev_stamp_, "docking: %s -> %s at x %.1f mm y %.1f mm yaw %.2f deg", to_string(before),
+            to_string(dock_.phase()), 1000 * est_.x, 1000 * est_.y, est_.yaw * 57.29577951308232);
       limit_command(c, cmd_, servo_.config().limits, dt);
       out = c;
       ++iteration_;
@@ -423,7 +425,8 @@ void ServoLoop::cycle(const Clock& clock) {
     // The reference is the mean of loop.reference_frames captures (the robot stands still): its
     // noise would otherwise be a fixed bias of every later comparison.
     const Cube& c = *fr->cube;
-    if (ref_count_ == 0 || ref_acc_.size() != c.size()) ref_acc_ = c;
+    if (ref_count_ == 0 || ref_acc_.size() != c.size())
+      ref_acc_ = c;
     else
       for (std::size_t i = 0; i < c.size(); ++i) ref_acc_.data()[i] += c.data()[i];
     ++ref_count_;
@@ -483,7 +486,9 @@ void ServoLoop::cycle(const Clock& clock) {
   }
   if (state_ == LoopState::kServoing && converged_now()) {
     log(2, t2, "converged after %d iterations (%s): estimated residual x %.1f mm, y %.1f mm, yaw %.2f deg", iteration_,
-        docking_ ? "docked" : stalled_ >= 1 ? "the law's fixed point" : "estimate below the thresholds",
+        docking_        ? "docked"
+        : stalled_ >= 1 ? "the law's fixed point"
+                        : "estimate below the thresholds",
         1000.0 * bstep_.goal(0), 1000.0 * bstep_.goal(1), bstep_.goal(2) * 57.29577951308232);
     enter(LoopState::kConverged, t2, "converged");
   }
@@ -548,8 +553,8 @@ void ServoLoop::read_status(LoopStatus& s, LoopPerf& p) const {
   p = pub_perf_;
 }
 
-RateStats run_fixed_rate(ServoLoop& loop, const Clock& clock, Sleeper& sleeper, double rate_hz,
-                         std::int64_t max_cycles, const std::atomic<bool>& stop, const std::function<bool()>& done) {
+RateStats run_fixed_rate(ServoLoop& loop, const Clock& clock, Sleeper& sleeper, double rate_hz, std::int64_t max_cycles,
+                         const std::atomic<bool>& stop, const std::function<bool()>& done) {
   RateStats st;
   const auto period = static_cast<std::int64_t>(1e9 / rate_hz);
   std::int64_t next = clock.now_ns();

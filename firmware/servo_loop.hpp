@@ -83,8 +83,8 @@ struct StagePerf {
 struct LoopPerf {
   std::array<StagePerf, kStageCount> stage{};
   std::uint64_t cycles = 0;
-  std::uint64_t slips = 0;          // periods missed (skipped, not burst)
-  std::uint64_t no_frame = 0;       // cycles without a fresh frame
+  std::uint64_t slips = 0;     // periods missed (skipped, not burst)
+  std::uint64_t no_frame = 0;  // cycles without a fresh frame
   std::uint64_t frames_used = 0;
 };
 
@@ -100,8 +100,8 @@ struct LoopStatus {
   BaseCommand command{};
   double boost = 1;
   double dt = 0;
-  std::uint32_t safety = 0;   // active causes
-  std::uint32_t fault = 0;    // causes that put the loop in FAULT
+  std::uint32_t safety = 0;  // active causes
+  std::uint32_t fault = 0;   // causes that put the loop in FAULT
   BaseSnapshot base{};
   std::uint64_t frame_sequence = 0;
   std::int64_t frame_age_ns = -1;
@@ -236,7 +236,7 @@ struct RateStats {
 };
 
 // Runs until `stop` is set, max_cycles (0: no limit) or `done()` returns true.
-RateStats run_fixed_rate(ServoLoop& loop, const Clock& clock, Sleeper& sleeper, double rate_hz,
-                         std::int64_t max_cycles, const std::atomic<bool>& stop, const std::function<bool()>& done);
+RateStats run_fixed_rate(ServoLoop& loop, const Clock& clock, Sleeper& sleeper, double rate_hz, std::int64_t max_cycles,
+                         const std::atomic<bool>& stop, const std::function<bool()>& done);
 
 }  // namespace msvs

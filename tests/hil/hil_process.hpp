@@ -38,7 +38,8 @@ class EmuProcess {
     ::close(out[1]);
     to_ = in[1];
     from_ = out[0];
-    return pid_ > 0 && read_line(5000) == "ready";
+    // Under software emulation the world (scene texture) takes a while to build.
+    return pid_ > 0 && read_line(extra.empty() ? 5000 : 90000) == "ready";
   }
   ~EmuProcess() { stop(); }
   // Kills it at once (the base losing power).

@@ -95,7 +95,9 @@ int main(int argc, char** argv) {
     } else if (a == "--ring" && i + 1 < argc) {
       ring_name = argv[++i];
     } else if (a == "--help" || a == "-h") {
-      std::puts("usage: msvs-scout-emu [--iface vcan0] [--world CONFIG --ring NAME]   (commands on stdin, see the source header)");
+      std::puts(
+          "usage: msvs-scout-emu [--iface vcan0] [--world CONFIG --ring NAME]   (commands on stdin, see the source "
+          "header)");
       return 0;
     } else {
       std::fprintf(stderr, "msvs-scout-emu: unknown option '%s'\n", a.c_str());

@@ -17,9 +17,9 @@
 #include <string>
 #include <thread>
 
+#include "hil_process.hpp"
 #include "msvs/drivers/agilex_base.hpp"
 #include "msvs/drivers/socketcan.hpp"
-#include "hil_process.hpp"
 
 namespace msvs::agilex {
 namespace {

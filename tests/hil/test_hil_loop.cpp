@@ -14,8 +14,8 @@
 #include <thread>
 
 #include "hil_process.hpp"
-#include "msvs/drivers/socketcan.hpp"
 #include "msvs/drivers/agilex_v2.hpp"
+#include "msvs/drivers/socketcan.hpp"
 
 namespace msvs::agilex {
 namespace {
@@ -150,21 +150,26 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
   ASSERT_TRUE(con.open("/tmp/msvs-console", 20000)) << "no console pty";
 
   std::string st;
-  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("base READY") != std::string::npos &&
-                                                              field(s, "frame") != "0"; }, 30, st))
+  ASSERT_TRUE(wait_for(
+      con, [](const std::string& s) { return s.find("base READY") != std::string::npos && field(s, "frame") != "0"; },
+      30, st))
       << st;
   EXPECT_NE(con.ask("stauts").find("did you mean 'status'"), std::string::npos);
   EXPECT_NE(con.ask("param set servo.v_max 9").find("out of range"), std::string::npos);
   // Operator: capture the reference at the desired pose, carry the robot to the start, servo.
   EXPECT_NE(con.ask("ref capture").find("ok"), std::string::npos);
-  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("reference ready") != std::string::npos; }, 20, st))
+  ASSERT_TRUE(wait_for(
+      con, [](const std::string& s) { return s.find("reference ready") != std::string::npos; }, 20, st))
       << st;
   EXPECT_EQ(emu.ask("teleport -0.5 0.1 10"), "ok");
   EXPECT_NE(con.ask("start").find("ok"), std::string::npos);
   const auto t0 = std::chrono::steady_clock::now();
-  const bool converged =
-      wait_for(con, [](const std::string& s) { return s.find("state CONVERGED") != std::string::npos ||
-                                                      s.find("state FAULT") != std::string::npos; }, 900, st);
+  const bool converged = wait_for(
+      con,
+      [](const std::string& s) {
+        return s.find("state CONVERGED") != std::string::npos || s.find("state FAULT") != std::string::npos;
+      },
+      900, st);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const EmuProcess::Pose p = emu.pose();
   const double t_err = std::hypot(p.x, p.y), r_err = std::abs(p.yaw) * 180 / M_PI;
@@ -180,10 +185,12 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
   // Servo again from a new offset, then the base dies mid-run.
   EXPECT_EQ(emu.ask("teleport -0.3 0 0"), "ok");
   EXPECT_NE(con.ask("start").find("ok"), std::string::npos);
-  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("state SERVOING") != std::string::npos; }, 10, st));
+  ASSERT_TRUE(wait_for(
+      con, [](const std::string& s) { return s.find("state SERVOING") != std::string::npos; }, 10, st));
   std::this_thread::sleep_for(std::chrono::seconds(2));
   emu.kill_now();
-  ASSERT_TRUE(wait_for(con, [](const std::string& s) { return s.find("state FAULT") != std::string::npos; }, 10, st))
+  ASSERT_TRUE(wait_for(
+      con, [](const std::string& s) { return s.find("state FAULT") != std::string::npos; }, 10, st))
       << st;
   EXPECT_NE(st.find("command v +0.0000 m/s w +0.0000 rad/s"), std::string::npos) << st;
   // What is on the bus now: the firmware's motion frames, all zero.

@@ -5,13 +5,13 @@
 #include <cmath>
 #include <cstdio>
 
+#include "fusion_factory.hpp"
 #include "msvs/control/base_servo.hpp"
 #include "msvs/control/docking.hpp"
 #include "msvs/control/planar_tracker.hpp"
 #include "msvs/drivers/wall_world.hpp"
 #include "msvs/fusion/fusion.hpp"
 #include "msvs/fusion/gradient.hpp"
-#include "fusion_factory.hpp"
 
 namespace msvs {
 namespace {
@@ -44,7 +44,8 @@ struct Scene {
     Cube acc;
     for (int k = 0; k < reference_frames; ++k) {
       world->render({0, 0, 0}, cube, mask);
-      if (k == 0) acc = cube;
+      if (k == 0)
+        acc = cube;
       else
         for (std::size_t i = 0; i < cube.size(); ++i) acc.data()[i] += cube.data()[i];
     }
@@ -108,8 +109,9 @@ TEST(PlanarTracker, WithThePapersNoiseAveragedOverFrames) {
     mean.yaw += r.pose.yaw / n;
     worst_y = std::max(worst_y, std::abs(r.pose.y - truth.y));
   }
-  std::printf("noisy 96 px: mean of %d frames %.4f %.4f %.3f deg (truth %.3f %.3f %.2f); worst single-frame y error %.1f mm\n",
-              n, mean.x, mean.y, mean.yaw * 180 / M_PI, truth.x, truth.y, truth.yaw * 180 / M_PI, 1000 * worst_y);
+  std::printf(
+      "noisy 96 px: mean of %d frames %.4f %.4f %.3f deg (truth %.3f %.3f %.2f); worst single-frame y error %.1f mm\n",
+      n, mean.x, mean.y, mean.yaw * 180 / M_PI, truth.x, truth.y, truth.yaw * 180 / M_PI, 1000 * worst_y);
   EXPECT_NEAR(mean.x, truth.x, 0.005);
   EXPECT_NEAR(mean.y, truth.y, 0.01);
   EXPECT_NEAR(mean.yaw, truth.yaw, 0.5 * M_PI / 180);

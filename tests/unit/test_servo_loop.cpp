@@ -126,8 +126,8 @@ struct Rig {
       LoopPerf p;
       loop->read_status(s, p);
       std::printf("%3llu %-10s rmse %.4f goal %+.4f %+.4f %+.3f cmd %+.3f %+.3f pose %+.4f %+.4f %+.3f valid %zu\n",
-                  static_cast<unsigned long long>(s.cycle), to_string(s.state), s.rmse, s.goal(0), s.goal(1),
-                  s.goal(2), s.command.v, s.command.w, base.pose.x, base.pose.y, base.pose.yaw, frames.valid.count());
+                  static_cast<unsigned long long>(s.cycle), to_string(s.state), s.rmse, s.goal(0), s.goal(1), s.goal(2),
+                  s.command.v, s.command.w, base.pose.x, base.pose.y, base.pose.yaw, frames.valid.count());
     }
     const double dt = 1.0 / cfg.loop_rate_hz;
     base.advance(dt);

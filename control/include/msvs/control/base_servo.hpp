@@ -41,17 +41,17 @@ Pose camera_on_base(double forward_m, double lateral_m, double height_m);
 Mat63 base_to_camera_jacobian(const Pose& bMc);
 
 struct BaseLimits {
-  double v_max = 0.3;        // m/s
-  double w_max = 0.5;        // rad/s
-  double a_max = 0.5;        // m/s^2
-  double alpha_max = 1.0;    // rad/s^2
+  double v_max = 0.3;      // m/s
+  double w_max = 0.5;      // rad/s
+  double a_max = 0.5;      // m/s^2
+  double alpha_max = 1.0;  // rad/s^2
 };
 
 struct BaseServoConfig {
   Pose bMc = camera_on_base(0.2, 0, 0.3);
-  double mu = 1e-3;         // LM damping of the reduced and planar systems
-  double gain_v = 0.1;      // fraction of the step per cycle (paper: 0.1 translation)
-  double gain_w = 0.05;     // (paper: 0.05 rotation)
+  double mu = 1e-3;                      // LM damping of the reduced and planar systems
+  double gain_v = 0.1;                   // fraction of the step per cycle (paper: 0.1 translation)
+  double gain_w = 0.05;                  // (paper: 0.05 rotation)
   std::optional<AdaptiveGain> adaptive;  // on |delta|_inf (m, rad); none: constant gains
   double boost_max = 4.0;
   BaseLimits limits;
@@ -64,7 +64,7 @@ struct BaseCommand {
 
 struct BaseServoStep {
   BaseCommand command;
-  BaseCommand unlimited;             // before velocity and acceleration limits
+  BaseCommand unlimited;                           // before velocity and acceleration limits
   Eigen::Vector3d goal = Eigen::Vector3d::Zero();  // estimated goal in the base frame: x, y (m), yaw (rad)
   double boost = 1;
   bool limited = false;  // a limit was active

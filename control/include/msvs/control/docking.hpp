@@ -20,14 +20,14 @@ namespace msvs {
 struct DockingConfig {
   double back_off_min_m = 0.15;  // leg length: clamp(1.5 |y| / sin(theta_max), min, max)
   double back_off_max_m = 0.6;
-  double theta_max = 0.21;       // rad (12 deg)
-  double k_y = 15.0;             // rad per m of lateral offset
-  double k_theta = 2.5;          // 1/s (faster than the lateral loop, k_y v_max)
-  double k_x = 0.6;              // 1/s
+  double theta_max = 0.21;  // rad (12 deg)
+  double k_y = 15.0;        // rad per m of lateral offset
+  double k_theta = 2.5;     // 1/s (faster than the lateral loop, k_y v_max)
+  double k_x = 0.6;         // 1/s
   double final_x_m = 0.004;
   double k_yaw = 0.8;
-  double lateral_tolerance_m = 0.005;   // skip the back-off when |y| is below
-  double v_max = 0.12;                  // m/s during the manoeuvre
+  double lateral_tolerance_m = 0.005;  // skip the back-off when |y| is below
+  double v_max = 0.12;                 // m/s during the manoeuvre
   double w_max = 0.3;
 };
 

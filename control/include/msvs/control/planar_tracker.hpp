@@ -37,8 +37,8 @@ struct PlanarTrackerConfig {
   Pose bMc = Pose::Identity();
   int border = 8;
   int max_iterations = 20;
-  double mu = 1e-6;           // LM damping relative to diag(H)
-  double step_tolerance = 1e-5;  // stop when the step is below this (m and rad)
+  double mu = 1e-6;                  // LM damping relative to diag(H)
+  double step_tolerance = 1e-5;      // stop when the step is below this (m and rad)
   double min_valid_fraction = 0.25;  // of the reference pixels that must land inside the image
 };
 
