@@ -76,9 +76,19 @@ class CanWorker final : public BaseCommander {
     out_.reserve(16);
   }
   ~CanWorker() override { stop(); }
-  void start() {
+  // rt_priority > 0: SCHED_FIFO one above the loop (the 50 Hz commands and the feedback freshness
+  // must not wait for a fusion stage).
+  void start(int rt_priority) {
     base_.start(clock_.now_ns());
-    t_ = std::thread([this] { run(); });
+    t_ = std::thread([this, rt_priority] {
+      if (rt_priority > 0) {
+        sched_param sp{};
+        sp.sched_priority = std::min(rt_priority + 1, 99);
+        if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
+          std::fprintf(stderr, "msvs run: warning: SCHED_FIFO not allowed for the CAN thread\n");
+      }
+      run();
+    });
   }
   void stop() {
     stop_ = true;
@@ -430,7 +440,7 @@ int cmd_run(const RunCli& cli) {
     }
   }
 
-  can.start();
+  can.start(cfg.loop_rt_priority);
   cam.start();
   std::atomic<bool> stop{false}, loop_done{false};
   RateStats rate{};

@@ -260,6 +260,18 @@ bool ServoLoop::converged_now() {
     final_cycles_ = dock_.phase() == DockPhase::kFinal ? final_cycles_ + 1 : 0;
     need *= 3;
     if (final_cycles_ < static_cast<int>(need)) return false;
+    if (final_cycles_ > 4 * static_cast<int>(need)) {
+      // Four windows at the goal and the average will not settle inside the tolerances: the
+      // residual is real, not noise. Another leg from the averaged pose.
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (std::size_t k = 0; k < need; ++k) mean += goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
+      mean /= static_cast<double>(need);
+      dock_.reset(PlanarPose{-mean(0), -mean(1), -mean(2)});
+      final_cycles_ = 0;
+      log(2, prev_stamp_, "docking: not settling at x %.1f mm y %.1f mm yaw %.2f deg: another leg", -1000 * mean(0),
+          -1000 * mean(1), -mean(2) * 57.29577951308232);
+      return false;
+    }
   }
   if (goals_n_ < need) return false;
   if (stalled_ >= 1) {

@@ -56,8 +56,9 @@ BaseCommand DockingLaw::step(const PlanarPose& cur, double dt) {
   }
   if (phase_ == DockPhase::kFinal) {
     out = {0, -k_yaw * th};
-    if (std::abs(cur.y) > cfg_.lateral_tolerance_m || cur.x < -3 * cfg_.final_x_m || cur.x > 3 * cfg_.final_x_m)
-      reset(cur);  // still off: another leg
+    // Clearly off (not the estimate's jitter): another leg. The caller restarts one too when the
+    // averaged pose will not settle (restart()).
+    if (std::abs(cur.y) > 2 * cfg_.lateral_tolerance_m || std::abs(cur.x) > 4 * cfg_.final_x_m + 0.004) reset(cur);
   }
   out.v = std::clamp(out.v, -v_max, v_max);
   out.w = std::clamp(out.w, -cfg_.w_max, cfg_.w_max);

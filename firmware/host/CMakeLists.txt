@@ -24,7 +24,17 @@ if(VISP_FOUND)
 endif()
 
 if(OpenCV_FOUND)
-  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp)
+  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp eval.cpp)
   target_include_directories(msvs-lab SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(msvs-lab PRIVATE msvs_app msvs_warnings ${OpenCV_LIBS})
+  if(VISP_FOUND)
+    # The eval report puts ViSP's own servo beside msvs on ViSP's example.
+    target_include_directories(msvs-lab PRIVATE ${CMAKE_SOURCE_DIR}/control/bench)
+    target_compile_definitions(msvs-lab PRIVATE MSVS_HAVE_VISP)
+    target_link_libraries(msvs-lab PRIVATE msvs_visp_shim ${VISP_LINK_LIBRARIES})
+  endif()
+  # The reduced evaluation in the default tests (release only: label eval, see CMakePresets.json).
+  add_test(NAME eval_quick COMMAND msvs-lab eval --quick --out ${CMAKE_BINARY_DIR}/eval-quick)
+  set_tests_properties(eval_quick PROPERTIES LABELS eval TIMEOUT 1200
+                       PASS_REGULAR_EXPRESSION "eval: wrote .*results.json.*report.md and [0-9]+ figures")
 endif()

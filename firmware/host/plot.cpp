@@ -12,7 +12,8 @@
 namespace msvs::lab {
 namespace {
 
-const cv::Scalar kColours[] = {{200, 60, 30}, {40, 150, 40}, {30, 60, 210}, {160, 40, 160}, {20, 150, 170}, {90, 90, 90}};
+const cv::Scalar kColours[] = {{200, 60, 30},  {40, 150, 40},  {30, 60, 210},
+                               {160, 40, 160}, {20, 150, 170}, {90, 90, 90}};
 
 std::string fmt(double v) {
   char b[32];
@@ -52,21 +53,25 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const Panel& p) {
   const double pad = 0.05 * (hi - lo);
   lo -= pad;
   hi += pad;
-  auto X = [&](std::size_t i) { return plot.x + static_cast<int>(std::lround(static_cast<double>(i) * plot.width / static_cast<double>(n - 1))); };
-  auto Y = [&](double v) { return plot.y + plot.height - static_cast<int>(std::lround((tr(v) - lo) / (hi - lo) * plot.height)); };
+  auto X = [&](std::size_t i) {
+    return plot.x + static_cast<int>(std::lround(static_cast<double>(i) * plot.width / static_cast<double>(n - 1)));
+  };
+  auto Y = [&](double v) {
+    return plot.y + plot.height - static_cast<int>(std::lround((tr(v) - lo) / (hi - lo) * plot.height));
+  };
   // Grid and tick labels.
   for (int k = 0; k <= 4; ++k) {
     const double t = lo + (hi - lo) * k / 4.0;
     const int y = plot.y + plot.height - plot.height * k / 4;
     cv::line(img, {plot.x, y}, {plot.x + plot.width, y}, {225, 225, 225}, 1);
-    cv::putText(img, fmt(p.log_y ? std::pow(10.0, t) : t), {area.x + 5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1,
-                cv::LINE_AA);
+    cv::putText(img, fmt(p.log_y ? std::pow(10.0, t) : t), {area.x + 5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                {0, 0, 0}, 1, cv::LINE_AA);
   }
   if (!p.log_y && lo < 0 && hi > 0) cv::line(img, {plot.x, Y(0)}, {plot.x + plot.width, Y(0)}, {150, 150, 150}, 1);
   for (int k = 0; k <= 5; ++k) {
     const auto i = static_cast<std::size_t>(std::lround(static_cast<double>(n - 1) * k / 5.0));
-    cv::putText(img, std::to_string(i), {X(i) - 10, plot.y + plot.height + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1,
-                cv::LINE_AA);
+    cv::putText(img, std::to_string(i), {X(i) - 10, plot.y + plot.height + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                {0, 0, 0}, 1, cv::LINE_AA);
   }
   for (std::size_t s = 0; s < p.series.size(); ++s) {
     const auto& ser = p.series[s];
@@ -77,20 +82,21 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const Panel& p) {
     cv::polylines(img, pts, false, c, 2, cv::LINE_AA);
     const int ly = plot.y + 18 + 20 * static_cast<int>(s);
     cv::line(img, {plot.x + plot.width + 12, ly - 4}, {plot.x + plot.width + 36, ly - 4}, c, 2);
-    cv::putText(img, ser.label, {plot.x + plot.width + 42, ly}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
+    cv::putText(img, ser.label, {plot.x + plot.width + 42, ly}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1,
+                cv::LINE_AA);
   }
 }
 
 }  // namespace
 
-Status plot_panels(const std::string& path, const std::vector<Panel>& panels, const std::string& title) {
+Status plot_panels(const std::string& path, const std::vector<Panel>& panels, const std::string& title,
+                   const std::string& x_label) {
   const int W = 900;
   const int ph = 230;
   cv::Mat img(40 + ph * static_cast<int>(panels.size()), W, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::putText(img, title, {20, 26}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
-  for (std::size_t i = 0; i < panels.size(); ++i)
-    draw_panel(img, {0, 40 + ph * static_cast<int>(i), W, ph}, panels[i]);
-  cv::putText(img, "iteration", {W / 2 - 30, img.rows - 6}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
+  for (std::size_t i = 0; i < panels.size(); ++i) draw_panel(img, {0, 40 + ph * static_cast<int>(i), W, ph}, panels[i]);
+  cv::putText(img, x_label, {W / 2 - 30, img.rows - 6}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
   if (!cv::imwrite(path, img)) return bad_input(path + ": cannot write PNG");
   return ok_status();
 }
@@ -99,7 +105,8 @@ Status plot_sim(const SimResult& r, const std::string& path) {
   Panel t{"translation error (mm)", {{"tx", {}}, {"ty", {}}, {"tz", {}}}, false};
   Panel rot{"rotation error (deg, theta-u)", {{"rx", {}}, {"ry", {}}, {"rz", {}}}, false};
   Panel ph{"photometric RMSE (log)", {{"rmse", {}}}, true};
-  Panel v{"camera velocity (m/s, rad/s)", {{"vx", {}}, {"vy", {}}, {"vz", {}}, {"wx", {}}, {"wy", {}}, {"wz", {}}}, false};
+  Panel v{
+      "camera velocity (m/s, rad/s)", {{"vx", {}}, {"vy", {}}, {"vz", {}}, {"wx", {}}, {"wy", {}}, {"wz", {}}}, false};
   for (const auto& it : r.history) {
     for (int k = 0; k < 3; ++k) {
       t.series[static_cast<std::size_t>(k)].y.push_back(it.t_err(k) * 1000);
@@ -109,9 +116,9 @@ Status plot_sim(const SimResult& r, const std::string& path) {
     for (int k = 0; k < 6; ++k) v.series[static_cast<std::size_t>(k)].y.push_back(it.velocity(k));
   }
   char title[256];
-  std::snprintf(title, sizeof title, "%s / %s / law %s: %s after %d iterations, final %.3f mm %.4f deg", r.scenario.c_str(),
-                r.fusion.c_str(), r.law.c_str(), r.converged ? "converged" : "not converged", r.iterations,
-                r.final_translation_error_m * 1000, r.final_rotation_error_deg);
+  std::snprintf(title, sizeof title, "%s / %s / law %s: %s after %d iterations, final %.3f mm %.4f deg",
+                r.scenario.c_str(), r.fusion.c_str(), r.law.c_str(), r.converged ? "converged" : "not converged",
+                r.iterations, r.final_translation_error_m * 1000, r.final_rotation_error_deg);
   return plot_panels(path, {t, rot, ph, v}, title);
 }
 

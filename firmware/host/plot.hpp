@@ -19,8 +19,9 @@ struct Panel {
   bool log_y = false;
 };
 
-// Panels stacked vertically, x = iteration.
-Status plot_panels(const std::string& path, const std::vector<Panel>& panels, const std::string& title);
+// Panels stacked vertically, x = the sample index (named by x_label).
+Status plot_panels(const std::string& path, const std::vector<Panel>& panels, const std::string& title,
+                   const std::string& x_label = "iteration");
 
 // Translation error (mm), rotation error (deg, theta-u), photometric RMSE, camera velocity.
 Status plot_sim(const SimResult& r, const std::string& path);

@@ -17,4 +17,5 @@ add_test(NAME hil_vcan
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_hil.sh ${CMAKE_CURRENT_BINARY_DIR} ${MSVS_HIL_CACHE}
                  $<TARGET_FILE:test_hil_can> $<TARGET_FILE:msvs-scout-emu>
                  $<TARGET_FILE:test_hil_loop> $<TARGET_FILE:msvs> ${CMAKE_CURRENT_SOURCE_DIR}/hil.toml)
-set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 1500)
+# RUN_SERIAL: the VM's two vCPUs are this machine's two cores; a parallel test would starve it.
+set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 1500 RUN_SERIAL TRUE)

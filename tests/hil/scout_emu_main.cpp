@@ -13,6 +13,9 @@
 // TOUCAN unit and publishes the raw frames into the shared-memory ring the firmware reads (the same
 // ring the Aravis bridge writes on a real robot).
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <linux/can/error.h>
@@ -94,6 +97,13 @@ int main(int argc, char** argv) {
       world_cfg = argv[++i];
     } else if (a == "--ring" && i + 1 < argc) {
       ring_name = argv[++i];
+    } else if (a == "--rt-priority" && i + 1 < argc) {
+      // The real base is its own microcontroller: in a small VM the emulator must not wait for
+      // the controller's threads, so its bus loop may run SCHED_FIFO above them.
+      sched_param sp{};
+      sp.sched_priority = std::atoi(argv[++i]);
+      if (sp.sched_priority > 0 && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
+        std::fprintf(stderr, "msvs-scout-emu: SCHED_FIFO %d not allowed\n", sp.sched_priority);
     } else if (a == "--help" || a == "-h") {
       std::puts(
           "usage: msvs-scout-emu [--iface vcan0] [--world CONFIG --ring NAME]   (commands on stdin, see the source "
@@ -146,6 +156,8 @@ int main(int argc, char** argv) {
     const auto period = static_cast<std::int64_t>(1e9 / c.camera_frame_rate_hz);
     camera = std::thread([&stop_camera, &emu, &emu_m, period, cal, wd = std::move(world.value()),
                           rg = std::move(ring.value())]() mutable {
+      // The camera must not starve the base's 20 ms feedback: rendering runs niced.
+      (void)::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
       Cube cube;
       Mask mask;
       RawFrame raw;

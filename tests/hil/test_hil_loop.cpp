@@ -143,7 +143,7 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
   const std::string iface = env_or("MSVS_HIL_IFACE", "vcan0");
 
   EmuProcess emu;
-  ASSERT_TRUE(emu.start(emu_exe, iface, {"--world", config})) << "emulator did not start";
+  ASSERT_TRUE(emu.start(emu_exe, iface, {"--world", config, "--rt-priority", "20"})) << "emulator did not start";
   Firmware fw;
   ASSERT_TRUE(fw.start(fw_exe, config, logdir + "/msvs-run.log"));
   ConsoleClient con;
@@ -175,7 +175,7 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
   const double t_err = std::hypot(p.x, p.y), r_err = std::abs(p.yaw) * 180 / M_PI;
   std::printf("HIL closed loop: %s after %.0f s; true error %.1f mm (x %.1f, y %.1f), %.2f deg\n%s\n",
               converged ? "ended" : "timed out", secs, 1000 * t_err, 1000 * p.x, 1000 * p.y, r_err, st.c_str());
-  std::printf("%s\n", con.ask("perf").c_str());
+  std::printf("%s\n%s\n%s\n", con.ask("perf").c_str(), con.ask("can stats").c_str(), con.ask("camera stats").c_str());
   ASSERT_TRUE(converged);
   EXPECT_NE(st.find("state CONVERGED"), std::string::npos);
   // The acceptance: within 1 cm and 0.5 degrees of the reference pose (ground truth).

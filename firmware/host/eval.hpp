@@ -1,0 +1,23 @@
+// `msvs-lab eval [--quick] --out DIR`: the experiment a reviewer reruns. Reproduces the paper's
+// comparison (four scene families, Pixel Selection vs learned fusion, plus mean and PCA, clean and
+// with the paper's noise, from its disturbance: 0.4 m along the optical axis with a rotation), then
+// goes past it (convergence-domain sweep, noise sweep, the ViSP scenario beside ViSP itself), and
+// writes DIR/results.json, DIR/report.md and the figures. Every number in the report comes from
+// this run; the paper's own numbers are quoted as such.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace msvs::lab {
+
+struct EvalOptions {
+  std::string out = "eval";
+  bool quick = false;  // reduced: 128 px, one rotation, short sweeps (the default tests run it)
+  std::uint64_t seed = 1;
+  int threads = 2;
+};
+
+int run_eval(const EvalOptions& o);
+
+}  // namespace msvs::lab
