@@ -108,6 +108,10 @@ class CanWorker final : public BaseCommander {
     s.w_measured = base_.feedback().motion.angular_radps;
     s.v_sent = base_.last_sent().linear_mps;
     s.w_sent = base_.last_sent().angular_radps;
+    s.odom_valid = odom_t_ > 0;
+    s.odom_x = ox_;
+    s.odom_y = oy_;
+    s.odom_yaw = oyaw_;
     return s;
   }
   void clear_errors(std::int64_t now) override {
@@ -158,6 +162,7 @@ class CanWorker final : public BaseCommander {
         if (!rx->has_value()) break;
         std::lock_guard<std::mutex> l(m_);
         base_.on_frame(**rx);
+        if ((*rx)->frame.id == agilex::kIdMotionState && !(*rx)->frame.error) integrate((*rx)->mono_time_ns);
         if (clock_.now_ns() >= base_.next_deadline()) break;
       }
       beat_.fetch_add(1);
@@ -169,6 +174,21 @@ class CanWorker final : public BaseCommander {
     base_.poll(clock_.now_ns() + base_.config().command_period_ns, out_);
     for (const CanFrame& f : out_) (void)bus_.send(f, clock_.now_ns() + 5'000'000);
   }
+
+  // Dead reckoning on the base's motion-state feedback (midpoint heading), under m_.
+  void integrate(std::int64_t t) {
+    const double v = base_.feedback().motion.linear_mps, w = base_.feedback().motion.angular_radps;
+    if (odom_t_ > 0 && t > odom_t_) {
+      const double dt = std::min(static_cast<double>(t - odom_t_) * 1e-9, 0.1);
+      const double ym = oyaw_ + 0.5 * w * dt;
+      ox_ += v * std::cos(ym) * dt;
+      oy_ += v * std::sin(ym) * dt;
+      oyaw_ += w * dt;
+    }
+    odom_t_ = t;
+  }
+  std::int64_t odom_t_ = 0;
+  double ox_ = 0, oy_ = 0, oyaw_ = 0;
 
   CanBus& bus_;
   agilex::ScoutMiniBase base_;

@@ -318,12 +318,22 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
     // alignment, blended (a complementary filter: the alignment's noise is averaged over a few
     // frames). Far from the goal (|x| above servo.track_near_m) the alignment is unreliable (the
     // reference view is small in the image, lateral and yaw blur together).
-    const double vm = base_v_, wm = base_w_;
     PlanarPose pred = est_;
-    const double ym = pred.yaw + 0.5 * wm * dt;
-    pred.x += vm * std::cos(ym) * dt;
-    pred.y += vm * std::sin(ym) * dt;
-    pred.yaw += wm * dt;
+    if (odom_now_.odom_valid && odom_prev_.odom_valid) {
+      // The base's own motion since the last cycle, in its previous frame, composed onto the estimate.
+      const double c0 = std::cos(odom_prev_.odom_yaw), s0 = std::sin(odom_prev_.odom_yaw);
+      const double ddx = odom_now_.odom_x - odom_prev_.odom_x, ddy = odom_now_.odom_y - odom_prev_.odom_y;
+      const double lx = c0 * ddx + s0 * ddy, ly = -s0 * ddx + c0 * ddy;
+      const double ce = std::cos(pred.yaw), se = std::sin(pred.yaw);
+      pred.x += ce * lx - se * ly;
+      pred.y += se * lx + ce * ly;
+      pred.yaw += odom_now_.odom_yaw - odom_prev_.odom_yaw;
+    } else {
+      const double ym = pred.yaw + 0.5 * base_w_ * dt;
+      pred.x += base_v_ * std::cos(ym) * dt;
+      pred.y += base_v_ * std::sin(ym) * dt;
+      pred.yaw += base_w_ * dt;
+    }
     // Backing off, the reference view shrinks and drifts in the image: dead reckoning only.
     const bool near = std::abs(pred.x) < cfg_.servo_track_near_m && dock_.phase() != DockPhase::kBackOff;
     const Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_);
@@ -419,6 +429,8 @@ void ServoLoop::cycle(const Clock& clock) {
   const BaseSnapshot base = base_.snapshot(t0);
   base_v_ = base.v_measured;
   base_w_ = base.w_measured;
+  odom_prev_ = odom_now_;
+  odom_now_ = base;
   const std::int64_t t1 = clock.now_ns();
   time_stage(kStageCapture, ms_between(t0, t1));
 

@@ -60,6 +60,10 @@ struct BaseSnapshot {
   std::uint32_t faults = 0;
   double v_measured = 0, w_measured = 0;
   double v_sent = 0, w_sent = 0;
+  // Dead reckoning from the base's own motion feedback, integrated at its rate (50 Hz on the
+  // SCOUT MINI), in an arbitrary start frame: the loop uses differences between cycles.
+  bool odom_valid = false;
+  double odom_x = 0, odom_y = 0, odom_yaw = 0;
 };
 
 // The base as the loop sees it (thread-safe in the composition: the CAN thread owns the driver).
@@ -176,7 +180,8 @@ class ServoLoop {
   DockingLaw dock_;
   bool docking_ = false;
   PlanarPose est_{};
-  double base_v_ = 0, base_w_ = 0;
+  double base_v_ = 0, base_w_ = 0;  // measured by the base (the docking prediction without odometry)
+  BaseSnapshot odom_prev_{}, odom_now_{};
   int final_cycles_ = 0;  // measured by the base (odometry for the docking prediction)
   TrackResult tres_{};
   Cube ref_acc_;

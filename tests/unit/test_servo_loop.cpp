@@ -58,6 +58,10 @@ struct KinematicBase final : BaseCommander {
     s.state = ready ? "READY" : "FAULT";
     s.v_measured = v;
     s.w_measured = w;
+    s.odom_valid = true;  // the true pose as a perfect odometry
+    s.odom_x = pose.x;
+    s.odom_y = pose.y;
+    s.odom_yaw = pose.yaw;
     return s;
   }
   void clear_errors(std::int64_t) override {}
@@ -191,6 +195,23 @@ TEST(ServoLoop, FromTheHilStartDockingTakesOutTheLateralOffset) {
   EXPECT_LT(r.r_err_deg(), 0.5);
   std::printf("HIL start, lb, noise 0.05/0.02, docking: converged in %d cycles, %.2f mm, %.3f deg\n", n,
               1000 * r.t_err(), r.r_err_deg());
+}
+
+TEST(ServoLoop, DockingAtTheHilVmsSlowRate) {
+  // The HIL VM's 1.25 Hz: the docking prediction comes from the base's odometry, not velocity x dt.
+  Rig r("lb", 96, 0.02, 0.05);
+  r.cfg.loop_rate_hz = 1.25;
+  r.cfg.loop_reference_frames = 20;
+  r.cfg.servo_dock_back_off_max_m = 0.35;
+  r.cfg.loop_converge_t_m = 0.005;
+  r.cfg.loop_converge_r_deg = 0.25;
+  r.build();
+  const int n = r.run_until(LoopState::kConverged, 1500);
+  ASSERT_GT(n, 0) << "did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " " << r.base.pose.yaw;
+  EXPECT_LT(r.t_err(), 0.01);
+  EXPECT_LT(r.r_err_deg(), 0.5);
+  std::printf("1.25 Hz, lb, noise, docking: converged in %d cycles, %.2f mm, %.3f deg\n", n, 1000 * r.t_err(),
+              r.r_err_deg());
 }
 
 TEST(ServoLoop, NoHeapAllocationPerCycle) {
