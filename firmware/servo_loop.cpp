@@ -124,6 +124,7 @@ void ServoLoop::enter(LoopState s, std::int64_t now, const char* why) {
   if (s == LoopState::kReference) ref_count_ = 0;
   if (s == LoopState::kServoing) {
     docking_ = false;
+    base_seen_ready_ = false;
     safety_.reset();
     servo_.reset(cmd_);
     iteration_ = 0;
@@ -436,8 +437,10 @@ void ServoLoop::cycle(const Clock& clock) {
 
   // A run may start while the base is still enabling its CAN mode: zero command, no law, for up to
   // safety.base_ready_timeout_ms, then base-not-ready is a fault like any other.
+  // Only a base that has not been READY in this run yet: one that drops out later is a fault at once.
+  if (state_ == LoopState::kServoing && base.ready) base_seen_ready_ = true;
   auto waiting_for_base = [&] {
-    return state_ == LoopState::kServoing && !base.ready &&
+    return state_ == LoopState::kServoing && !base.ready && !base_seen_ready_ &&
            t0 - std::min(t0, state_since_) < static_cast<std::int64_t>(cfg_.safety_base_ready_timeout_ms * 1e6);
   };
   const bool waiting_base = waiting_for_base();

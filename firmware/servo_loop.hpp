@@ -182,7 +182,8 @@ class ServoLoop {
   PlanarPose est_{};
   double base_v_ = 0, base_w_ = 0;  // measured by the base (the docking prediction without odometry)
   BaseSnapshot odom_prev_{}, odom_now_{};
-  int final_cycles_ = 0;  // measured by the base (odometry for the docking prediction)
+  int final_cycles_ = 0;
+  bool base_seen_ready_ = false;  // measured by the base (odometry for the docking prediction)
   TrackResult tres_{};
   Cube ref_acc_;
   int ref_count_ = 0;
