@@ -309,8 +309,12 @@ bool ServoLoop::converged_now() {
 
 Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   const double period = 1.0 / cfg_.loop_rate_hz;
+  // dt from the frames' exposure stamps: the command holds until the next frame's, which for a loop
+  // slower than its rate (slips) is longer than the period. The first step, a non-positive
+  // interval or a pause longer than 2 s take the nominal period.
   double dt = prev_stamp_ < 0 ? period : static_cast<double>(stamp - prev_stamp_) * 1e-9;
-  if (!(dt > 0) || dt > 5 * period) dt = period;  // first step, or a gap: the nominal period
+  if (!(dt > 0) || dt > 2.0) dt = period;
+  dt = std::max(dt, 0.5 * period);
   prev_stamp_ = stamp;
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
   if (auto st = dvs_.step(ci, gu_.view(), gv_.view(), &valid_, iteration_, dt, step_); !st) return st;
@@ -465,7 +469,8 @@ void ServoLoop::cycle(const Clock& clock) {
         stage_st = st;
       } else {
         if (on_reference_captured) on_reference_captured();
-        enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, t1, "reference ready");
+        // Entered now, after the hook: frames exposed before this instant show the world before it.
+        enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, clock.now_ns(), "reference ready");
       }
     }
   } else if (fr && state_ == LoopState::kServoing && !waiting_base) {

@@ -35,7 +35,8 @@ std::uint32_t SafetyMonitor::check(const SafetyInputs& in) {
     } else {
       ema_ = ema_ < 0 ? in.rmse : (1 - cfg_.rmse_smoothing) * ema_ + cfg_.rmse_smoothing * in.rmse;
       min_ema_ = min_ema_ < 0 ? ema_ : std::min(min_ema_, ema_);
-      rising_ = ema_ > cfg_.divergence_ratio * min_ema_ ? rising_ + 1 : 0;
+      // Relative and absolute: near the goal the error floor is tiny, and its jitter is not divergence.
+      rising_ = ema_ > cfg_.divergence_ratio * min_ema_ && ema_ - min_ema_ > cfg_.divergence_margin ? rising_ + 1 : 0;
       if (rising_ >= cfg_.divergence_cycles) c |= kSafetyDivergence;
     }
   }

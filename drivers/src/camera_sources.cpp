@@ -34,10 +34,13 @@ Result<bool> SimulatedToucanCamera::grab(RawFrame& out, std::int64_t deadline_ns
     out = last_;
     return true;
   }
+  // The exposure time stamp is when the scene was sampled (before rendering), as a sensor stamps
+  // the start of exposure: a frame rendered across a change of the world is older than that change.
+  const std::int64_t exposure = clock_.now_ns();
   if (auto st = render_(cube_); !st) return st.error();
   if (auto st = mosaic(cube_, cal_, out); !st) return st.error();
   out.sequence = ++seq_;
-  out.timestamp_ns = clock_.now_ns();
+  out.timestamp_ns = exposure;
   if (truncate_) {
     truncate_ = false;
     out.pixels.resize(out.pixels.size() / 3);  // a USB transfer cut short

@@ -2,8 +2,9 @@
 // when the loop must stop commanding motion; the loop then sends zero and enters FAULT. Causes:
 //  - stale camera: no good frame for longer than frame_stale_ns (a bad frame never counts as fresh);
 //  - base: the driver is not READY (its own faults: e-stop, RC override, stale feedback, bus-off...);
-//  - divergence: the smoothed photometric error stays above divergence_ratio x its running minimum
-//    for divergence_cycles cycles (the error "growing for N cycles", robust to per-frame noise);
+//  - divergence: the smoothed photometric error stays above divergence_ratio x its running minimum,
+//    and divergence_margin above it, for divergence_cycles cycles (the error "growing for N cycles",
+//    robust to per-frame noise and to the jitter of a tiny error floor at the goal);
 //  - non-finite values from the law, an operator e-stop, or a failing stage.
 // The final gate (sanitize) saturates every command and replaces a non-finite one by zero.
 #pragma once
@@ -30,7 +31,8 @@ struct SafetyConfig {
   std::int64_t frame_stale_ns = 500'000'000;
   int divergence_cycles = 20;
   double divergence_ratio = 1.5;
-  double rmse_smoothing = 0.2;  // EMA weight of the newest error
+  double divergence_margin = 0.01;  // ... and at least this much above it (rmse on [0,1] intensities)
+  double rmse_smoothing = 0.2;      // EMA weight of the newest error
 };
 
 struct SafetyInputs {
