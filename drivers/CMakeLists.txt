@@ -15,6 +15,7 @@ add_library(msvs_drivers STATIC
   src/socketcan.cpp
   src/toucan.cpp
   src/camera_sources.cpp
+  src/v4l2_camera.cpp
   src/shm_ring.cpp
   src/wall_world.cpp
   src/sim_can_bus.cpp)
@@ -30,4 +31,11 @@ if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
     target_link_libraries(msvs-aravis-bridge PRIVATE msvs_drivers ${ARAVIS_LINK_LIBRARIES} rt)
     set(MSVS_HAVE_ARAVIS ON PARENT_SCOPE)
   endif()
+endif()
+
+# The vendor characteristics import (host tools only: libxml2 is a shared library).
+if(NOT CMAKE_CROSSCOMPILING)
+  find_package(LibXml2 REQUIRED)
+  add_library(msvs_vendor STATIC src/silios_xml.cpp)
+  target_link_libraries(msvs_vendor PUBLIC msvs_drivers PRIVATE LibXml2::LibXml2 msvs_warnings)
 endif()

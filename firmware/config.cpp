@@ -69,8 +69,11 @@ const std::vector<Binding>& bindings() {
               "DLC of the 0x421 control-mode frame (1 manual, 8 SDK)"),
       integer("can.stale_periods", &C::can_stale_periods, "periods", 1, 50, false,
               "feedback older than this many periods is stale"),
-      text("camera.transport", &C::camera_transport, {"sim", "shm", "replay"}, false, "frame source"),
+      text("camera.transport", &C::camera_transport, {"sim", "shm", "v4l2", "replay"}, false, "frame source"),
       text("camera.ring", &C::camera_ring, {}, false, "shared-memory ring name (shm transport)"),
+      text("camera.device", &C::camera_device, {}, false, "V4L2 capture device (v4l2 transport)"),
+      text("camera.pixel_format", &C::camera_pixel_format, {"Y16", "Y12", "Y10", "GREY"}, false,
+           "V4L2 mosaic format (v4l2 transport)"),
       text("camera.calibration", &C::camera_calibration, {}, false,
            "TOUCAN unit calibration file (\"\": simulated unit)"),
       integer("camera.size", &C::camera_size, "px", 16, 4096, false, "band width and height"),
@@ -325,6 +328,8 @@ Status validate_run_config(const RunConfig& c, const std::string& origin) {
   const std::string w = origin + ": ";
   if (c.camera_transport == "replay" && c.camera_replay_files.empty())
     return bad_input(w + "camera.transport = \"replay\" needs camera.replay_files");
+  if (c.camera_transport == "v4l2" && c.camera_calibration.empty())
+    return bad_input(w + "camera.transport = \"v4l2\" needs camera.calibration (the unit's sensor size and mosaic)");
   if (c.servo_adaptive_gain_at_zero < c.servo_adaptive_gain_at_infinity)
     return bad_input(w + "servo.adaptive_gain_at_zero must be >= servo.adaptive_gain_at_infinity (the gain rises)");
   if (c.camera_transport == "sim" && c.can_interface != "sim")

@@ -36,8 +36,10 @@ struct RunConfig {
   int can_control_mode_dlc = 1;
   int can_stale_periods = 3;
   // [camera]
-  std::string camera_transport = "sim";  // sim | shm | replay
+  std::string camera_transport = "sim";  // sim | shm | v4l2 | replay
   std::string camera_ring = "msvs-camera";
+  std::string camera_device = "/dev/video0";
+  std::string camera_pixel_format = "Y16";
   std::string camera_calibration;  // TOUCAN unit file; empty: the simulated unit
   int camera_size = 128;           // band width = height (pixels)
   double camera_focal_px = 0;      // 0: a 40-degree horizontal field of view

@@ -34,6 +34,7 @@
 #include "msvs/drivers/socketcan.hpp"
 #include "msvs/drivers/thread_pool.hpp"
 #include "msvs/drivers/toucan.hpp"
+#include "msvs/drivers/v4l2_camera.hpp"
 #include "msvs/drivers/wall_world.hpp"
 #include "msvs_version.hpp"
 #include "servo_loop.hpp"
@@ -404,6 +405,14 @@ int cmd_run(const RunCli& cli) {
         clock);
   } else if (cfg.camera_transport == "shm") {
     camera = std::make_unique<ShmRingCamera>(cfg.camera_ring, clock);
+  } else if (cfg.camera_transport == "v4l2") {
+    V4l2Options vo;
+    vo.device = cfg.camera_device;
+    vo.pixel_format = cfg.camera_pixel_format;
+    vo.width = cal.width;
+    vo.height = cal.height;
+    vo.bits = cal.bit_depth;
+    camera = std::make_unique<V4l2Camera>(vo, clock);
   } else {
     auto r = ReplayCamera::open(cfg.camera_replay_files, cal, clock, true);
     if (!r) return fail(r.error());

@@ -13,7 +13,7 @@ HOST_PKGS=(
   crossbuild-essential-arm64 qemu-user-static
   libtorch-dev
   qemu-system-x86 busybox-static can-utils cpio clang libclang-rt-14-dev
-  libaravis-dev libusb-1.0-0-dev aravis-tools
+  libaravis-dev libusb-1.0-0-dev aravis-tools libxml2-dev
   systemd
 )
 # Target libraries for the static aarch64 build (multiarch).

@@ -192,6 +192,40 @@ Result<ToucanCalibration> load_toucan_calibration(const std::string& path) {
   return parse_toucan_calibration(ss.str(), path, std::filesystem::path(path).parent_path().string());
 }
 
+std::string format_toucan_calibration(const ToucanCalibration& cal) {
+  std::ostringstream o;
+  o.precision(10);
+  auto list = [&o](const auto& v, int per_line) {
+    o << "[";
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (i > 0) o << (per_line > 0 && i % static_cast<std::size_t>(per_line) == 0 ? ",\n  " : ", ");
+      o << v[i];
+    }
+    o << "]\n";
+  };
+  std::string unit;
+  for (const char c : cal.unit) unit += (c == '"' || c == '\\') ? '_' : c;
+  o << "format = 1\nunit = \"" << unit << "\"\n\n[sensor]\nwidth = " << cal.width << "\nheight = " << cal.height
+    << "\nbit_depth = " << cal.bit_depth << "\nblack_level = " << cal.black_level << "\nsaturation = " << cal.saturation
+    << "\n\n[mosaic]\nmacro_width = " << cal.layout.macro_width << "\nmacro_height = " << cal.layout.macro_height
+    << "\noffset_x = " << cal.layout.offset_x << "\noffset_y = " << cal.layout.offset_y << "\ncells = ";
+  list(cal.layout.cells, cal.layout.macro_width);
+  std::vector<double> centre, fwhm;
+  for (const BandInfo& b : cal.bands) {
+    centre.push_back(b.wavelength_nm);
+    fwhm.push_back(b.fwhm_nm);
+  }
+  o << "\n[bands]\ncentre_nm = ";
+  list(centre, 0);
+  o << "fwhm_nm = ";
+  list(fwhm, 0);
+  if (!cal.crosstalk.empty()) {
+    o << "\n[correction]\ncrosstalk = ";
+    list(cal.crosstalk, cal.channels);
+  }
+  return o.str();
+}
+
 ToucanCalibration simulated_toucan_calibration(int band_size, int bit_depth) {
   ToucanCalibration cal;
   cal.unit = "SIMULATED (nominal T4 bands; layout and crosstalk made up)";

@@ -19,3 +19,11 @@ add_test(NAME hil_vcan
                  $<TARGET_FILE:test_hil_loop> $<TARGET_FILE:msvs> ${CMAKE_CURRENT_SOURCE_DIR}/hil.toml)
 # RUN_SERIAL: the VM's two vCPUs are this machine's two cores; a parallel test would starve it.
 set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 1500 RUN_SERIAL TRUE)
+
+# V4L2 capture against the kernel's vivid driver in the same VM (run_v4l2.sh).
+add_executable(test_hil_v4l2 test_hil_v4l2.cpp)
+target_link_libraries(test_hil_v4l2 PRIVATE msvs_drivers GTest::gtest_main msvs_warnings)
+msvs_static_executable(test_hil_v4l2)
+add_test(NAME hil_v4l2 COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_v4l2.sh ${CMAKE_CURRENT_BINARY_DIR}
+                               ${MSVS_HIL_CACHE} $<TARGET_FILE:test_hil_v4l2>)
+set_tests_properties(hil_v4l2 PROPERTIES LABELS "hil;camera" TIMEOUT 700 RUN_SERIAL TRUE)

@@ -41,34 +41,16 @@ if [ -e /sys/class/net/vcan0 ] || { ip link add dev vcan0 type vcan 2>/dev/null 
   exit 0
 fi
 
-kernel=$(ls "$cache"/root/boot/vmlinuz-* 2>/dev/null | head -1 || true)
-[ -n "$kernel" ] || fail "no kernel in $cache: run scripts/fetch-kernel.sh (scripts/setup.sh does)"
-command -v qemu-system-x86_64 >/dev/null || fail "qemu-system-x86_64 missing: apt-get install qemu-system-x86"
-busybox=$(command -v busybox || true)
-[ -n "$busybox" ] && file -L "$busybox" | grep -q "statically linked" || fail "busybox-static missing"
-kver=${kernel##*vmlinuz-}
-mods="$cache/root/lib/modules/$kver/kernel"
-
+source "$(dirname "$0")/vm_lib.sh"
 work="$bindir/hil-vm"
-rm -rf "$work"
-mkdir -p "$work/root"/{bin,proc,sys,dev,tmp,mod}
-cp "$busybox" "$work/root/bin/busybox"
-for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
-  [ -f "$mods/$m" ] || fail "module $m missing under $mods"
-  cp "$mods/$m" "$work/root/mod/"
-done
+vm_setup "$cache" "$work"
+vm_modules net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko
 cp "$test_exe" "$work/root/bin/test_hil"
 cp "$emu_exe" "$work/root/bin/msvs-scout-emu"
 for e in "${extra[@]}"; do cp "$e" "$work/root/bin/"; done
-cat >"$work/root/init" <<'INIT'
-#!/bin/busybox sh
-/bin/busybox --install -s /bin
-mount -t proc proc /proc
-mount -t sysfs sys /sys
-mount -t devtmpfs dev /dev
-mkdir -p /dev/shm /dev/pts
-mount -t tmpfs shm /dev/shm
-mount -t devpts devpts /dev/pts
+{
+  vm_init_prologue
+  cat <<'INIT'
 for m in can can-raw can-dev vcan; do insmod /mod/$m.ko || echo "HIL: insmod $m failed"; done
 ip link add dev vcan0 type vcan && ip link set vcan0 up || echo "HIL: vcan0 not created"
 mkdir -p /tmp/logs
@@ -85,20 +67,11 @@ echo "HIL-LOG-END"
 echo "HIL-RC=$rc"
 poweroff -f
 INIT
-chmod +x "$work/root/init"
-(cd "$work/root" && find . | cpio -o -H newc --quiet | gzip -1 >"$work/initrd.gz")
-
-echo "run_hil: booting $kernel under qemu (TCG)"
-# TCG: a KVM boot hung on this machine (verified-recipes.md).
-timeout 1400 qemu-system-x86_64 -machine accel=tcg -cpu max -smp 2 -m 512 -nographic -no-reboot \
-  -kernel "$kernel" -initrd "$work/initrd.gz" -append "console=ttyS0 panic=-1 loglevel=3" \
-  </dev/null >"$work/console.log" 2>&1 || true
-tr -d '\r' <"$work/console.log" >"$work/console.txt"
+} >"$work/root/init"
+vm_boot 1400
 sed -n '/^HIL-LOG-BEGIN$/,/^HIL-LOG-END$/p' "$work/console.txt" | sed '1d;$d' | base64 -d 2>/dev/null |
   gunzip >"$logdir/DriveOdometryAndStop.log" 2>/dev/null || true
 sed '/^HIL-LOG-BEGIN$/,/^HIL-LOG-END$/d' "$work/console.txt"
-rc=$(sed -n 's/^HIL-RC=\([0-9]*\)$/\1/p' "$work/console.txt" | tail -1)
-[ -n "$rc" ] || fail "the VM did not report a result (see $work/console.txt)"
-[ "$rc" = 0 ] || fail "HIL scenarios failed in the VM (exit $rc)"
+[ "$vm_rc" = 0 ] || fail "HIL scenarios failed in the VM (exit $vm_rc)"
 check_log
 echo "run_hil: all scenarios passed in the VM"

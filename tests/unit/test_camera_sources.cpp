@@ -8,6 +8,7 @@
 #include "msvs/drivers/camera_sources.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/socketcan.hpp"  // LinuxClock
+#include "msvs/drivers/v4l2_camera.hpp"
 
 namespace msvs {
 namespace {
@@ -124,6 +125,51 @@ TEST(ReplayCamera, PlaysARecordedSequenceAtItsRate) {
   auto bad = ReplayCamera::open({dir + "/missing.tif"}, cal, clock);
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().message.find("missing.tif"), std::string::npos);
+}
+
+// The V4L2 transport's errors name the device and the problem (the real streaming, unplug and
+// reconnect run against the kernel's vivid driver in the VM: tests/hil/test_hil_v4l2.cpp).
+TEST(V4l2Camera, ClearErrorsWithoutADevice) {
+  StepClock clock;
+  V4l2Options o;
+  o.width = 640;
+  o.height = 480;
+  o.device = "/nonexistent/video7";
+  V4l2Camera missing(o, clock);
+  auto st = missing.configure({});
+  ASSERT_FALSE(st);
+  EXPECT_NE(st.error().message.find("/nonexistent/video7: cannot open"), std::string::npos) << st.error().message;
+  EXPECT_FALSE(missing.is_open());
+  RawFrame f;
+  EXPECT_FALSE(missing.grab(f, 0)) << "grab on a closed device is an error, not a frame";
+
+  o.device = "/dev/null";
+  V4l2Camera not_v4l2(o, clock);
+  st = not_v4l2.configure({});
+  ASSERT_FALSE(st);
+  EXPECT_NE(st.error().message.find("not a V4L2 device"), std::string::npos) << st.error().message;
+  EXPECT_FALSE(not_v4l2.is_open()) << "the descriptor is closed on error";
+
+  o.pixel_format = "MJPG";
+  V4l2Camera bad_fmt(o, clock);
+  st = bad_fmt.configure({});
+  ASSERT_FALSE(st);
+  EXPECT_NE(st.error().message.find("'MJPG' is not one of"), std::string::npos) << st.error().message;
+
+  // Behind the camera service: a transport error is "no fresh frame", counted, and retried.
+  o.pixel_format = "Y16";
+  o.device = "/nonexistent/video7";
+  V4l2Camera cam(o, clock);
+  ToucanCalibration cal = simulated_toucan_calibration(160, 12);
+  CameraService svc(cam, cal, {}, 1'000'000'000);
+  Cube c;
+  for (int i = 0; i < 3; ++i) {
+    auto r = svc.next(c, 0, 0);
+    ASSERT_TRUE(r);
+    EXPECT_FALSE(*r);
+  }
+  EXPECT_EQ(cam.configure_calls(), 3) << "reconnect attempted on every call";
+  EXPECT_NE(svc.status().last_error.find("cannot open"), std::string::npos);
 }
 
 }  // namespace

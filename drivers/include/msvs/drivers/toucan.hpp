@@ -55,6 +55,9 @@ struct ToucanCalibration {
 Result<ToucanCalibration> parse_toucan_calibration(const std::string& text, const std::string& origin,
                                                    const std::string& base_dir = ".");
 Result<ToucanCalibration> load_toucan_calibration(const std::string& path);
+// The calibration as text of the same format (parse_toucan_calibration reads it back); dark and flat
+// are files and are not written (their names are not kept).
+std::string format_toucan_calibration(const ToucanCalibration& cal);
 // A plausible calibration for simulation: the nominal T4 band table, a 4x4 macro-pixel with 10 used
 // cells, a mild crosstalk matrix (clearly marked as made up in the unit name).
 ToucanCalibration simulated_toucan_calibration(int band_size = 512, int bit_depth = 12);
