@@ -247,11 +247,16 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
   std::printf(
       "%s: scenario %s, fusion %s, law %s, %dx%d: %s after %d iterations (%s); final error %.4f mm, %.5f deg, "
       "rmse %.5f; fusion %.2f ms, control %.2f ms per iteration\n",
-      res.converged ? "CONVERGED" : "NOT CONVERGED", res.scenario.c_str(), res.fusion.c_str(), res.law.c_str(),
-      res.width, res.height, res.converged ? "converged" : "stopped", res.iterations, res.stop_reason.c_str(),
+      res.open_loop   ? "REPLAYED"
+      : res.converged ? "CONVERGED"
+                      : "NOT CONVERGED",
+      res.scenario.c_str(), res.fusion.c_str(), res.law.c_str(), res.width, res.height,
+      res.converged && !res.open_loop ? "converged" : "stopped", res.iterations, res.stop_reason.c_str(),
       res.final_translation_error_m * 1000, res.final_rotation_error_deg, res.final_photometric_rmse,
       res.fusion_ms_mean, res.control_ms_mean);
   if (!res.camera_report.empty()) std::printf("%s\n", res.camera_report.c_str());
+  // A replay is open loop: it succeeds when every recorded frame went through the controller.
+  if (res.open_loop) return res.stop_reason == "replay ended" ? 0 : 1;
   return res.converged ? 0 : 1;
 }
 
@@ -263,8 +268,14 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                                  "ps | mean | pca | lb (default lb; ps for the one-band visp scenario)")
                      ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
   sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb (default: the embedded model)");
-  sim->add_option("--camera", c.options.camera, "direct (rendered cube) | toucan (raw mosaic -> TOUCAN pipeline)")
-      ->check(CLI::IsMember({"direct", "toucan"}));
+  sim->add_option("--camera", c.options.camera,
+                  "direct (rendered cube) | toucan (simulated TOUCAN transport: raw mosaic -> camera service) | "
+                  "replay (recorded cubes, open loop)")
+      ->check(CLI::IsMember({"direct", "toucan", "replay"}));
+  sim->add_option("--replay", c.options.replay_files,
+                  "--camera replay: cube files (TIFF/ENVI) in order; the first is the reference view");
+  sim->add_option("--replay-rate", c.options.replay_rate_hz, "--camera replay: the recorded frame rate (Hz)")
+      ->check(CLI::Range(0.5, 1000.0));
   sim->add_option("--engine", c.options.engine, "lb encoder engine: auto (fixed-point when calibrated), float, fixed")
       ->check(CLI::IsMember({"auto", "float", "fixed"}));
   sim->add_option("--gradients", c.options.gradients, "computed (from the fused image) | ae (gradient encoders)")

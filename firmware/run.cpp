@@ -119,6 +119,10 @@ class CanWorker final : public BaseCommander {
     std::lock_guard<std::mutex> l(m_);
     base_.clear_errors(now);
   }
+  [[nodiscard]] std::optional<OdomSample> odometry_at(std::int64_t t) const override {
+    std::lock_guard<std::mutex> l(m_);
+    return history_.at(t);
+  }
   [[nodiscard]] std::uint64_t heartbeat() const { return beat_.load(); }
   [[nodiscard]] const std::string& error() const { return err_; }
   std::string report() const {
@@ -187,9 +191,11 @@ class CanWorker final : public BaseCommander {
       oyaw_ += w * dt;
     }
     odom_t_ = t;
+    history_.push({t, ox_, oy_, oyaw_});
   }
   std::int64_t odom_t_ = 0;
   double ox_ = 0, oy_ = 0, oyaw_ = 0;
+  OdomHistory history_;
 
   CanBus& bus_;
   agilex::ScoutMiniBase base_;

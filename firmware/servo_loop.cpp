@@ -131,6 +131,8 @@ void ServoLoop::enter(LoopState s, std::int64_t now, const char* why) {
     goals_n_ = 0;
     goals_pos_ = 0;
     stalled_ = 0;
+    dvs_since_ = 0;
+    track_fail_ = 0;
     prev_stamp_ = -1;
     start_ns_ = now;
   }
@@ -284,6 +286,7 @@ bool ServoLoop::converged_now() {
     est_ = r.pose;
     dock_.reset(est_);
     docking_ = true;
+    track_fail_ = 0;
     stalled_ = 0;
     final_cycles_ = 0;
     goals_n_ = 0;
@@ -312,6 +315,7 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   // dt from the frames' exposure stamps: the command holds until the next frame's, which for a loop
   // slower than its rate (slips) is longer than the period. The first step, a non-positive
   // interval or a pause longer than 2 s take the nominal period.
+  const std::int64_t last_stamp = prev_stamp_;
   double dt = prev_stamp_ < 0 ? period : static_cast<double>(stamp - prev_stamp_) * 1e-9;
   if (!(dt > 0) || dt > 2.0) dt = period;
   dt = std::max(dt, 0.5 * period);
@@ -319,20 +323,33 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
   if (auto st = dvs_.step(ci, gu_.view(), gv_.view(), &valid_, iteration_, dt, step_); !st) return st;
   if (docking_) {
-    // Predict the pose with the base's measured velocities (odometry), then correct with the
-    // alignment, blended (a complementary filter: the alignment's noise is averaged over a few
-    // frames). Far from the goal (|x| above servo.track_near_m) the alignment is unreliable (the
-    // reference view is small in the image, lateral and yaw blur together).
-    PlanarPose pred = est_;
-    if (odom_now_.odom_valid && odom_prev_.odom_valid) {
-      // The base's own motion since the last cycle, in its previous frame, composed onto the estimate.
-      const double c0 = std::cos(odom_prev_.odom_yaw), s0 = std::sin(odom_prev_.odom_yaw);
-      const double ddx = odom_now_.odom_x - odom_prev_.odom_x, ddy = odom_now_.odom_y - odom_prev_.odom_y;
+    // est_ is the pose at the last frame's exposure. Predict it to this frame's exposure with the
+    // base's own motion in between (its odometry history: the frames reach the loop a fusion stage
+    // late, 0.6 s in the HIL VM), then correct with the alignment, blended (a complementary filter:
+    // the alignment's noise is averaged over a few frames). Without a history, the motion between
+    // this cycle's and the last cycle's snapshots; without odometry, the measured twist x dt. Far
+    // from the goal (|x| above servo.track_near_m) the alignment is unreliable (the reference view
+    // is small in the image, lateral and yaw blur together).
+    auto advance = [](PlanarPose p, double ax, double ay, double ayaw, double bx, double by, double byaw) {
+      // The base's motion from odometry pose a to b, in a's frame, composed onto p.
+      const double c0 = std::cos(ayaw), s0 = std::sin(ayaw);
+      const double ddx = bx - ax, ddy = by - ay;
       const double lx = c0 * ddx + s0 * ddy, ly = -s0 * ddx + c0 * ddy;
-      const double ce = std::cos(pred.yaw), se = std::sin(pred.yaw);
-      pred.x += ce * lx - se * ly;
-      pred.y += se * lx + ce * ly;
-      pred.yaw += odom_now_.odom_yaw - odom_prev_.odom_yaw;
+      const double ce = std::cos(p.yaw), se = std::sin(p.yaw);
+      p.x += ce * lx - se * ly;
+      p.y += se * lx + ce * ly;
+      p.yaw += byaw - ayaw;
+      return p;
+    };
+    const std::optional<OdomSample> o_last = last_stamp >= 0 ? base_.odometry_at(last_stamp) : std::nullopt;
+    const std::optional<OdomSample> o_cur = base_.odometry_at(stamp);
+    const bool timed = o_last && o_cur && odom_now_.odom_valid;
+    PlanarPose pred = est_;
+    if (timed) {
+      pred = advance(pred, o_last->x, o_last->y, o_last->yaw, o_cur->x, o_cur->y, o_cur->yaw);
+    } else if (odom_now_.odom_valid && odom_prev_.odom_valid) {
+      pred = advance(pred, odom_prev_.odom_x, odom_prev_.odom_y, odom_prev_.odom_yaw, odom_now_.odom_x,
+                     odom_now_.odom_y, odom_now_.odom_yaw);
     } else {
       const double ym = pred.yaw + 0.5 * base_w_ * dt;
       pred.x += base_v_ * std::cos(ym) * dt;
@@ -342,22 +359,34 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
     // Backing off, the reference view shrinks and drifts in the image: dead reckoning only.
     const bool near = std::abs(pred.x) < cfg_.servo_track_near_m && dock_.phase() != DockPhase::kBackOff;
     const Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_);
-    if (!ts && near) {
+    track_fail_ = !ts && near ? track_fail_ + 1 : 0;
+    if (track_fail_ >= 4) {
+      // Four frames in a row: the prediction has drifted off the view. The DVS law takes over from
+      // here and, at its fixed point again, docking restarts from a fresh alignment.
       log(1, prev_stamp_, "tracking lost near the goal (%s): back to the DVS law", ts.error().message.c_str());
       docking_ = false;
+      track_fail_ = 0;
+      dvs_since_ = iteration_;
+      goals_n_ = 0;
+      stalled_ = 0;
     } else {
       // Standing at the goal (final phase) the base only turns: average longer.
+      // (A failed alignment: dead reckoning for this frame.)
       const double k = !(ts && near)                        ? 0.0
                        : dock_.phase() == DockPhase::kFinal ? cfg_.servo_track_filter_gain / 10
                                                             : cfg_.servo_track_filter_gain;
       est_.x = pred.x + k * (tres_.pose.x - pred.x);
       est_.y = pred.y + k * (tres_.pose.y - pred.y);
       est_.yaw = pred.yaw + k * (tres_.pose.yaw - pred.yaw);
+      // The command is for now: the base's motion since the exposure on top of the estimate.
+      const PlanarPose now_pose =
+          timed ? advance(est_, o_cur->x, o_cur->y, o_cur->yaw, odom_now_.odom_x, odom_now_.odom_y, odom_now_.odom_yaw)
+                : est_;
       const DockPhase before = dock_.phase();
-      BaseCommand c = dock_.step(est_, dt);
+      BaseCommand c = dock_.step(now_pose, dt);
       if (dock_.phase() != before)
         log(2, prev_stamp_, "docking: %s -> %s at x %.1f mm y %.1f mm yaw %.2f deg", to_string(before),
-            to_string(dock_.phase()), 1000 * est_.x, 1000 * est_.y, est_.yaw * 57.29577951308232);
+            to_string(dock_.phase()), 1000 * now_pose.x, 1000 * now_pose.y, now_pose.yaw * 57.29577951308232);
       limit_command(c, cmd_, servo_.config().limits, dt);
       out = c;
       ++iteration_;
@@ -380,7 +409,7 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   cmds_[cmds_pos_] = out;
   cmds_pos_ = (cmds_pos_ + 1) % cmds_.size();
   const auto win = std::min<std::size_t>(static_cast<std::size_t>(cfg_.loop_converge_cycles), cmds_.size());
-  if (static_cast<std::size_t>(iteration_) >= win) {
+  if (static_cast<std::size_t>(iteration_ - dvs_since_) >= win) {
     double mv = 0, mw = 0, av = 0, aw = 0;
     for (std::size_t k = 0; k < win; ++k) {
       const BaseCommand& c = cmds_[(cmds_pos_ + cmds_.size() - 1 - k) % cmds_.size()];

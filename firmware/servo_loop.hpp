@@ -31,6 +31,7 @@
 #include "msvs/hal/camera_model.hpp"
 #include "msvs/hal/can.hpp"
 #include "msvs/hal/cube.hpp"
+#include "odom_history.hpp"
 #include "spsc_ring.hpp"
 
 namespace msvs {
@@ -73,6 +74,13 @@ class BaseCommander {
   virtual void command(double v_mps, double w_radps, std::int64_t now_ns) = 0;
   [[nodiscard]] virtual BaseSnapshot snapshot(std::int64_t now_ns) const = 0;
   virtual void clear_errors(std::int64_t now_ns) = 0;
+  // The dead-reckoned pose (the snapshot's odometry frame) at a past time, monotonic ns; nullopt
+  // when the base keeps no history or t is outside it. The loop refers a pose measured on a frame to
+  // the frame's exposure time with it (odom_history.hpp).
+  [[nodiscard]] virtual std::optional<OdomSample> odometry_at(std::int64_t t_ns) const {
+    (void)t_ns;
+    return std::nullopt;
+  }
 };
 
 enum Stage : int { kStageCapture = 0, kStageFusion, kStageServo, kStageCommand, kStageCycle, kStageCount };
@@ -197,6 +205,8 @@ class ServoLoop {
   std::uint64_t frame_seq_ = 0;
   int frameless_ = 0;
   int stalled_ = 0;
+  int dvs_since_ = 0;   // iteration at which the DVS law (re)started (the stall window starts there)
+  int track_fail_ = 0;  // consecutive tracker failures near the goal while docking
   std::int64_t state_since_ = 0;
   BaseCommand cmd_{};
   std::uint32_t fault_causes_ = 0;

@@ -9,8 +9,10 @@
 #include <sstream>
 
 #include "fusion_factory.hpp"
+#include "msvs/drivers/camera_sources.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/scene.hpp"
+#include "msvs/drivers/socketcan.hpp"  // LinuxClock
 #include "msvs/drivers/thread_pool.hpp"
 #include "msvs/drivers/toucan.hpp"
 #include "msvs/fusion/gradient.hpp"
@@ -19,8 +21,10 @@ namespace msvs {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+using SteadyClock = std::chrono::steady_clock;
+double ms_since(SteadyClock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(SteadyClock::now() - t0).count();
+}
 
 struct Scenario {
   Intrinsics cam;
@@ -196,30 +200,63 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   cam.set_bit_depth(s.bit_depth);
   cam.set_supersampling(o.supersampling > 0 ? o.supersampling : s.supersampling);
 
-  // Camera path: the rendered cube directly, or - like the real TOUCAN - a raw 12-bit mosaic built
-  // from it (simulated unit calibration) that goes through frame health and demosaicking.
-  if (o.camera != "direct" && o.camera != "toucan") return bad_input("sim: --camera must be direct or toucan");
-  const bool toucan = o.camera == "toucan";
+  // Camera path: the rendered cube directly, or a transport behind hal/RawCamera read through the
+  // camera service as the robot reads it: the simulated TOUCAN (the rendered cube re-mosaicked to a
+  // raw 12-bit frame, frame health, demosaic) or the replay of recorded cube files.
+  if (o.camera != "direct" && o.camera != "toucan" && o.camera != "replay")
+    return bad_input("sim: --camera must be direct, toucan or replay");
+  const bool toucan = o.camera == "toucan", replay = o.camera == "replay";
   if (toucan && s.cam.width != s.cam.height) return bad_input("sim: --camera toucan needs a square image");
-  const ToucanCalibration tcal = simulated_toucan_calibration(s.cam.width, 12);
-  FrameHealth health(1'000'000'000, 0.05);
-  RawFrame raw;
-  std::uint64_t seq = 0;
-  Mask saturated;
-  auto acquire = [&](Cube& c, Mask& v) -> Status {
-    cam.render(c, v);
-    if (!toucan) return ok_status();
-    if (auto st = mosaic(c, tcal, raw); !st) return st;
-    raw.sequence = ++seq;
-    raw.timestamp_ns = 0;
-    if (health.check(raw, 0, tcal.width, tcal.height) != FrameVerdict::kGood)
-      return runtime_error("sim: camera frame refused");
-    if (auto st = demosaic(raw, tcal, {}, c, &saturated); !st) return st;
-    std::size_t nsat = 0;
-    for (std::size_t i = 0; i < saturated.size(); ++i) nsat += saturated.data()[i] == 0 ? 1u : 0u;
-    if (health.check_saturation(nsat, saturated.size()) != FrameVerdict::kGood)
-      return runtime_error("sim: saturated frame refused");
-    return ok_status();
+  LinuxClock wall;
+  std::unique_ptr<RawCamera> transport;
+  std::unique_ptr<CameraService> service;
+  ReplayCamera* replay_cam = nullptr;
+  Mask rendered_valid;
+  ToucanCalibration tcal = simulated_toucan_calibration(s.cam.width, 12);
+  if (toucan) {
+    transport = std::make_unique<SimulatedToucanCamera>(
+        tcal,
+        [&cam, &rendered_valid](Cube& c) {
+          cam.render(c, rendered_valid);
+          return ok_status();
+        },
+        wall);
+  } else if (replay) {
+    if (o.replay_files.empty()) return bad_input("sim: --camera replay needs --replay FILE...");
+    auto first = read_cube(o.replay_files.front());
+    if (!first) return first.error();
+    if (first->width() != s.cam.width || first->height() != s.cam.height || first->width() != first->height())
+      return bad_input("sim: replay frames are " + std::to_string(first->width()) + "x" +
+                       std::to_string(first->height()) + ", the camera is " + std::to_string(s.cam.width) + "x" +
+                       std::to_string(s.cam.height) + " (pass --size to match; square frames)");
+    auto rc = ReplayCamera::open(o.replay_files, tcal, wall, false);
+    if (!rc) return rc.error();
+    replay_cam = rc.value().get();
+    transport = std::move(rc.value());
+  }
+  if (transport)
+    service = std::make_unique<CameraService>(
+        *transport, tcal, CameraSettings{10.0, 1.0, replay ? o.replay_rate_hz : 1000.0}, 2'000'000'000, 0.05);
+  // false: the replay has ended.
+  auto acquire = [&](Cube& c, Mask& v) -> Result<bool> {
+    if (!service) {
+      cam.render(c, v);
+      return true;
+    }
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      auto r = service->next(c, wall.now_ns(), wall.now_ns() + 2'000'000'000);
+      if (!r) return r.error();
+      if (*r) {
+        if (toucan) {
+          v = rendered_valid;
+        } else if (v.width() != c.width() || v.height() != c.height()) {
+          v = Mask(c.width(), c.height(), 1);
+        }
+        return true;
+      }
+      if (replay_cam != nullptr && replay_cam->finished()) return false;
+    }
+    return runtime_error("sim: no fresh camera frame (" + service->status().last_error + ")");
   };
   // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
   Cube cube;
@@ -228,7 +265,8 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   Image gu;
   Image gv;
   cam.set_pose(s.cdMo);
-  if (auto st = acquire(cube, valid); !st) return st.error();
+  if (auto got = acquire(cube, valid); !got || !*got)
+    return got ? bad_input("sim: the replay holds no frame") : Result<SimResult>(got.error());
   if (auto st = fu.fit_reference(cube, &valid); !st) return st.error();
   if (auto st = fu.fuse(cube, fused); !st) return st.error();
   const float blur = static_cast<float>(s.blur);
@@ -269,7 +307,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   double control_sum = 0;
   double cycle_sum = 0;
   for (int k = 0;; ++k) {
-    const auto t_cycle = Clock::now();
+    const auto t_cycle = SteadyClock::now();
     SimIteration it;
     it.iteration = k;
     const Pose cdMc = s.cdMo * cam.pose().inverse();
@@ -278,13 +316,24 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     it.translation_error_m = translation_error(cdMc);
     it.rotation_error_deg = rotation_error_deg(cdMc);
 
-    auto t0 = Clock::now();
-    if (auto st = acquire(cube, valid); !st) return st.error();
+    if (replay) {  // no ground truth on a recording
+      it.t_err = it.tu_err = Eigen::Vector3d::Constant(std::nan(""));
+      it.translation_error_m = it.rotation_error_deg = std::nan("");
+    }
+    auto t0 = SteadyClock::now();
+    auto got = acquire(cube, valid);
+    if (!got) return got.error();
+    if (!*got) {
+      r.stop_reason = "replay ended";
+      r.iterations = k;
+      if (k == 0) return bad_input("sim: the replay holds only the reference frame");
+      break;
+    }
     it.render_ms = ms_since(t0);
-    t0 = Clock::now();
+    t0 = SteadyClock::now();
     if (auto st = fu.fuse(cube, fused); !st) return st.error();
     it.fusion_ms = ms_since(t0);
-    t0 = Clock::now();
+    t0 = SteadyClock::now();
     ci = control_image();
     if (need_grad) {
       if (grad_ae) {
@@ -315,14 +364,14 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
       fusion_sum += it.fusion_ms;
       control_sum += it.control_ms;
     }
-    if (it.sse_255 <= s.sse_threshold) {
+    if (!replay && it.sse_255 <= s.sse_threshold) {
       r.converged = true;
       r.stop_reason = "photometric error below threshold";
       r.iterations = k;
       break;
     }
     steps.push_back(step.velocity * s.dt);
-    if (s.drift_t_threshold > 0 && static_cast<int>(steps.size()) >= s.drift_window) {
+    if (!replay && s.drift_t_threshold > 0 && static_cast<int>(steps.size()) >= s.drift_window) {
       Vec6 mean = Vec6::Zero();
       for (auto it2 = steps.end() - s.drift_window; it2 != steps.end(); ++it2) mean += *it2;
       mean /= s.drift_window;
@@ -341,6 +390,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     cam.apply_velocity(step.velocity, s.dt);
     if (k > 0) cycle_sum += ms_since(t_cycle);
   }
+  r.open_loop = replay;
   const auto& last = r.history.back();
   // The controller's rule said "done"; the simulator knows the truth and does not call a stall in
   // a local minimum converged.
@@ -356,10 +406,10 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   r.fusion_ms_mean = fusion_sum / n;
   r.control_ms_mean = control_sum / n;
   r.cycle_ms_mean = cycle_sum / n;
-  if (toucan) {
-    const FrameHealthCounters& hc = health.counters();
+  if (service) {
+    const FrameHealthCounters& hc = service->health();
     std::ostringstream os;
-    os << "camera toucan (" << tcal.width << "x" << tcal.height << " 12-bit mosaic, unit '" << tcal.unit
+    os << "camera " << o.camera << " (" << tcal.width << "x" << tcal.height << " 12-bit mosaic, unit '" << tcal.unit
        << "'): frames " << hc.frames << ", good " << hc.good << ", dropped " << hc.dropped << ", duplicated "
        << hc.duplicated << ", truncated " << hc.truncated << ", late " << hc.late << ", saturated " << hc.saturated;
     r.camera_report = os.str();
@@ -376,6 +426,7 @@ std::string sim_json(const SimResult& r) {
   j["width"] = r.width;
   j["height"] = r.height;
   j["converged"] = r.converged;
+  if (r.open_loop) j["open_loop"] = true;  // replay: the error fields are null (no ground truth)
   j["stop_reason"] = r.stop_reason;
   j["iterations"] = r.iterations;
   j["final_translation_error_m"] = r.final_translation_error_m;

@@ -24,7 +24,11 @@ struct SimOptions {
   std::string weights;                 // lb weights file (embedded model when empty)
   std::string engine = "auto";         // lb encoder engine: auto (fixed-point when calibrated), float, fixed
   std::string gradients = "computed";  // computed | ae (the gradient encoders)
-  std::string camera = "direct";       // direct (cube) | toucan (re-mosaicked raw frames through the TOUCAN pipeline)
+  // direct (cube) | toucan (the simulated TOUCAN transport: re-mosaicked raw frames through the camera
+  // service) | replay (recorded cube files through the replay transport, open loop)
+  std::string camera = "direct";
+  std::vector<std::string> replay_files;  // --camera replay: the first is the reference view
+  double replay_rate_hz = 30;
   double noise_mean = 0;
   double noise_var = 0;
   std::uint64_t seed = 1;
@@ -58,6 +62,7 @@ struct SimResult {
   std::string scenario, fusion, scene, law;
   std::vector<SimIteration> history;  // index 0 = before the first command
   bool converged = false;
+  bool open_loop = false;  // replay: the commands do not move the recorded camera; no ground truth
   std::string stop_reason;
   int iterations = 0;
   double final_translation_error_m = 0;

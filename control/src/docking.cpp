@@ -52,10 +52,13 @@ BaseCommand DockingLaw::step(const PlanarPose& cur, double dt) {
   if (phase_ == DockPhase::kApproach) {
     const double ref = std::clamp(-cfg_.k_y * cur.y, -cfg_.theta_max, cfg_.theta_max);
     out = {std::min(k_x * (-cur.x), v_max), k_theta * (ref - th)};
-    if (cur.x > -cfg_.final_x_m) phase_ = DockPhase::kFinal;
+    // Two-sided: an approach that overshot (x > 0) backs up to the goal instead of stopping past it.
+    if (std::abs(cur.x) < cfg_.final_x_m) phase_ = DockPhase::kFinal;
   }
   if (phase_ == DockPhase::kFinal) {
-    out = {0, -k_yaw * th};
+    // Heading to 0 and the forward offset held at 0 (the estimate near the goal is averaged by the
+    // caller, so this does not chase single-frame jitter).
+    out = {k_x * (-cur.x), -k_yaw * th};
     // Clearly off (not the estimate's jitter): another leg. The caller restarts one too when the
     // averaged pose will not settle (restart()).
     if (std::abs(cur.y) > 2 * cfg_.lateral_tolerance_m || std::abs(cur.x) > 4 * cfg_.final_x_m + 0.004) reset(cur);

@@ -26,7 +26,7 @@ endif()
 if(OpenCV_FOUND)
   add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp eval.cpp)
   target_include_directories(msvs-lab SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-  target_link_libraries(msvs-lab PRIVATE msvs_app msvs_warnings ${OpenCV_LIBS})
+  target_link_libraries(msvs-lab PRIVATE msvs_app msvs_vendor msvs_warnings ${OpenCV_LIBS})
   if(VISP_FOUND)
     # The eval report puts ViSP's own servo beside msvs on ViSP's example.
     target_include_directories(msvs-lab PRIVATE ${CMAKE_SOURCE_DIR}/control/bench)

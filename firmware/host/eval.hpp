@@ -16,6 +16,8 @@ struct EvalOptions {
   bool quick = false;  // reduced: 128 px, one rotation, short sweeps (the default tests run it)
   std::uint64_t seed = 1;
   int threads = 2;
+  int size = 0;        // reproduction image size; 0: 512 (the TOUCAN's band size), quick 128
+  int sweep_size = 0;  // domain and noise sweeps (hundreds of runs); 0: 128
 };
 
 int run_eval(const EvalOptions& o);

@@ -1,5 +1,9 @@
 // msvs-lab: the desk companion. The same command line as msvs (same code), plus what draws.
 #include <CLI/CLI.hpp>
+#include <cstdio>
+#include <fstream>
+
+#include "msvs/drivers/silios_xml.hpp"
 
 #include "commands.hpp"
 #include "eval.hpp"
@@ -20,13 +24,26 @@ int main(int argc, char** argv) {
   CLI::App* qr_cmd = nullptr;
   msvs::lab::EvalOptions eo;
   CLI::App* eval_cmd = nullptr;
+  std::string imp_xml, imp_layout, imp_out;
+  CLI::App* imp_cmd = nullptr;
   ext.add_commands = [&](CLI::App& app) {
+    imp_cmd = app.add_subcommand("toucan-import",
+                                 "A unit calibration file from SILIOS' per-unit characteristics XML (bands, FWHMs, "
+                                 "crosstalk) on the sensor size and mosaic of a layout calibration");
+    imp_cmd->add_option("--xml", imp_xml, "The unit's characteristics file (e.g. CMS22050258.xml)")->required();
+    imp_cmd->add_option("--layout", imp_layout,
+                        "Calibration file giving the sensor size and mosaic (default: the simulated unit's)");
+    imp_cmd->add_option("--out", imp_out, "Output calibration file")->required();
     eval_cmd =
         app.add_subcommand("eval", "Reproduce and extend the paper's comparison: results.json, report.md, figures");
     eval_cmd->add_option("--out", eo.out, "Output folder")->required();
     eval_cmd->add_flag("--quick", eo.quick, "Reduced version (128 px, one rotation, short sweeps)");
     eval_cmd->add_option("--seed", eo.seed, "Noise and pose seed");
     eval_cmd->add_option("--threads", eo.threads, "Fusion worker threads")->check(CLI::Range(1, 64));
+    eval_cmd->add_option("--size", eo.size, "Reproduction image size in px (default 512; quick 128)")
+        ->check(CLI::Range(64, 1024));
+    eval_cmd->add_option("--sweep-size", eo.sweep_size, "Image size of the domain and noise sweeps (default 128)")
+        ->check(CLI::Range(64, 1024));
     fe_cmd =
         app.add_subcommand("fusion-eval", "Noise kept by each fusion on the test split; gradient encoders vs computed");
     fe_cmd->add_option("--out", fe.out, "Output folder");
@@ -46,6 +63,44 @@ int main(int argc, char** argv) {
   };
   ext.run_commands = [&](CLI::App& /*app*/) -> int {
     if (eval_cmd != nullptr && *eval_cmd) return msvs::lab::run_eval(eo);
+    if (imp_cmd != nullptr && *imp_cmd) {
+      auto unit = msvs::load_silios_characteristics(imp_xml);
+      if (!unit) {
+        std::fprintf(stderr, "msvs-lab toucan-import: %s\n", unit.error().message.c_str());
+        return msvs::exit_code(unit.error());
+      }
+      msvs::ToucanCalibration layout = msvs::simulated_toucan_calibration(512, 12);
+      if (!imp_layout.empty()) {
+        auto l = msvs::load_toucan_calibration(imp_layout);
+        if (!l) {
+          std::fprintf(stderr, "msvs-lab toucan-import: %s\n", l.error().message.c_str());
+          return msvs::exit_code(l.error());
+        }
+        layout = std::move(l.value());
+      }
+      auto cal = msvs::calibration_from_silios(unit.value(), layout, imp_xml);
+      if (!cal) {
+        std::fprintf(stderr, "msvs-lab toucan-import: %s\n", cal.error().message.c_str());
+        return msvs::exit_code(cal.error());
+      }
+      std::ofstream f(imp_out);
+      f << "# Imported by msvs-lab toucan-import from " << imp_xml << " (" << unit->reference
+        << ");\n# sensor and mosaic from "
+        << (imp_layout.empty() ? std::string("the simulated unit: replace them with the camera's own") : imp_layout)
+        << "\n"
+        << msvs::format_toucan_calibration(cal.value());
+      if (!f) {
+        std::fprintf(stderr, "msvs-lab toucan-import: cannot write '%s'\n", imp_out.c_str());
+        return 3;
+      }
+      const std::string xt =
+          cal->crosstalk.empty() ? "none" : std::to_string(cal->channels) + "x" + std::to_string(cal->channels);
+      std::printf("toucan-import: %s, %d bands %.0f..%.0f nm, crosstalk %s -> %s\n", cal->unit.c_str(), cal->channels,
+                  cal->bands[static_cast<std::size_t>(cal->wavelength_order.front())].wavelength_nm,
+                  cal->bands[static_cast<std::size_t>(cal->wavelength_order.back())].wavelength_nm, xt.c_str(),
+                  imp_out.c_str());
+      return 0;
+    }
     if (fe_cmd != nullptr && *fe_cmd) return msvs::lab::run_fusion_eval(fe);
     if (cal_cmd != nullptr && *cal_cmd) return msvs::lab::run_calibrate(co);
     if (qr_cmd != nullptr && *qr_cmd) return msvs::lab::run_quant_report(qo);

@@ -71,11 +71,31 @@ msvs_sim_test(lb_clean 0 MAX_T_MM 2.0 MAX_R_DEG 0.2 ARGS --fusion lb --size 256x
 # The simulated TOUCAN transport: every frame goes raw 12-bit mosaic -> frame health -> demosaic.
 msvs_sim_test(toucan_camera 0 MAX_ITERS 60 MAX_T_MM 1.0 MAX_R_DEG 0.1 ARGS --camera toucan --fusion ps --size 256x256)
 
+# The replay transport feeding msvs sim (open loop): the first recorded cube is the reference view.
+msvs_cli_test(sim_replay 0 "REPLAYED: .* 64x64: stopped after 2 iterations \\(replay ended\\).*camera replay .*frames 3, good 3"
+              sim --camera replay --replay ${_tmp}/scene.tif ${_tmp}/scene.tif ${_tmp}/scene.tif --size 64x64 --fusion ps --replay-rate 50)
+set_tests_properties(cli_sim_replay PROPERTIES DEPENDS cli_scene_write)
+msvs_cli_test(sim_replay_size 2 "replay frames are 64x64, the camera is 96x96" sim --camera replay --replay ${_tmp}/scene.tif --size 96x96)
+set_tests_properties(cli_sim_replay_size PROPERTIES DEPENDS cli_scene_write)
+
 # The robot service (issue: firmware). Config checks, a short run on simulated hardware, the unit.
 msvs_cli_test(run_check_default_config 0 "interface = \"can0\"" run --config ${CMAKE_SOURCE_DIR}/firmware/config/msvs.toml --check-config)
 msvs_cli_test(run_config_typo 2 "run_typo.toml:3: unknown key 'servo.gian_v' \\(did you mean 'servo.gain_v'\\?\\)" run --config ${CMAKE_CURRENT_SOURCE_DIR}/run_typo.toml)
 msvs_cli_test(run_config_missing 2 "cannot open '.*nope.toml'" run --config ${_tmp}/nope.toml)
 msvs_cli_test(run_sim_quick 0 "msvs run: CONVERGED after" run --config ${CMAKE_CURRENT_SOURCE_DIR}/run_quick.toml --json ${_tmp}/run_quick.json)
+msvs_cli_test(run_v4l2_needs_calibration 2 "camera.transport = \"v4l2\" needs camera.calibration" run --config ${CMAKE_CURRENT_SOURCE_DIR}/run_v4l2_nocal.toml --check-config)
+if(TARGET msvs-lab)
+  # The vendor's per-unit XML to our calibration format, then read back by the firmware's parser.
+  add_test(NAME cli_toucan_import
+           COMMAND ${CMAKE_COMMAND} -DRC=0 "-DREGEX=toucan-import: Toucan-FIXTURE .*10 bands 430..870 nm, crosstalk 10x10"
+                   -DWORKDIR=${_tmp} "-DARGS=$<TARGET_FILE:msvs-lab>;toucan-import;--xml;${CMAKE_CURRENT_SOURCE_DIR}/silios_unit.xml;--out;${_tmp}/imported_unit.toml"
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/run_expect.cmake)
+  add_test(NAME cli_toucan_import_bad
+           COMMAND ${CMAKE_COMMAND} -DRC=2 "-DREGEX=run_typo.toml: not well-formed XML"
+                   -DWORKDIR=${_tmp} "-DARGS=$<TARGET_FILE:msvs-lab>;toucan-import;--xml;${CMAKE_CURRENT_SOURCE_DIR}/run_typo.toml;--out;${_tmp}/x.toml"
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/run_expect.cmake)
+  set_tests_properties(cli_toucan_import cli_toucan_import_bad PROPERTIES LABELS cli)
+endif()
 find_program(SYSTEMD_ANALYZE systemd-analyze)
 if(SYSTEMD_ANALYZE AND NOT CMAKE_CROSSCOMPILING)
   add_test(NAME service_unit_verify

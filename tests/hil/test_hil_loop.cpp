@@ -178,12 +178,10 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
   std::printf("%s\n%s\n%s\n", con.ask("perf").c_str(), con.ask("can stats").c_str(), con.ask("camera stats").c_str());
   ASSERT_TRUE(converged);
   EXPECT_NE(st.find("state CONVERGED"), std::string::npos);
-  // The paper's 2-DoF law (hil.toml: servo.dock = false) reaches its fixed point: the forward
-  // error goes, a lateral offset compensated by yaw stays (control/base_servo.hpp). The issue's
-  // 1 cm / 0.5 deg needs the docking stage, which converges in the desk simulation at 10 Hz
-  // (test_servo_loop) but not yet at the VM's 1.25 Hz.
-  EXPECT_LT(std::abs(p.x), 0.03) << "the forward error goes";
-  EXPECT_LT(t_err, 0.5 * std::hypot(0.5, 0.1)) << "the error at least halves";
+  // The acceptance on ground truth: the paper's 2-DoF law to its fixed point, then docking
+  // (hil.toml: servo.dock = true) for the lateral offset that law cannot remove.
+  EXPECT_LT(t_err, 0.01) << "within 1 cm of the reference pose";
+  EXPECT_LT(r_err, 0.5) << "within 0.5 deg of the reference heading";
 
   // Servo again from a new offset, then the base dies mid-run.
   EXPECT_EQ(emu.ask("teleport -0.3 0 0"), "ok");

@@ -145,5 +145,28 @@ TEST(Docking, TakesOutALateralOffsetOnAUnicycle) {
   EXPECT_LT(max_abs_yaw, 40 * M_PI / 180) << "the camera must keep facing the wall";
 }
 
+// An approach that ends past the goal (the estimate jittered, the base coasted) backs up to it:
+// the final phase holds the forward offset at zero as well as the heading (in the VM HIL an
+// overshoot of 8 mm stayed forever when the final phase only turned).
+TEST(Docking, AnOvershootIsTakenBackNotKept) {
+  DockingLaw d;
+  DockingConfig cfg;
+  cfg.final_x_m = 0.0025;
+  ASSERT_TRUE(d.configure(cfg).ok());
+  PlanarPose p{0.0083, 0.001, 0.0};
+  d.reset(p);
+  EXPECT_EQ(d.phase(), DockPhase::kApproach) << "no lateral offset: no back-off";
+  const double dt = 0.8;  // the VM's 1.25 Hz
+  for (int k = 0; k < 60; ++k) {
+    const BaseCommand c = d.step(p, dt);
+    p.x += c.v * std::cos(p.yaw) * dt;
+    p.y += c.v * std::sin(p.yaw) * dt;
+    p.yaw += c.w * dt;
+  }
+  EXPECT_EQ(d.phase(), DockPhase::kFinal);
+  EXPECT_LT(std::abs(p.x), 0.001) << p.x;
+  EXPECT_LT(std::abs(p.y), 0.002) << p.y;
+}
+
 }  // namespace
 }  // namespace msvs

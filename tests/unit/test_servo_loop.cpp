@@ -65,12 +65,24 @@ struct KinematicBase final : BaseCommander {
     return s;
   }
   void clear_errors(std::int64_t) override {}
-  void advance(double dt) {
-    const double ym = pose.yaw + 0.5 * w * dt;
-    pose.x += v * std::cos(ym) * dt;
-    pose.y += v * std::sin(ym) * dt;
-    pose.yaw += w * dt;
+  [[nodiscard]] std::optional<OdomSample> odometry_at(std::int64_t t) const override {
+    if (!keep_history) return std::nullopt;
+    return history.at(t, 1'000'000'000);
   }
+  // The twist held over dt, sampled at the SCOUT MINI's 50 Hz feedback into the history.
+  void advance(double dt, std::int64_t t0) {
+    const int n = std::max(1, static_cast<int>(std::lround(dt / 0.02)));
+    const double h = dt / n;
+    for (int i = 0; i < n; ++i) {
+      const double ym = pose.yaw + 0.5 * w * h;
+      pose.x += v * std::cos(ym) * h;
+      pose.y += v * std::sin(ym) * h;
+      pose.yaw += w * h;
+      history.push({t0 + static_cast<std::int64_t>((i + 1) * h * 1e9), pose.x, pose.y, pose.yaw});
+    }
+  }
+  bool keep_history = true;
+  OdomHistory history;
 };
 
 struct WorldFrames final : FrameSource {
@@ -81,10 +93,16 @@ struct WorldFrames final : FrameSource {
   Mask valid;
   std::uint64_t seq = 0;
   bool dead = false;
+  // Frames exposed this long before they reach the loop (the HIL VM's fusion stage is ~0.6 s): the
+  // base's pose then, from its history.
+  std::int64_t latency_ns = 0;
   std::optional<FrameRef> take_fresh() override {
     if (dead) return std::nullopt;
-    world->render(base->pose, cube, valid);
-    return FrameRef{&cube, clock->t, ++seq};
+    BasePose2 p = base->pose;
+    if (latency_ns > 0)
+      if (auto o = base->history.at(clock->t - latency_ns, 0)) p = {o->x, o->y, o->yaw};
+    world->render(p, cube, valid);
+    return FrameRef{&cube, clock->t - latency_ns, ++seq};
   }
 };
 
@@ -134,7 +152,7 @@ struct Rig {
                   s.command.v, s.command.w, base.pose.x, base.pose.y, base.pose.yaw, frames.valid.count());
     }
     const double dt = 1.0 / cfg.loop_rate_hz;
-    base.advance(dt);
+    base.advance(dt, clock.t);
     clock.t += static_cast<std::int64_t>(dt * 1e9);
   }
   int run_until(LoopState s, int max_cycles) {
@@ -212,6 +230,50 @@ TEST(ServoLoop, DockingAtTheHilVmsSlowRate) {
   EXPECT_LT(r.r_err_deg(), 0.5);
   std::printf("1.25 Hz, lb, noise, docking: converged in %d cycles, %.2f mm, %.3f deg\n", n, 1000 * r.t_err(),
               r.r_err_deg());
+}
+
+// As in the HIL VM: 1.25 Hz and every frame 0.6 s old when the loop gets it. The measured pose is
+// referred to the frame's exposure with the base's odometry history, and the command to now.
+TEST(ServoLoop, DockingWithFrameLatencyAtTheVmsRate) {
+  Rig r("lb", 96, 0.02, 0.05);
+  r.cfg.loop_rate_hz = 1.25;
+  r.cfg.loop_reference_frames = 20;
+  r.cfg.servo_dock_back_off_max_m = 0.35;
+  r.cfg.loop_converge_t_m = 0.005;
+  r.cfg.loop_converge_r_deg = 0.25;
+  r.frames.latency_ns = 600 * kMs;
+  r.cfg.safety_frame_stale_ms = 2500;  // as hil.toml: frames are old by design here
+  r.build();
+  const int n = r.run_until(LoopState::kConverged, 1500);
+  ASSERT_GT(n, 0) << "did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " " << r.base.pose.yaw;
+  // Referred to the exposure the estimate is unbiased: the truth ends inside the loop's own 5 mm
+  // (plus noise). Without the history (the motion between cycles instead) it ended at 9.3 mm.
+  EXPECT_LT(r.t_err(), 0.007);
+  EXPECT_LT(r.r_err_deg(), 0.5);
+  std::printf("1.25 Hz, 0.6 s frame latency, lb, noise, docking: converged in %d cycles, %.2f mm, %.3f deg\n", n,
+              1000 * r.t_err(), r.r_err_deg());
+}
+
+TEST(OdomHistory, InterpolatesHoldsAndRefusesOutsideItsSpan) {
+  OdomHistory h;
+  EXPECT_FALSE(h.at(0));
+  h.push({1000, 0, 0, 0});
+  h.push({2000, 1, 2, 0.5});
+  h.push({2000, 9, 9, 9});  // time must advance: ignored
+  ASSERT_EQ(h.size(), 2u);
+  auto m = h.at(1500);
+  ASSERT_TRUE(m);
+  EXPECT_DOUBLE_EQ(m->x, 0.5);
+  EXPECT_DOUBLE_EQ(m->y, 1.0);
+  EXPECT_DOUBLE_EQ(m->yaw, 0.25);
+  EXPECT_FALSE(h.at(999)) << "before the history";
+  ASSERT_TRUE(h.at(2050, 100));
+  EXPECT_DOUBLE_EQ(h.at(2050, 100)->x, 1.0) << "held: the next feedback has not come yet";
+  EXPECT_FALSE(h.at(2200, 100)) << "too far past the newest sample";
+  for (int i = 0; i < 1000; ++i) h.push({3000 + i * 10, static_cast<double>(i), 0, 0});
+  EXPECT_EQ(h.size(), OdomHistory::kCapacity);
+  EXPECT_FALSE(h.at(2000)) << "overwritten";
+  EXPECT_DOUBLE_EQ(h.at(3000 + 995 * 10 + 5)->x, 995.5);
 }
 
 TEST(ServoLoop, NoHeapAllocationPerCycle) {

@@ -6,7 +6,8 @@
 //                                                                 of travel), omega = k_theta (theta_ref - theta)
 //   kBackOff:  reverse until x <= -L (L from the lateral offset: |y| / sin(theta_max), clamped);
 //   kApproach: forward with v = k_x (-x), slowing down to the goal;
-//   kFinal:    within final_x of the goal: turn in place to heading 0, or another back-off leg when
+//   kFinal:    within final_x of the goal: heading to 0 and the forward offset held at 0
+//              (v = k_x (-x)), or another back-off leg when
 //              the lateral offset is still above its tolerance. The caller decides when the pose,
 //              averaged over time, is good enough (the loop's convergence window).
 // If the lateral offset is already within tolerance, kBackOff is skipped. Pure: pose in, twist out.

@@ -54,6 +54,8 @@ class ReplayCamera final : public RawCamera {
   Status configure(const CameraSettings& s) override;
   Result<bool> grab(RawFrame& out, std::int64_t deadline_ns) override;
   [[nodiscard]] const char* name() const override { return "replay"; }
+  // Every frame delivered (never true when looping).
+  [[nodiscard]] bool finished() const { return !loop_ && next_ >= frames_.size(); }
 
  private:
   ReplayCamera(std::vector<RawFrame> frames, const Clock& clock, bool loop)
