@@ -236,7 +236,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   }
   if (transport)
     service = std::make_unique<CameraService>(
-        *transport, tcal, CameraSettings{10.0, 1.0, replay ? o.replay_rate_hz : 1000.0}, 2'000'000'000, 0.05);
+        *transport, tcal, CameraSettings{10.0, 1.0, replay ? o.replay_rate_hz : 200.0}, 2'000'000'000, 0.05);
   // false: the replay has ended.
   auto acquire = [&](Cube& c, Mask& v) -> Result<bool> {
     if (!service) {
