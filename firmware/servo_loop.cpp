@@ -230,6 +230,11 @@ Status ServoLoop::prepare_image(const Cube& cube) {
     return runtime_error("loop: frame is " + std::to_string(cube.width()) + "x" + std::to_string(cube.height()) +
                          ", camera.size is " + std::to_string(cfg_.camera_size));
   if (auto st = fusion_.fuse(cube, fused_); !st) return st;
+  finish_image();
+  return ok_status();
+}
+
+void ServoLoop::finish_image() {
   if (valid_.width() != fused_.width() || valid_.height() != fused_.height()) {
     valid_ = Mask(fused_.width(), fused_.height(), 1);
   }
@@ -240,17 +245,35 @@ Status ServoLoop::prepare_image(const Cube& cube) {
     ci = smooth_.view();
   }
   gradients(ci, gu_, gv_);
-  return ok_status();
 }
 
-Status ServoLoop::capture_reference(const Cube& cube, std::int64_t now) {
-  if (auto st = fusion_.fit_reference(cube, nullptr); !st) return st;
+Status ServoLoop::add_reference_frame(const Cube& cube, std::int64_t now, bool& done) {
+  done = false;
+  // The reference is the mean of loop.reference_frames fused captures (the robot stands still): its
+  // noise would otherwise be a fixed bias of every later comparison. The mean of the fused images,
+  // not the fusion of the mean cube: a fusion is not linear (the encoder), and a current frame is a
+  // fusion of one noisy cube, whose expectation is the former. A difference between the two is a
+  // systematic residual that the alignment turns into a pose bias along its weak (lateral/yaw) mode.
+  if (ref_count_ == 0)
+    if (auto st = fusion_.fit_reference(cube, nullptr); !st) return st;
   if (auto st = prepare_image(cube); !st) return st;
+  if (ref_count_ == 0 || ref_acc_.width() != fused_.width() || ref_acc_.height() != fused_.height()) {
+    ref_acc_ = fused_;
+  } else {
+    for (std::size_t i = 0; i < ref_acc_.size(); ++i) ref_acc_.data()[i] += fused_.data()[i];
+  }
+  if (++ref_count_ < cfg_.loop_reference_frames) return ok_status();
+  const float k = 1.0F / static_cast<float>(ref_count_);
+  for (std::size_t i = 0; i < ref_acc_.size(); ++i) fused_.data()[i] = ref_acc_.data()[i] * k;
+  ref_count_ = 0;
+  finish_image();
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
   if (auto st = dvs_.set_reference(ci, gu_.view(), gv_.view(), &valid_); !st) return st;
   if (auto st = tracker_.set_reference(ci); !st) return st;
   ref_ready_ = true;
-  log(2, now, "reference captured (%dx%d, %s)", cube.width(), cube.height(), std::string(fusion_.name()).c_str());
+  done = true;
+  log(2, now, "reference captured (%dx%d, %s, mean of %d fused frames)", cube.width(), cube.height(),
+      std::string(fusion_.name()).c_str(), cfg_.loop_reference_frames);
   return ok_status();
 }
 
@@ -482,25 +505,13 @@ void ServoLoop::cycle(const Clock& clock) {
   bool have_image = false;
   Status stage_st;
   if (fr && state_ == LoopState::kReference) {
-    // The reference is the mean of loop.reference_frames captures (the robot stands still): its
-    // noise would otherwise be a fixed bias of every later comparison.
-    const Cube& c = *fr->cube;
-    if (ref_count_ == 0 || ref_acc_.size() != c.size())
-      ref_acc_ = c;
-    else
-      for (std::size_t i = 0; i < c.size(); ++i) ref_acc_.data()[i] += c.data()[i];
-    ++ref_count_;
-    if (ref_count_ >= cfg_.loop_reference_frames) {
-      const float k = 1.0F / static_cast<float>(ref_count_);
-      for (std::size_t i = 0; i < ref_acc_.size(); ++i) ref_acc_.data()[i] *= k;
-      ref_count_ = 0;
-      if (auto st = capture_reference(ref_acc_, t1); !st) {
-        stage_st = st;
-      } else {
-        if (on_reference_captured) on_reference_captured();
-        // Entered now, after the hook: frames exposed before this instant show the world before it.
-        enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, clock.now_ns(), "reference ready");
-      }
+    bool done = false;
+    if (auto st = add_reference_frame(*fr->cube, t1, done); !st) {
+      stage_st = st;
+    } else if (done) {
+      if (on_reference_captured) on_reference_captured();
+      // Entered now, after the hook: frames exposed before this instant show the world before it.
+      enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, clock.now_ns(), "reference ready");
     }
   } else if (fr && state_ == LoopState::kServoing && !waiting_base) {
     stage_st = prepare_image(*fr->cube);

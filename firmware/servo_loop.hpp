@@ -170,7 +170,8 @@ class ServoLoop {
   void enter(LoopState s, std::int64_t now, const char* why);
   void fault(std::uint32_t causes, std::int64_t now, const char* what);
   Status prepare_image(const Cube& cube);
-  Status capture_reference(const Cube& cube, std::int64_t now);
+  void finish_image();  // blur and gradients of fused_
+  Status add_reference_frame(const Cube& cube, std::int64_t now, bool& done);
   Status servo_step(std::int64_t stamp, BaseCommand& out);
   bool converged_now();
   void apply_config();
@@ -193,7 +194,7 @@ class ServoLoop {
   int final_cycles_ = 0;
   bool base_seen_ready_ = false;  // measured by the base (odometry for the docking prediction)
   TrackResult tres_{};
-  Cube ref_acc_;
+  Image ref_acc_;  // sum of the fused reference captures
   int ref_count_ = 0;
   DvsStep step_{};
   BaseServoStep bstep_{};
