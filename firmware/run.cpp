@@ -386,16 +386,7 @@ int cmd_run(const RunCli& cli) {
   Cube render_cube;
   Mask render_mask;
   if (cfg.camera_transport == "sim") {
-    WallWorldConfig w;
-    w.scene = cfg.world_scene;
-    w.seed = static_cast<std::uint64_t>(cfg.world_seed);
-    w.texture_size = cfg.world_texture_size;
-    w.wall_distance_m = cfg.world_wall_distance_m;
-    w.wall_width_m = cfg.world_wall_width_m;
-    w.wall_height_m = cfg.world_wall_height_m;
-    w.cam = run_intrinsics(cfg);
-    w.bMc = camera_on_base(cfg.mount_forward_m, cfg.mount_lateral_m, cfg.mount_height_m);
-    w.noise = {cfg.world_noise_mean, cfg.world_noise_var, static_cast<std::uint64_t>(cfg.world_seed)};
+    const WallWorldConfig w = wall_world_config(cfg);
     auto wr = WallWorld::create(w);
     if (!wr) return fail(wr.error());
     world = std::move(wr.value());

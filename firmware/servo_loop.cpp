@@ -49,6 +49,20 @@ Intrinsics run_intrinsics(const RunConfig& c) {
   return {f, f, (n - 1) / 2.0, (n - 1) / 2.0, c.camera_size, c.camera_size};
 }
 
+WallWorldConfig wall_world_config(const RunConfig& c) {
+  WallWorldConfig w;
+  w.scene = c.world_scene;
+  w.seed = static_cast<std::uint64_t>(c.world_seed);
+  w.texture_size = c.world_texture_size;
+  w.wall_distance_m = c.world_wall_distance_m;
+  w.wall_width_m = c.world_wall_width_m;
+  w.wall_height_m = c.world_wall_height_m;
+  w.cam = run_intrinsics(c);
+  w.bMc = camera_on_base(c.mount_forward_m, c.mount_lateral_m, c.mount_height_m);
+  w.noise = {c.world_noise_mean, c.world_noise_var, static_cast<std::uint64_t>(c.world_seed)};
+  return w;
+}
+
 void ServoLoop::apply_config() {
   BaseServoConfig b;
   b.bMc = camera_on_base(cfg_.mount_forward_m, cfg_.mount_lateral_m, cfg_.mount_height_m);

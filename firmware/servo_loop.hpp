@@ -27,6 +27,7 @@
 #include "msvs/control/dvs.hpp"
 #include "msvs/control/planar_tracker.hpp"
 #include "msvs/control/safety.hpp"
+#include "msvs/drivers/wall_world.hpp"
 #include "msvs/fusion/fusion.hpp"
 #include "msvs/hal/camera_model.hpp"
 #include "msvs/hal/can.hpp"
@@ -38,6 +39,9 @@ namespace msvs {
 
 // Camera intrinsics of a run (camera.size, camera.focal_px).
 Intrinsics run_intrinsics(const RunConfig& c);
+// The simulated wall world of a config ([world], [mount], the camera): the same for the in-process
+// simulation (msvs run) and the emulated base's camera (msvs-scout-emu).
+WallWorldConfig wall_world_config(const RunConfig& c);
 
 enum class LoopState { kIdle, kReference, kServoing, kConverged, kFault, kStopped };
 const char* to_string(LoopState s);

@@ -14,6 +14,21 @@
 
 namespace msvs::agilex {
 
+// An environment variable, or the fallback when it is unset or empty.
+inline std::string env_or(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return v != nullptr && *v != 0 ? v : fallback;
+}
+
+// The folder of the running test program (the other HIL programs are built next to it).
+inline std::string self_dir() {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) return ".";
+  std::string p(buf, static_cast<std::size_t>(n));
+  return p.substr(0, p.rfind('/'));
+}
+
 // The emulator process with its stdin/stdout as a command channel.
 class EmuProcess {
  public:

@@ -131,16 +131,7 @@ int main(int argc, char** argv) {
       return 2;
     }
     const RunConfig c = cfg.value();
-    WallWorldConfig w;
-    w.scene = c.world_scene;
-    w.seed = static_cast<std::uint64_t>(c.world_seed);
-    w.texture_size = c.world_texture_size;
-    w.wall_distance_m = c.world_wall_distance_m;
-    w.wall_width_m = c.world_wall_width_m;
-    w.wall_height_m = c.world_wall_height_m;
-    w.cam = run_intrinsics(c);
-    w.bMc = camera_on_base(c.mount_forward_m, c.mount_lateral_m, c.mount_height_m);
-    w.noise = {c.world_noise_mean, c.world_noise_var, static_cast<std::uint64_t>(c.world_seed)};
+    const WallWorldConfig w = wall_world_config(c);
     auto world = WallWorld::create(w);
     if (!world) {
       std::fprintf(stderr, "msvs-scout-emu: %s\n", world.error().message.c_str());

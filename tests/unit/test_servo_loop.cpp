@@ -215,14 +215,20 @@ TEST(ServoLoop, FromTheHilStartDockingTakesOutTheLateralOffset) {
               1000 * r.t_err(), r.r_err_deg());
 }
 
+// The HIL VM's settings (tests/hil/hil.toml): 1.25 Hz, the reference of 20 captures, the loop's
+// convergence test inside the acceptance.
+void vm_rate(RunConfig& c) {
+  c.loop_rate_hz = 1.25;
+  c.loop_reference_frames = 20;
+  c.servo_dock_back_off_max_m = 0.35;
+  c.loop_converge_t_m = 0.005;
+  c.loop_converge_r_deg = 0.25;
+}
+
 TEST(ServoLoop, DockingAtTheHilVmsSlowRate) {
   // The HIL VM's 1.25 Hz: the docking prediction comes from the base's odometry, not velocity x dt.
   Rig r("lb", 96, 0.02, 0.05);
-  r.cfg.loop_rate_hz = 1.25;
-  r.cfg.loop_reference_frames = 20;
-  r.cfg.servo_dock_back_off_max_m = 0.35;
-  r.cfg.loop_converge_t_m = 0.005;
-  r.cfg.loop_converge_r_deg = 0.25;
+  vm_rate(r.cfg);
   r.build();
   const int n = r.run_until(LoopState::kConverged, 1500);
   ASSERT_GT(n, 0) << "did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " " << r.base.pose.yaw;
@@ -236,11 +242,7 @@ TEST(ServoLoop, DockingAtTheHilVmsSlowRate) {
 // referred to the frame's exposure with the base's odometry history, and the command to now.
 TEST(ServoLoop, DockingWithFrameLatencyAtTheVmsRate) {
   Rig r("lb", 96, 0.02, 0.05);
-  r.cfg.loop_rate_hz = 1.25;
-  r.cfg.loop_reference_frames = 20;
-  r.cfg.servo_dock_back_off_max_m = 0.35;
-  r.cfg.loop_converge_t_m = 0.005;
-  r.cfg.loop_converge_r_deg = 0.25;
+  vm_rate(r.cfg);
   r.frames.latency_ns = 600 * kMs;
   r.cfg.safety_frame_stale_ms = 2500;  // as hil.toml: frames are old by design here
   r.build();
