@@ -305,6 +305,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   steps.reserve(static_cast<std::size_t>(s.max_iters) + 1);
   double fusion_sum = 0;
   double control_sum = 0;
+  std::size_t first_pixels = 0;
   double cycle_sum = 0;
   for (int k = 0;; ++k) {
     const auto t_cycle = SteadyClock::now();
@@ -363,6 +364,15 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     if (k > 0) {
       fusion_sum += it.fusion_ms;
       control_sum += it.control_ms;
+    }
+    // The camera has left the plane (diverged far enough that under a tenth of the first view's
+    // pixels remain): the photometric error of what is left says nothing, so no stopping rule on it.
+    if (k == 0) first_pixels = step.pixels;
+    if (step.pixels * 10 < first_pixels) {
+      r.stop_reason = "the plane left the view (" + std::to_string(step.pixels) + " of " +
+                      std::to_string(first_pixels) + " pixels)";
+      r.iterations = k;
+      break;
     }
     if (!replay && it.sse_255 <= s.sse_threshold) {
       r.converged = true;
