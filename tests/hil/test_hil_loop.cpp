@@ -143,10 +143,11 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
       << st;
   EXPECT_NE(con.ask("stauts").find("did you mean 'status'"), std::string::npos);
   EXPECT_NE(con.ask("param set servo.v_max 9").find("out of range"), std::string::npos);
-  // Operator: capture the reference at the desired pose, carry the robot to the start, servo.
+  // Operator: capture the reference at the desired pose (20 fused captures: ~16 s in the VM), carry
+  // the robot to the start, servo.
   EXPECT_NE(con.ask("ref capture").find("ok"), std::string::npos);
   ASSERT_TRUE(wait_for(
-      con, [](const std::string& s) { return s.find("reference ready") != std::string::npos; }, 20, st))
+      con, [](const std::string& s) { return s.find("reference ready") != std::string::npos; }, 90, st))
       << st;
   EXPECT_EQ(emu.ask("teleport -0.5 0.1 10"), "ok");
   EXPECT_NE(con.ask("start").find("ok"), std::string::npos);
