@@ -367,26 +367,27 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
     // this cycle's and the last cycle's snapshots; without odometry, the measured twist x dt. Far
     // from the goal (|x| above servo.track_near_m) the alignment is unreliable (the reference view
     // is small in the image, lateral and yaw blur together).
-    auto advance = [](PlanarPose p, double ax, double ay, double ayaw, double bx, double by, double byaw) {
+    auto advance = [](PlanarPose p, const OdomSample& a, const OdomSample& b) {
       // The base's motion from odometry pose a to b, in a's frame, composed onto p.
-      const double c0 = std::cos(ayaw), s0 = std::sin(ayaw);
-      const double ddx = bx - ax, ddy = by - ay;
+      const double c0 = std::cos(a.yaw), s0 = std::sin(a.yaw);
+      const double ddx = b.x - a.x, ddy = b.y - a.y;
       const double lx = c0 * ddx + s0 * ddy, ly = -s0 * ddx + c0 * ddy;
       const double ce = std::cos(p.yaw), se = std::sin(p.yaw);
       p.x += ce * lx - se * ly;
       p.y += se * lx + ce * ly;
-      p.yaw += byaw - ayaw;
+      p.yaw += b.yaw - a.yaw;
       return p;
     };
     const std::optional<OdomSample> o_last = last_stamp >= 0 ? base_.odometry_at(last_stamp) : std::nullopt;
     const std::optional<OdomSample> o_cur = base_.odometry_at(stamp);
     const bool timed = o_last && o_cur && odom_now_.odom_valid;
+    const OdomSample odom_now{0, odom_now_.odom_x, odom_now_.odom_y, odom_now_.odom_yaw};
+    const OdomSample odom_prev{0, odom_prev_.odom_x, odom_prev_.odom_y, odom_prev_.odom_yaw};
     PlanarPose pred = est_;
     if (timed) {
-      pred = advance(pred, o_last->x, o_last->y, o_last->yaw, o_cur->x, o_cur->y, o_cur->yaw);
+      pred = advance(pred, *o_last, *o_cur);
     } else if (odom_now_.odom_valid && odom_prev_.odom_valid) {
-      pred = advance(pred, odom_prev_.odom_x, odom_prev_.odom_y, odom_prev_.odom_yaw, odom_now_.odom_x,
-                     odom_now_.odom_y, odom_now_.odom_yaw);
+      pred = advance(pred, odom_prev, odom_now);
     } else {
       const double ym = pred.yaw + 0.5 * base_w_ * dt;
       pred.x += base_v_ * std::cos(ym) * dt;
@@ -416,9 +417,7 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
       est_.y = pred.y + k * (tres_.pose.y - pred.y);
       est_.yaw = pred.yaw + k * (tres_.pose.yaw - pred.yaw);
       // The command is for now: the base's motion since the exposure on top of the estimate.
-      const PlanarPose now_pose =
-          timed ? advance(est_, o_cur->x, o_cur->y, o_cur->yaw, odom_now_.odom_x, odom_now_.odom_y, odom_now_.odom_yaw)
-                : est_;
+      const PlanarPose now_pose = timed ? advance(est_, *o_cur, odom_now) : est_;
       const DockPhase before = dock_.phase();
       BaseCommand c = dock_.step(now_pose, dt);
       if (dock_.phase() != before)
