@@ -120,14 +120,17 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       for (int c = 0; c < C; ++c)
         for (int k = 0; k < 9; ++k)
           stem_[static_cast<std::size_t>((k * C + c) * Wd + o)] = q[static_cast<std::size_t>((o * C + c) * 9 + k)];
-    // Pairs of consecutive (kx, c) taps per row ky, for int16 pair dot products.
-    const int pairs = (3 * C + 1) / 2;
-    stem_pairs_.assign(static_cast<std::size_t>(3 * pairs * Wd * 2), 0);
-    for (int ky = 0; ky < 3; ++ky)
-      for (int t = 0; t < 3 * C; ++t)
-        for (int o = 0; o < Wd; ++o)
-          stem_pairs_[static_cast<std::size_t>(((ky * pairs + t / 2) * Wd + o) * 2 + t % 2)] =
-              stem_[static_cast<std::size_t>(((ky * 3 + t / C) * C + t % C) * Wd + o)];
+    // Band pairs (2cp, 2cp+1) per tap for the planar kernels; an odd last band pairs with 0.
+    const int CP = (C + 1) / 2;
+    stem_pw_.assign(static_cast<std::size_t>(9 * CP * Wd), 0);
+    for (int k = 0; k < 9; ++k)
+      for (int c = 0; c < C; ++c)
+        for (int o = 0; o < Wd; ++o) {
+          const auto w16 = static_cast<std::uint16_t>(stem_[static_cast<std::size_t>((k * C + c) * Wd + o)]);
+          auto& pr = stem_pw_[static_cast<std::size_t>((k * CP + c / 2) * Wd + o)];
+          pr = static_cast<std::int32_t>(static_cast<std::uint32_t>(pr) |
+                                         (static_cast<std::uint32_t>(w16) << (16 * (c % 2))));
+        }
     stem_b_.resize(static_cast<std::size_t>(Wd));
     stem_m_.resize(static_cast<std::size_t>(Wd));
     for (int o = 0; o < Wd; ++o) {
@@ -148,6 +151,15 @@ Status FixedEncoder::load(const EncoderWeights& w) {
     B.dw.assign(static_cast<std::size_t>(49 * Wd), 0);
     for (int c = 0; c < Wd; ++c)
       for (int k = 0; k < 49; ++k) B.dw[static_cast<std::size_t>(k * Wd + c)] = q[static_cast<std::size_t>(c * 49 + k)];
+    B.dw_pairs.assign(static_cast<std::size_t>(Wd * 28), 0);
+    for (int c = 0; c < Wd; ++c)
+      for (int ky = 0; ky < 7; ++ky)
+        for (int kx = 0; kx < 7; ++kx) {
+          const auto w16 = static_cast<std::uint16_t>(B.dw[static_cast<std::size_t>((ky * 7 + kx) * Wd + c)]);
+          auto& pr = B.dw_pairs[static_cast<std::size_t>((c * 7 + ky) * 4 + kx / 2)];
+          pr = static_cast<std::int32_t>(static_cast<std::uint32_t>(pr) |
+                                         (static_cast<std::uint32_t>(w16) << (16 * (kx % 2))));
+        }
     B.dw_b.resize(static_cast<std::size_t>(Wd));
     B.dw_m.resize(static_cast<std::size_t>(Wd));
     for (int c = 0; c < Wd; ++c) {
@@ -257,19 +269,37 @@ Status FixedEncoder::run(const float* in, int C, int W, int H, Image& out) {
 template <int WD>
 Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   const int C = w_.channels;
-  if (W != alloc_w_ || H != alloc_h_) {
-    // Sized once per image size; the zero halos are never written afterwards.
-    in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
-    act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
-    act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
+  fixedk::RowFn fn = nullptr;
+  bool planar = false;
+  if (level_ == SimdLevel::kScalar) {
+    fn = fixedk::row_fn_scalar(WD);
+  } else if (level_ == SimdLevel::kAvx512 && !probe_.on()) {  // probes: the channels-last kernels
+    fn = fixedk::row_fn_avx512(WD);
+    planar = fn != nullptr && fixedk::avx512_planar(WD);
+  }
+  if (fn == nullptr) fn = fixedk::row_fn_base(WD);
+  const int rs = fixedk::planar_row_stride(W);
+  if (W != alloc_w_ || H != alloc_h_ || planar != alloc_planar_) {
+    // Sized once per image size and layout; the zero halos are never written afterwards.
+    if (planar) {
+      in_q_.clear();
+      in_pairs_.assign(static_cast<std::size_t>((C + 1) / 2) * static_cast<std::size_t>(H + 2) * rs, 0);
+      act_a_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H + 6) * rs, 0);
+      act_b_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H + 6) * rs, 0);
+    } else {
+      in_pairs_.clear();
+      in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
+      act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
+      act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
+    }
     alloc_w_ = W;
     alloc_h_ = H;
+    alloc_planar_ = planar;
   }
   out.resize(W, H);
   fixedk::Ctx c;
   c.blocks = blocks_.data();
   c.stem = stem_.data();
-  c.stem_pairs = stem_pairs_.data();
   c.stem_b = stem_b_.data();
   c.stem_m = stem_m_.data();
   c.proj = proj_.data();
@@ -293,13 +323,10 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     c.ln_eps_q[b] = static_cast<std::int64_t>(std::ceil(e));
   }
   c.probe = probe_.on() ? &probe_ : nullptr;
-  fixedk::RowFn fn = nullptr;
-  if (level_ == SimdLevel::kScalar) {
-    fn = fixedk::row_fn_scalar(WD);
-  } else if (level_ == SimdLevel::kAvx512) {
-    fn = fixedk::row_fn_avx512(WD);
-  }
-  if (fn == nullptr) fn = fixedk::row_fn_base(WD);
+  c.planar = planar;
+  c.rs = rs;
+  c.in_pairs = in_pairs_.data();
+  c.stem_pw = stem_pw_.data();
   ParallelFor* pool = probe_.on() ? nullptr : pool_;
   const int L = static_cast<int>(blocks_.size());
   if (probe_.on()) {

@@ -14,8 +14,7 @@ namespace msvs::fixedk {
 
 struct Ctx {
   const FixedEncoder::Block* blocks = nullptr;
-  const std::int8_t* stem = nullptr;         // [9][C][Wd]
-  const std::int16_t* stem_pairs = nullptr;  // [3][ceil(3C/2)][Wd][2]: (kx, c) tap pairs for vpdpwssd
+  const std::int8_t* stem = nullptr;  // [9][C][Wd]
   const std::int32_t* stem_b = nullptr;
   const float* stem_m = nullptr;
   const std::int8_t* proj = nullptr;
@@ -30,7 +29,19 @@ struct Ctx {
   float* out = nullptr;
   std::int64_t ln_eps_q[8] = {};  // per block, in units of sum(dc^2)
   const Probe* probe = nullptr;
+  // Planar layout (the AVX-512 kernels for W = 16, see planar_row_stride): act[k] is Wd planes of
+  // (H+6) rows x rs int16, in_pairs ceil(C/2) planes of (H+2) rows x rs int32 (two bands per lane).
+  bool planar = false;
+  int rs = 0;
+  std::int32_t* in_pairs = nullptr;
+  const std::int32_t* stem_pw = nullptr;  // [ky][kx][ceil(C/2)][Wd]: band pairs for vpdpwssd
 };
+
+// Planar rows: pixel x of a row at index kPlanarOff + x. The zero halo (3 px for the blocks, 1 px for
+// the stem input) lies left of kPlanarOff and right of W; the strips of 32 pixels may read up to
+// 36 past the last strip's start, hence the slack.
+constexpr int kPlanarOff = 32;
+inline int planar_row_stride(int w) { return (w + 31) / 32 * 32 + 64; }
 
 // Stage 0: quantise input rows; 1: stem rows (-> act[0]); 2+b: block b rows (act[b%2] -> act[(b+1)%2]);
 // 2+L: projection rows. Rows [y0, y1).
@@ -39,5 +50,6 @@ using RowFn = void (*)(const Ctx& c, int stage, int blocks, int y0, int y1);
 RowFn row_fn_scalar(int wd);
 RowFn row_fn_base(int wd);
 RowFn row_fn_avx512(int wd);  // nullptr when not built
+bool avx512_planar(int wd);   // the AVX-512 kernels for this width use the planar layout
 
 }  // namespace msvs::fixedk

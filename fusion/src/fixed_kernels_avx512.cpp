@@ -1,15 +1,287 @@
 // Fixed-point row kernels, avx512 build (see fixed_kernels.hpp).
 #define MSVS_FIXEDK_NS avx512
-// AVX-512 (F, BW, VL, DQ, VNNI), chosen at run time when the CPU has it. Empty elsewhere.
+// AVX-512 (F, BW, VL, DQ, VNNI, VBMI), chosen at run time when the CPU has it. Empty elsewhere.
 #if defined(__x86_64__) && defined(MSVS_HAVE_AVX512_TU)
 #define MSVS_FIXEDK_VNNI 1
 #include "fixed_kernels.inc"
+
+// Width 16 (the shipped model): hand-written kernels over a planar layout, pixels in the lanes.
+//
+// Why planar: with one pixel per register (channels-last) the depthwise 7x7 costs a widening and a
+// multiply-add per tap and the LayerNorm needs horizontal reductions; that version ran at ~200
+// cycles per pixel per block. With pixels in the lanes:
+// - depthwise: one int16 plane row loaded at x holds the pairs (x+2i, x+2i+1) in its int32 lanes,
+//   so vpdpwssd with the tap pair (w[kx], w[kx+1]) advances 16 even output pixels by two taps, and the
+//   same load one pixel later the 16 odd ones: 28 vpdpwssd per pixel for 784 MACs, operands straight
+//   from memory, no shuffles (the 7th tap of a row pairs with a zero weight);
+// - LayerNorm: the channel sums are vertical adds, the sums of squares vpmaddwd of two channels;
+// - the 1x1 layers: vpdpbusd of four channels' u8 (packed per pixel: packs + one in-lane vpshufb)
+//   against a broadcast weight quad, 16 pixels per instruction; requantisation and the GELU table
+//   (vpermi2b) run on full vectors.
+// The arithmetic is the generic kernels' (fixed_kernels.inc) step for step, so the results are
+// bit-identical (tests/unit/test_fixed_encoder.cpp). Layout: fixed_kernels.hpp (planar_row_stride).
+namespace msvs::fixedk::avx512 {
+namespace {
+
+constexpr __mmask32 kOddWords = 0xAAAAAAAAU;
+
+inline __m512i bcast(std::int32_t v) { return _mm512_set1_epi32(v); }
+// A weight quad (four int8) as one int32: the compiler folds it into a broadcast load.
+inline std::int32_t quad_at(const std::int8_t* p) {
+  std::int32_t v;
+  std::memcpy(&v, p, 4);
+  return v;
+}
+inline __mmask16 mask16(int n) {
+  return n >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1U << n) - 1U);
+}
+inline __mmask32 mask32(int n) {
+  return n >= 32 ? static_cast<__mmask32>(0xFFFFFFFFU) : static_cast<__mmask32>((1U << n) - 1U);
+}
+// Two int32 vectors with values in int16 range -> (a, b) as int16 pairs in each int32 lane.
+inline __m512i pair16(__m512i a, __m512i b) { return _mm512_mask_blend_epi16(kOddWords, a, _mm512_slli_epi32(b, 16)); }
+// sat(round_half_even(float(acc) * m)) to [lo, hi], as rq15/rq16/rq32: clamping before the rounding
+// equals clamping after it (integer bounds), and keeps the conversion in range.
+inline __m512i requant(__m512i acc, __m512 m, __m512 lo, __m512 hi) {
+  return _mm512_cvtps_epi32(_mm512_min_ps(_mm512_max_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), m), lo), hi));
+}
+// Four int32 vectors with int8-range values (saturated) -> per-pixel byte quads (v0, v1, v2, v3):
+// packs work within 128-bit lanes, leaving [v0 p0-3, v1 p0-3, v2 p0-3, v3 p0-3] per lane; one
+// in-lane shuffle puts each pixel's four bytes together.
+inline __m512i quads(__m512i v0, __m512i v1, __m512i v2, __m512i v3) {
+  const __m512i sh = _mm512_broadcast_i32x4(_mm_setr_epi8(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15));
+  const __m512i b = _mm512_packs_epi16(_mm512_packs_epi32(v0, v1), _mm512_packs_epi32(v2, v3));
+  return _mm512_shuffle_epi8(b, sh);
+}
+
+const std::int16_t* aplane(const Ctx& c, int which, int ch, int y) {
+  return c.act[which] +
+         (static_cast<std::size_t>(ch) * static_cast<std::size_t>(c.H + 6) + static_cast<std::size_t>(y + 3)) *
+             static_cast<std::size_t>(c.rs) +
+         kPlanarOff;
+}
+std::int16_t* aplane_w(const Ctx& c, int which, int ch, int y) {
+  return const_cast<std::int16_t*>(aplane(c, which, ch, y));
+}
+std::int32_t* iplane(const Ctx& c, int cp, int y) {
+  return c.in_pairs +
+         (static_cast<std::size_t>(cp) * static_cast<std::size_t>(c.H + 2) + static_cast<std::size_t>(y + 1)) *
+             static_cast<std::size_t>(c.rs) +
+         kPlanarOff;
+}
+
+// Stage 0: the cube rows quantised into band-pair planes.
+void quantise(const Ctx& c, int y0, int y1) {
+  const std::size_t n = static_cast<std::size_t>(c.W) * static_cast<std::size_t>(c.H);
+  const float inv = 1.0F / c.s_in;
+  const int CP = (c.C + 1) / 2;
+  const __m512 lo = _mm512_set1_ps(-32768.0F), hi = _mm512_set1_ps(32767.0F);
+  for (int y = y0; y < y1; ++y) {
+    for (int cp = 0; cp < CP; ++cp) {
+      std::int32_t* dst = iplane(c, cp, y);
+      for (int x0 = 0; x0 < c.W; x0 += 16) {
+        const __mmask16 m = mask16(c.W - x0);
+        auto band = [&](int ch) {
+          if (ch >= c.C) return _mm512_setzero_si512();
+          const float* src = c.in + static_cast<std::size_t>(ch) * n +
+                             static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W) + static_cast<std::size_t>(x0);
+          // (src - mean) * scale, then round: the scalar reference's two roundings, in order.
+          const __m512 v = _mm512_mul_ps(_mm512_sub_ps(_mm512_maskz_loadu_ps(m, src), _mm512_set1_ps(c.in_mean[ch])),
+                                         _mm512_set1_ps(c.in_scale[ch] * inv));
+          return _mm512_cvtps_epi32(_mm512_min_ps(_mm512_max_ps(v, lo), hi));
+        };
+        _mm512_mask_storeu_epi32(dst + x0, m, pair16(band(2 * cp), band(2 * cp + 1)));
+      }
+    }
+  }
+}
+
+// Stage 1: the 3x3 stem, 16 pixels x 16 outputs per step, band pairs by vpdpwssd.
+void stem(const Ctx& c, int y0, int y1) {
+  const int CP = (c.C + 1) / 2;
+  const __m512 lo = _mm512_set1_ps(-32768.0F), hi = _mm512_set1_ps(32767.0F);
+  for (int y = y0; y < y1; ++y) {
+    for (int x0 = 0; x0 < c.W; x0 += 16) {
+      __m512i acc[16];
+      for (int o = 0; o < 16; ++o) acc[o] = bcast(c.stem_b[o]);
+      for (int ky = 0; ky < 3; ++ky) {
+        for (int cp = 0; cp < CP; ++cp) {
+          const std::int32_t* r = iplane(c, cp, y - 1 + ky) + x0 - 1;
+          for (int kx = 0; kx < 3; ++kx) {
+            const __m512i a = _mm512_loadu_si512(r + kx);
+            const std::int32_t* w = c.stem_pw + static_cast<std::size_t>(((ky * 3 + kx) * CP + cp) * 16);
+            for (int o = 0; o < 16; ++o) acc[o] = _mm512_dpwssd_epi32(acc[o], a, bcast(w[o]));
+          }
+        }
+      }
+      const __mmask16 m = mask16(c.W - x0);
+      for (int o = 0; o < 16; ++o)
+        _mm256_mask_storeu_epi16(aplane_w(c, 0, o, y) + x0, m,
+                                 _mm512_cvtepi32_epi16(requant(acc[o], _mm512_set1_ps(c.stem_m[o]), lo, hi)));
+    }
+  }
+}
+
+// LayerNorm -> pw1 -> GELU -> pw2 -> residual for 16 pixels (one lane each). d: the depthwise
+// output (15-bit), res: the block input; out: the block output (int16 range), all per channel.
+void block_tail(const FixedEncoder::Block& B, std::int64_t eps, const __m512i* d, const __m512i* res, __m512i* out) {
+  constexpr int E = 64;
+  // Mean as round(sum / 16) with floor division (the generic kernel's rule for WD = 16).
+  __m512i sum = d[0];
+  for (int k = 1; k < 16; ++k) sum = _mm512_add_epi32(sum, d[k]);
+  const __m512i mean = _mm512_srai_epi32(_mm512_add_epi32(_mm512_slli_epi32(sum, 1), bcast(16)), 5);
+  __m512i dc[16];
+  for (int k = 0; k < 16; ++k) dc[k] = _mm512_sub_epi32(d[k], mean);
+  // Sum of squares, exact: |dc| <= 32766, so vpmaddwd of two channels is < 2^31 and two of those
+  // summed are < 2^32 as unsigned; the four partials are widened to int64.
+  __m512i vlo = _mm512_set1_epi64(eps), vhi = vlo;
+  for (int k = 0; k < 16; k += 4) {
+    const __m512i p0 = pair16(dc[k], dc[k + 1]), p1 = pair16(dc[k + 2], dc[k + 3]);
+    const __m512i s = _mm512_add_epi32(_mm512_madd_epi16(p0, p0), _mm512_madd_epi16(p1, p1));
+    vlo = _mm512_add_epi64(vlo, _mm512_cvtepu32_epi64(_mm512_castsi512_si256(s)));
+    vhi = _mm512_add_epi64(vhi, _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(s, 1)));
+  }
+  const __m512i one = _mm512_set1_epi64(1);
+  vlo = _mm512_max_epi64(vlo, one);
+  vhi = _mm512_max_epi64(vhi, one);
+  // q = isqrt(v * 2^16) (exact: floor of the correctly rounded double sqrt of an integer < 2^52),
+  // inv = trunc(2^40 / q): the generic kernel's isqrt and recip40.
+  auto recip = [](__m512i v) {
+    const __m512d nd = _mm512_cvtepi64_pd(_mm512_slli_epi64(v, 16));
+    const __m512d q = _mm512_roundscale_pd(_mm512_sqrt_pd(nd), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+    return _mm512_cvttpd_epi64(_mm512_div_pd(_mm512_set1_pd(1099511627776.0), q));
+  };
+  const __m512i ilo = recip(vlo), ihi = recip(vhi);
+  const __m512i half40 = _mm512_set1_epi64(std::int64_t{1} << 39);
+  __m512i yv[16];
+  for (int k = 0; k < 16; ++k) {
+    const __m512i s = _mm512_mullo_epi32(dc[k], bcast(127 * 256));
+    const __m512i tlo = _mm512_srai_epi64(
+        _mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(s)), ilo), half40), 40);
+    const __m512i thi = _mm512_srai_epi64(
+        _mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(s, 1)), ihi), half40), 40);
+    const __m512i t =
+        _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(tlo)), _mm512_cvtepi64_epi32(thi), 1);
+    yv[k] = _mm512_max_epi32(_mm512_min_epi32(t, bcast(127)), bcast(-127));
+  }
+  // y + 128 as u8 quads of channels (4kq .. 4kq+3) per pixel.
+  const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80));
+  __m512i yq[4];
+  for (int kq = 0; kq < 4; ++kq)
+    yq[kq] = _mm512_xor_si512(quads(yv[4 * kq], yv[4 * kq + 1], yv[4 * kq + 2], yv[4 * kq + 3]), x80);
+  // pw1 -> int8 GELU index -> LUT (u8), four hidden channels per quad.
+  const __m512i L0 = _mm512_loadu_si512(B.lut.data()), L1 = _mm512_loadu_si512(B.lut.data() + 64);
+  const __m512i L2 = _mm512_loadu_si512(B.lut.data() + 128), L3 = _mm512_loadu_si512(B.lut.data() + 192);
+  const std::int8_t* w1q = B.pw1_vnni.data();  // [kq][j][4]
+  __m512i hq[E / 4];
+  for (int jq = 0; jq < E / 4; ++jq) {
+    __m512i g[4];
+    for (int i = 0; i < 4; ++i) {
+      const int j = 4 * jq + i;
+      __m512i h = bcast(B.pw1_b[static_cast<std::size_t>(j)]);
+      for (int kq = 0; kq < 4; ++kq) h = _mm512_dpbusd_epi32(h, yq[kq], bcast(quad_at(w1q + (kq * E + j) * 4)));
+      // rq8: the packs below saturate to int8 as its clamp does.
+      g[i] = _mm512_cvtps_epi32(
+          _mm512_mul_ps(_mm512_cvtepi32_ps(h), _mm512_set1_ps(B.pw1_m[static_cast<std::size_t>(j)])));
+    }
+    const __m512i idx = _mm512_xor_si512(quads(g[0], g[1], g[2], g[3]), x80);
+    const __m512i lo = _mm512_permutex2var_epi8(L0, idx, L1);
+    const __m512i hi = _mm512_permutex2var_epi8(L2, idx, L3);
+    hq[jq] = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
+  }
+  // pw2 (layer scale folded) -> residual, saturated to int16.
+  const std::int8_t* w2q = B.pw2_vnni.data();  // [jq][k][4]
+  __m512i acc[16];
+  for (int k = 0; k < 16; ++k) acc[k] = bcast(B.pw2_b[static_cast<std::size_t>(k)]);
+  for (int jq = 0; jq < E / 4; ++jq)
+    for (int k = 0; k < 16; ++k) acc[k] = _mm512_dpbusd_epi32(acc[k], hq[jq], bcast(quad_at(w2q + (jq * 16 + k) * 4)));
+  const __m512 lo32 = _mm512_set1_ps(-2147483520.0F), hi32 = _mm512_set1_ps(2147483520.0F);
+  for (int k = 0; k < 16; ++k) {
+    const __m512i r = requant(acc[k], _mm512_set1_ps(B.pw2_m[static_cast<std::size_t>(k)]), lo32, hi32);
+    out[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(res[k], r), bcast(32767)), bcast(-32768));
+  }
+}
+
+// Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes).
+void block(const Ctx& c, int b, int y0, int y1) {
+  const FixedEncoder::Block& B = c.blocks[b];
+  const int src = b % 2, dst = (b + 1) % 2;
+  const std::size_t rs = static_cast<std::size_t>(c.rs);
+  const __m512 lo15 = _mm512_set1_ps(-16383.0F), hi15 = _mm512_set1_ps(16383.0F);
+  for (int y = y0; y < y1; ++y) {
+    for (int x0 = 0; x0 < c.W; x0 += 32) {
+      __m512i de[16], dod[16], re[16], ro[16];
+      for (int k = 0; k < 16; ++k) {
+        const std::int16_t* p = aplane(c, src, k, y - 3) + x0 - 3;
+        const std::int32_t* w = B.dw_pairs.data() + static_cast<std::size_t>(k) * 28;
+        // Four chains each for even and odd pixels (one chain would wait on vpdpwssd's latency).
+        __m512i e[4] = {bcast(B.dw_b[static_cast<std::size_t>(k)]), _mm512_setzero_si512(), _mm512_setzero_si512(),
+                        _mm512_setzero_si512()};
+        __m512i o[4] = {e[0], e[1], e[2], e[3]};
+        for (int ky = 0; ky < 7; ++ky) {
+          const std::int16_t* r = p + static_cast<std::size_t>(ky) * rs;
+          for (int pr = 0; pr < 4; ++pr) {
+            const __m512i wv = bcast(w[ky * 4 + pr]);
+            e[pr] = _mm512_dpwssd_epi32(e[pr], _mm512_loadu_si512(r + 2 * pr), wv);
+            o[pr] = _mm512_dpwssd_epi32(o[pr], _mm512_loadu_si512(r + 2 * pr + 1), wv);
+          }
+        }
+        const __m512 m = _mm512_set1_ps(B.dw_m[static_cast<std::size_t>(k)]);
+        de[k] = requant(_mm512_add_epi32(_mm512_add_epi32(e[0], e[1]), _mm512_add_epi32(e[2], e[3])), m, lo15, hi15);
+        dod[k] = requant(_mm512_add_epi32(_mm512_add_epi32(o[0], o[1]), _mm512_add_epi32(o[2], o[3])), m, lo15, hi15);
+        const __m512i rv = _mm512_loadu_si512(aplane(c, src, k, y) + x0);
+        re[k] = _mm512_srai_epi32(_mm512_slli_epi32(rv, 16), 16);
+        ro[k] = _mm512_srai_epi32(rv, 16);
+      }
+      __m512i oe[16], oo[16];
+      block_tail(B, c.ln_eps_q[b], de, re, oe);
+      block_tail(B, c.ln_eps_q[b], dod, ro, oo);
+      const __mmask32 m = mask32(c.W - x0);
+      for (int k = 0; k < 16; ++k) _mm512_mask_storeu_epi16(aplane_w(c, dst, k, y) + x0, m, pair16(oe[k], oo[k]));
+    }
+  }
+}
+
+// Last stage: the 1x1 projection to one channel, 16 pixels per step.
+void project(const Ctx& c, int which, int y0, int y1) {
+  const __m512 sc = _mm512_set1_ps(c.proj_scale), pb = _mm512_set1_ps(c.proj_b);
+  for (int y = y0; y < y1; ++y) {
+    float* out = c.out + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W);
+    for (int x0 = 0; x0 < c.W; x0 += 16) {
+      __m512i acc = _mm512_setzero_si512();
+      for (int k = 0; k < 16; ++k) {
+        const __m512i a =
+            _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(aplane(c, which, k, y) + x0)));
+        acc = _mm512_add_epi32(acc, _mm512_mullo_epi32(a, bcast(c.proj[k])));
+      }
+      _mm512_mask_storeu_ps(out + x0, mask16(c.W - x0), _mm512_add_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), sc), pb));
+    }
+  }
+}
+
+void rows16(const Ctx& c, int stage, int blocks, int y0, int y1) {
+  if (stage == 0) {
+    quantise(c, y0, y1);
+  } else if (stage == 1) {
+    stem(c, y0, y1);
+  } else if (stage < 2 + blocks) {
+    block(c, stage - 2, y0, y1);
+  } else {
+    project(c, blocks % 2, y0, y1);
+  }
+}
+
+}  // namespace
+}  // namespace msvs::fixedk::avx512
+
 namespace msvs::fixedk {
-RowFn row_fn_avx512(int wd) { return avx512::row_fn(wd); }
+RowFn row_fn_avx512(int wd) { return wd == 16 ? &avx512::rows16 : avx512::row_fn(wd); }
+bool avx512_planar(int wd) { return wd == 16; }
 }  // namespace msvs::fixedk
 #else
 #include "fixed_kernels.hpp"
 namespace msvs::fixedk {
 RowFn row_fn_avx512(int) { return nullptr; }
+bool avx512_planar(int) { return false; }
 }  // namespace msvs::fixedk
 #endif

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/thread_pool.hpp"
@@ -46,6 +47,19 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
     std::size_t diff = 0;
     for (std::size_t i = 0; i < ref.size(); ++i) diff += ref.data()[i] != out.data()[i] ? 1u : 0u;
     EXPECT_EQ(diff, 0u) << "level " << to_string(q.level());
+  }
+  // Strip edges of the planar AVX-512 kernels (32 pixels per block strip, 16 per stem and
+  // projection step): one pixel, exact multiples, one past, and a strip and a half.
+  for (const auto& [w, h] :
+       {std::pair{1, 1}, std::pair{16, 3}, std::pair{32, 8}, std::pair{33, 4}, std::pair{48, 2}, std::pair{95, 5}}) {
+    const Cube small = crop(*scene, 7, 9, w, h);
+    q.set_level(SimdLevel::kScalar);
+    Image r, o;
+    ASSERT_TRUE(q.run(small, r).ok());
+    q.set_level(best_simd_level());
+    ASSERT_TRUE(q.run(small, o).ok());
+    for (std::size_t i = 0; i < r.size(); ++i)
+      ASSERT_EQ(r.data()[i], o.data()[i]) << w << "x" << h << " pixel " << i << " level " << to_string(q.level());
   }
   // Threads do not change the result either.
   ThreadPool pool(2);

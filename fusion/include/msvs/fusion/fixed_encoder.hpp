@@ -80,6 +80,7 @@ class FixedEncoder {
 
   struct Block {
     std::vector<std::int8_t> dw;          // [49][Wd]
+    std::vector<std::int32_t> dw_pairs;   // [Wd][7][4]: (w[ky][2p], w[ky][2p+1] or 0) as int16 pairs
     std::vector<std::int32_t> dw_b;       // at s_a * s_dw[c]
     std::vector<float> dw_m;              // requant to s_d
     std::vector<std::int8_t> pw1_t;       // [Wd][E]
@@ -105,16 +106,19 @@ class FixedEncoder {
   Probe probe_{};
   StageHook hook_{};
   float s_in_ = 1, s_a_ = 1;
-  std::vector<std::int8_t> stem_;  // [9][C][Wd]
-  std::vector<std::int16_t> stem_pairs_;
+  std::vector<std::int8_t> stem_;      // [9][C][Wd]
+  std::vector<std::int32_t> stem_pw_;  // planar kernels: [ky][kx][ceil(C/2)][Wd] band pairs
   std::vector<std::int32_t> stem_b_;
   std::vector<float> stem_m_;
   std::vector<std::int8_t> proj_;
   float proj_scale_ = 1, proj_b_ = 0;
   std::vector<Block> blocks_;
   // Padded activations: input (H+2)x(W+2)xC int16, residual ping-pong (H+6)x(W+6)xWd int16.
+  // The planar kernels: pair planes of the input, act_a_/act_b_ as Wd planes (fixed_kernels.hpp).
   std::vector<std::int16_t> in_q_, act_a_, act_b_;
+  std::vector<std::int32_t> in_pairs_;
   int alloc_w_ = 0, alloc_h_ = 0;
+  bool alloc_planar_ = false;
 };
 
 // Activation ranges for "quant.absmax", from the float engine over calibration cubes (pure: the
