@@ -31,25 +31,12 @@ inline std::int16_t rq15(std::int32_t acc, float m) {
   v = std::min(std::max(v, -16383.0F), 16383.0F);
   return static_cast<std::int16_t>(v);
 }
-// 2^40 / q truncated, through IEEE double division (correctly rounded on every target: the same
-// bits everywhere, and one division instead of a 64-bit integer divide).
-inline std::int64_t recip40(std::uint64_t q) {
-  return static_cast<std::int64_t>(1099511627776.0 / static_cast<double>(q));
-}
 inline std::int8_t rq8(std::int32_t acc, float m) {
   float v = std::nearbyint(static_cast<float>(acc) * m);
   v = std::min(std::max(v, -128.0F), 127.0F);
   return static_cast<std::int8_t>(v);
 }
 inline std::int16_t sat16(std::int32_t v) { return static_cast<std::int16_t>(std::min(std::max(v, -32768), 32767)); }
-
-// Exact floor(sqrt(n)) for n < 2^62: IEEE sqrt is correctly rounded on every target, then corrected.
-inline std::uint64_t isqrt(std::uint64_t n) {
-  auto s = static_cast<std::uint64_t>(std::sqrt(static_cast<double>(n)));
-  while (s * s > n) --s;
-  while ((s + 1) * (s + 1) <= n) ++s;
-  return s;
-}
 
 template <int WD>
 struct K {
@@ -159,12 +146,14 @@ struct K {
         }
         v += c.ln_eps_q[b];
         if (v < 1) v = 1;
-        const std::uint64_t q = isqrt(static_cast<std::uint64_t>(v) << 16);  // sqrt(v) * 2^8
-        const std::int64_t inv = recip40(q);
+        // The requantisation rule with a per-pixel multiplier r = 127 / sqrt(v): IEEE conversion,
+        // square root and division are correctly rounded on every target, so every build agrees.
+        const float r = 127.0F / std::sqrt(static_cast<float>(v));
         std::int8_t yq[WD];
         for (int k = 0; k < WD; ++k) {
-          const std::int64_t t = (static_cast<std::int64_t>(dc[k]) * (127 * 256) * inv + (std::int64_t{1} << 39)) >> 40;
-          yq[k] = static_cast<std::int8_t>(std::min<std::int64_t>(std::max<std::int64_t>(t, -127), 127));
+          float t = std::nearbyint(static_cast<float>(dc[k]) * r);
+          t = std::min(std::max(t, -127.0F), 127.0F);
+          yq[k] = static_cast<std::int8_t>(t);
         }
         // pw1 (gamma/beta folded) -> GELU index -> LUT.
         std::int32_t h1[E];

@@ -144,26 +144,14 @@ void block_tail(const FixedEncoder::Block& B, std::int64_t eps, const __m512i* d
   const __m512i one = _mm512_set1_epi64(1);
   vlo = _mm512_max_epi64(vlo, one);
   vhi = _mm512_max_epi64(vhi, one);
-  // q = isqrt(v * 2^16) (exact: floor of the correctly rounded double sqrt of an integer < 2^52),
-  // inv = trunc(2^40 / q): the generic kernel's isqrt and recip40.
-  auto recip = [](__m512i v) {
-    const __m512d nd = _mm512_cvtepi64_pd(_mm512_slli_epi64(v, 16));
-    const __m512d q = _mm512_roundscale_pd(_mm512_sqrt_pd(nd), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
-    return _mm512_cvttpd_epi64(_mm512_div_pd(_mm512_set1_pd(1099511627776.0), q));
-  };
-  const __m512i ilo = recip(vlo), ihi = recip(vhi);
-  const __m512i half40 = _mm512_set1_epi64(std::int64_t{1} << 39);
+  // r = 127 / sqrt(v) and y = sat(round(dc * r)), as the generic kernel (IEEE, correctly rounded).
+  const __m512 fv = _mm512_insertf32x8(_mm512_castps256_ps512(_mm512_cvtepi64_ps(vlo)), _mm512_cvtepi64_ps(vhi), 1);
+  const __m512 rinv = _mm512_div_ps(_mm512_set1_ps(127.0F), _mm512_sqrt_ps(fv));
+  const __m512 l127 = _mm512_set1_ps(-127.0F), h127 = _mm512_set1_ps(127.0F);
   __m512i yv[16];
-  for (int k = 0; k < 16; ++k) {
-    const __m512i s = _mm512_mullo_epi32(dc[k], bcast(127 * 256));
-    const __m512i tlo = _mm512_srai_epi64(
-        _mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_castsi512_si256(s)), ilo), half40), 40);
-    const __m512i thi = _mm512_srai_epi64(
-        _mm512_add_epi64(_mm512_mullo_epi64(_mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(s, 1)), ihi), half40), 40);
-    const __m512i t =
-        _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(tlo)), _mm512_cvtepi64_epi32(thi), 1);
-    yv[k] = _mm512_max_epi32(_mm512_min_epi32(t, bcast(127)), bcast(-127));
-  }
+  for (int k = 0; k < 16; ++k)
+    yv[k] =
+        _mm512_cvtps_epi32(_mm512_min_ps(_mm512_max_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(dc[k]), rinv), l127), h127));
   // y + 128 as u8 quads of channels (4kq .. 4kq+3) per pixel.
   const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80));
   __m512i yq[4];
@@ -191,14 +179,20 @@ void block_tail(const FixedEncoder::Block& B, std::int64_t eps, const __m512i* d
   }
   // pw2 (layer scale folded) -> residual, saturated to int16.
   const std::int8_t* w2q = B.pw2_vnni.data();  // [jq][k][4]
-  __m512i acc[16];
-  for (int k = 0; k < 16; ++k) acc[k] = bcast(B.pw2_b[static_cast<std::size_t>(k)]);
-  for (int jq = 0; jq < E / 4; ++jq)
-    for (int k = 0; k < 16; ++k) acc[k] = _mm512_dpbusd_epi32(acc[k], hq[jq], bcast(quad_at(w2q + (jq * 16 + k) * 4)));
   const __m512 lo32 = _mm512_set1_ps(-2147483520.0F), hi32 = _mm512_set1_ps(2147483520.0F);
-  for (int k = 0; k < 16; ++k) {
-    const __m512i r = requant(acc[k], _mm512_set1_ps(B.pw2_m[static_cast<std::size_t>(k)]), lo32, hi32);
-    out[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(res[k], r), bcast(32767)), bcast(-32768));
+  // Four output channels at a time over all 16 quads (hq stays in registers; four chains).
+  for (int k0 = 0; k0 < 16; k0 += 4) {
+    __m512i acc[4];
+    for (int i = 0; i < 4; ++i) acc[i] = bcast(B.pw2_b[static_cast<std::size_t>(k0 + i)]);
+#pragma GCC unroll 16
+    for (int jq = 0; jq < E / 4; ++jq)
+      for (int i = 0; i < 4; ++i)
+        acc[i] = _mm512_dpbusd_epi32(acc[i], hq[jq], bcast(quad_at(w2q + (jq * 16 + k0 + i) * 4)));
+    for (int i = 0; i < 4; ++i) {
+      const int k = k0 + i;
+      const __m512i r = requant(acc[i], _mm512_set1_ps(B.pw2_m[static_cast<std::size_t>(k)]), lo32, hi32);
+      out[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(res[k], r), bcast(32767)), bcast(-32768));
+    }
   }
 }
 

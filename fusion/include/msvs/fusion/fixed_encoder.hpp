@@ -5,8 +5,9 @@
 //   stem 3x3               int16 x int8 (per-output-channel symmetric) -> int32 -> requant -> int16 residual (s_a)
 //   per block:
 //     depthwise 7x7        int16 x int8 per channel -> int32 -> requant per channel -> int16 (s_d, calibrated)
-//     LayerNorm            integer: mean and variance in int32/int64, exact integer square root, one
-//                          reciprocal per pixel; output int8 at the static scale sqrt(C)/127
+//     LayerNorm            mean and variance exact in int32/int64, then the requantisation rule
+//                          with the per-pixel multiplier 127/sqrt(v) (fp32); output int8 at the
+//                          static scale sqrt(C)/127
 //                          (|y| <= sqrt(C) for a normalised vector); gamma/beta folded into pw1
 //     pw1 1x1 (W -> 4W)    int8 x int8 -> int32 -> requant -> int8 GELU index (s_g, calibrated)
 //     GELU                 256-entry LUT int8 -> uint8 (s_h, zero point z_h): exact to the rounding
