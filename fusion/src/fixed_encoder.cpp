@@ -5,6 +5,7 @@
 #include "msvs/fusion/fixed_encoder.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -279,22 +280,37 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   }
   if (fn == nullptr) fn = fixedk::row_fn_base(WD);
   const int rs = fixedk::planar_row_stride(W);
-  if (W != alloc_w_ || H != alloc_h_ || planar != alloc_planar_) {
-    // Sized once per image size and layout; the zero halos are never written afterwards.
-    if (planar) {
-      in_q_.clear();
-      in_pairs_.assign(static_cast<std::size_t>((C + 1) / 2) * static_cast<std::size_t>(H + 2) * rs, 0);
-      act_a_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H + 6) * rs, 0);
-      act_b_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H + 6) * rs, 0);
+  const int L = static_cast<int>(blocks_.size());
+  // The planar kernels run every stage in one pass over row bands (one per worker, ring buffers)
+  // unless a stage hook asks for the stages one by one (to time each kernel alone).
+  fixedk::BandFn band = planar && hook_.fn == nullptr ? fixedk::band_fn_avx512(WD) : nullptr;
+  const int bands = band == nullptr ? 0 : std::clamp(pool_ != nullptr ? pool_->workers() : 1, 1, std::min(H, 16));
+  const int CP = (C + 1) / 2;
+  const std::size_t ring_in = static_cast<std::size_t>(CP) * fixedk::kRingRows * static_cast<std::size_t>(rs);
+  const std::size_t ring_act = static_cast<std::size_t>(WD) * fixedk::kRingRows * static_cast<std::size_t>(rs);
+  if (W != alloc_w_ || H != alloc_h_ || planar != alloc_planar_ || bands != alloc_bands_) {
+    // Sized once per image size, layout and band count; the zero halos are never written afterwards.
+    in_q_.clear();
+    in_pairs_.clear();
+    act_a_.clear();
+    act_b_.clear();
+    if (bands > 0) {
+      in_pairs_.assign(ring_in * static_cast<std::size_t>(bands), 0);
+      act_a_.assign(ring_act * static_cast<std::size_t>(L + 1) * static_cast<std::size_t>(bands), 0);
+    } else if (planar) {
+      in_pairs_.assign(static_cast<std::size_t>(CP) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs), 0);
+      act_a_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs), 0);
+      act_b_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs), 0);
     } else {
-      in_pairs_.clear();
       in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
       act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
       act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
     }
+    zero_row_.assign(static_cast<std::size_t>(2 * rs), 0);
     alloc_w_ = W;
     alloc_h_ = H;
     alloc_planar_ = planar;
+    alloc_bands_ = bands;
   }
   out.resize(W, H);
   fixedk::Ctx c;
@@ -325,10 +341,34 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   c.probe = probe_.on() ? &probe_ : nullptr;
   c.planar = planar;
   c.rs = rs;
-  c.in_pairs = in_pairs_.data();
+  c.zero_row = zero_row_.data();
   c.stem_pw = stem_pw_.data();
+  if (bands > 0) {
+    // Band k: rows [k H / n, (k+1) H / n) of the output, its own rings.
+    std::array<fixedk::Ctx, 16> bc;
+    for (int k = 0; k < bands; ++k) {
+      bc[static_cast<std::size_t>(k)] = c;
+      fixedk::Ctx& b = bc[static_cast<std::size_t>(k)];
+      b.ring_rows = fixedk::kRingRows;
+      b.ring_mask = fixedk::kRingRows - 1;
+      b.in_pairs = in_pairs_.data() + ring_in * static_cast<std::size_t>(k);
+      for (int st = 0; st <= L; ++st)
+        b.buf[st] = act_a_.data() + ring_act * (static_cast<std::size_t>(k) * static_cast<std::size_t>(L + 1) +
+                                                static_cast<std::size_t>(st));
+    }
+    parallel_for(pool_, bands, [&](int k0, int k1) {
+      for (int k = k0; k < k1; ++k) band(bc[static_cast<std::size_t>(k)], L, k * H / bands, (k + 1) * H / bands);
+    });
+    return ok_status();
+  }
+  if (planar) {
+    // Stage by stage: whole planes, ping-pong.
+    c.ring_rows = H;
+    c.ring_mask = -1;
+    c.in_pairs = in_pairs_.data();
+    for (int st = 0; st <= L; ++st) c.buf[st] = st % 2 == 0 ? act_a_.data() : act_b_.data();
+  }
   ParallelFor* pool = probe_.on() ? nullptr : pool_;
-  const int L = static_cast<int>(blocks_.size());
   if (probe_.on()) {
     // The input as the engine sees it (dequantised) for the per-stage report.
     std::vector<float> row(static_cast<std::size_t>(W * C));

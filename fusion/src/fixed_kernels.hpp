@@ -29,11 +29,15 @@ struct Ctx {
   float* out = nullptr;
   std::int64_t ln_eps_q[8] = {};  // per block, in units of sum(dc^2)
   const Probe* probe = nullptr;
-  // Planar layout (the AVX-512 kernels for W = 16, see planar_row_stride): act[k] is Wd planes of
-  // (H+6) rows x rs int16, in_pairs ceil(C/2) planes of (H+2) rows x rs int32 (two bands per lane).
+  // Planar layout (the AVX-512 kernels for W = 16, see planar_row_stride): buf[s] holds stage s's
+  // output (0: stem, 1 + b: block b) as Wd planes of ring_rows rows x rs int16 (row y in slot
+  // y & ring_mask), in_pairs the quantised input as ceil(C/2) such planes of int32 (two bands per
+  // lane); rows outside the image read zero_row (2 rs int16 of zeros).
   bool planar = false;
-  int rs = 0;
+  int rs = 0, ring_rows = 0, ring_mask = 0;
+  std::int16_t* buf[9] = {};
   std::int32_t* in_pairs = nullptr;
+  const std::int16_t* zero_row = nullptr;
   const std::int32_t* stem_pw = nullptr;  // [ky][kx][ceil(C/2)][Wd]: band pairs for vpdpwssd
 };
 
@@ -51,5 +55,9 @@ RowFn row_fn_scalar(int wd);
 RowFn row_fn_base(int wd);
 RowFn row_fn_avx512(int wd);  // nullptr when not built
 bool avx512_planar(int wd);   // the AVX-512 kernels for this width use the planar layout
+// Every stage for output rows [y0, y1) in one pass over ring buffers (planar kernels only).
+using BandFn = void (*)(const Ctx& c, int blocks, int y0, int y1);
+BandFn band_fn_avx512(int wd);  // nullptr when not built or not planar
+constexpr int kRingRows = 8;
 
 }  // namespace msvs::fixedk

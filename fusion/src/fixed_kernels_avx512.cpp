@@ -54,21 +54,27 @@ inline __m512i quads(__m512i v0, __m512i v1, __m512i v2, __m512i v3) {
   return _mm512_shuffle_epi8(b, sh);
 }
 
-const std::int16_t* aplane(const Ctx& c, int which, int ch, int y) {
-  return c.act[which] +
-         (static_cast<std::size_t>(ch) * static_cast<std::size_t>(c.H + 6) + static_cast<std::size_t>(y + 3)) *
+// Row y of plane ch of stage output s (0: stem, 1 + b: block b), or of band pair cp of the
+// quantised input: rows outside the image are the shared zero row (the vertical halo), the rest
+// live in a ring of ring_rows (all rows in the stage-by-stage order, 8 in the banded one).
+const std::int16_t* arow(const Ctx& c, int s, int ch, int y) {
+  if (y < 0 || y >= c.H) return c.zero_row + kPlanarOff;
+  return c.buf[s] +
+         (static_cast<std::size_t>(ch) * static_cast<std::size_t>(c.ring_rows) +
+          static_cast<std::size_t>(y & c.ring_mask)) *
              static_cast<std::size_t>(c.rs) +
          kPlanarOff;
 }
-std::int16_t* aplane_w(const Ctx& c, int which, int ch, int y) {
-  return const_cast<std::int16_t*>(aplane(c, which, ch, y));
-}
-std::int32_t* iplane(const Ctx& c, int cp, int y) {
+std::int16_t* arow_w(const Ctx& c, int s, int ch, int y) { return const_cast<std::int16_t*>(arow(c, s, ch, y)); }
+const std::int32_t* irow(const Ctx& c, int cp, int y) {
+  if (y < 0 || y >= c.H) return reinterpret_cast<const std::int32_t*>(c.zero_row) + kPlanarOff;
   return c.in_pairs +
-         (static_cast<std::size_t>(cp) * static_cast<std::size_t>(c.H + 2) + static_cast<std::size_t>(y + 1)) *
+         (static_cast<std::size_t>(cp) * static_cast<std::size_t>(c.ring_rows) +
+          static_cast<std::size_t>(y & c.ring_mask)) *
              static_cast<std::size_t>(c.rs) +
          kPlanarOff;
 }
+std::int32_t* irow_w(const Ctx& c, int cp, int y) { return const_cast<std::int32_t*>(irow(c, cp, y)); }
 
 // Stage 0: the cube rows quantised into band-pair planes.
 void quantise(const Ctx& c, int y0, int y1) {
@@ -78,7 +84,7 @@ void quantise(const Ctx& c, int y0, int y1) {
   const __m512 lo = _mm512_set1_ps(-32768.0F), hi = _mm512_set1_ps(32767.0F);
   for (int y = y0; y < y1; ++y) {
     for (int cp = 0; cp < CP; ++cp) {
-      std::int32_t* dst = iplane(c, cp, y);
+      std::int32_t* dst = irow_w(c, cp, y);
       for (int x0 = 0; x0 < c.W; x0 += 16) {
         const __mmask16 m = mask16(c.W - x0);
         auto band = [&](int ch) {
@@ -106,7 +112,7 @@ void stem(const Ctx& c, int y0, int y1) {
       for (int o = 0; o < 16; ++o) acc[o] = bcast(c.stem_b[o]);
       for (int ky = 0; ky < 3; ++ky) {
         for (int cp = 0; cp < CP; ++cp) {
-          const std::int32_t* r = iplane(c, cp, y - 1 + ky) + x0 - 1;
+          const std::int32_t* r = irow(c, cp, y - 1 + ky) + x0 - 1;
           for (int kx = 0; kx < 3; ++kx) {
             const __m512i a = _mm512_loadu_si512(r + kx);
             const std::int32_t* w = c.stem_pw + static_cast<std::size_t>(((ky * 3 + kx) * CP + cp) * 16);
@@ -116,7 +122,7 @@ void stem(const Ctx& c, int y0, int y1) {
       }
       const __mmask16 m = mask16(c.W - x0);
       for (int o = 0; o < 16; ++o)
-        _mm256_mask_storeu_epi16(aplane_w(c, 0, o, y) + x0, m,
+        _mm256_mask_storeu_epi16(arow_w(c, 0, o, y) + x0, m,
                                  _mm512_cvtepi32_epi16(requant(acc[o], _mm512_set1_ps(c.stem_m[o]), lo, hi)));
     }
   }
@@ -199,21 +205,21 @@ void block_tail(const FixedEncoder::Block& B, std::int64_t eps, const __m512i* d
 // Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes).
 void block(const Ctx& c, int b, int y0, int y1) {
   const FixedEncoder::Block& B = c.blocks[b];
-  const int src = b % 2, dst = (b + 1) % 2;
-  const std::size_t rs = static_cast<std::size_t>(c.rs);
+  const int src = b, dst = b + 1;
   const __m512 lo15 = _mm512_set1_ps(-16383.0F), hi15 = _mm512_set1_ps(16383.0F);
   for (int y = y0; y < y1; ++y) {
     for (int x0 = 0; x0 < c.W; x0 += 32) {
       __m512i de[16], dod[16], re[16], ro[16];
       for (int k = 0; k < 16; ++k) {
-        const std::int16_t* p = aplane(c, src, k, y - 3) + x0 - 3;
+        const std::int16_t* rows[7];
+        for (int ky = 0; ky < 7; ++ky) rows[ky] = arow(c, src, k, y - 3 + ky) + x0 - 3;
         const std::int32_t* w = B.dw_pairs.data() + static_cast<std::size_t>(k) * 28;
         // Four chains each for even and odd pixels (one chain would wait on vpdpwssd's latency).
         __m512i e[4] = {bcast(B.dw_b[static_cast<std::size_t>(k)]), _mm512_setzero_si512(), _mm512_setzero_si512(),
                         _mm512_setzero_si512()};
         __m512i o[4] = {e[0], e[1], e[2], e[3]};
         for (int ky = 0; ky < 7; ++ky) {
-          const std::int16_t* r = p + static_cast<std::size_t>(ky) * rs;
+          const std::int16_t* r = rows[ky];
           for (int pr = 0; pr < 4; ++pr) {
             const __m512i wv = bcast(w[ky * 4 + pr]);
             e[pr] = _mm512_dpwssd_epi32(e[pr], _mm512_loadu_si512(r + 2 * pr), wv);
@@ -223,7 +229,7 @@ void block(const Ctx& c, int b, int y0, int y1) {
         const __m512 m = _mm512_set1_ps(B.dw_m[static_cast<std::size_t>(k)]);
         de[k] = requant(_mm512_add_epi32(_mm512_add_epi32(e[0], e[1]), _mm512_add_epi32(e[2], e[3])), m, lo15, hi15);
         dod[k] = requant(_mm512_add_epi32(_mm512_add_epi32(o[0], o[1]), _mm512_add_epi32(o[2], o[3])), m, lo15, hi15);
-        const __m512i rv = _mm512_loadu_si512(aplane(c, src, k, y) + x0);
+        const __m512i rv = _mm512_loadu_si512(arow(c, src, k, y) + x0);
         re[k] = _mm512_srai_epi32(_mm512_slli_epi32(rv, 16), 16);
         ro[k] = _mm512_srai_epi32(rv, 16);
       }
@@ -231,7 +237,7 @@ void block(const Ctx& c, int b, int y0, int y1) {
       block_tail(B, c.ln_eps_q[b], de, re, oe);
       block_tail(B, c.ln_eps_q[b], dod, ro, oo);
       const __mmask32 m = mask32(c.W - x0);
-      for (int k = 0; k < 16; ++k) _mm512_mask_storeu_epi16(aplane_w(c, dst, k, y) + x0, m, pair16(oe[k], oo[k]));
+      for (int k = 0; k < 16; ++k) _mm512_mask_storeu_epi16(arow_w(c, dst, k, y) + x0, m, pair16(oe[k], oo[k]));
     }
   }
 }
@@ -245,7 +251,7 @@ void project(const Ctx& c, int which, int y0, int y1) {
       __m512i acc = _mm512_setzero_si512();
       for (int k = 0; k < 16; ++k) {
         const __m512i a =
-            _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(aplane(c, which, k, y) + x0)));
+            _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(arow(c, which, k, y) + x0)));
         acc = _mm512_add_epi32(acc, _mm512_mullo_epi32(a, bcast(c.proj[k])));
       }
       _mm512_mask_storeu_ps(out + x0, mask16(c.W - x0), _mm512_add_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), sc), pb));
@@ -261,7 +267,30 @@ void rows16(const Ctx& c, int stage, int blocks, int y0, int y1) {
   } else if (stage < 2 + blocks) {
     block(c, stage - 2, y0, y1);
   } else {
-    project(c, blocks % 2, y0, y1);
+    project(c, blocks, y0, y1);
+  }
+}
+
+// Every stage over the output rows [y0, y1) in one pass, a row of each stage per step: quantise
+// row i, stem row i-1, block b row i-4-3b, projection with the last block. Each stage lags its
+// producer by its halo, so its input rows are the last 8 the producer wrote (the rings) and stay
+// in L1/L2; a band recomputes the 3L+1 rows of halo its neighbours also compute (on its own
+// buffers), so bands need no synchronisation.
+void band16(const Ctx& c, int blocks, int y0, int y1) {
+  const int L = blocks;
+  auto lo = [&](int ext) { return std::max(0, y0 - ext); };
+  auto hi = [&](int ext) { return std::min(c.H, y1 + ext); };
+  for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; ++i) {
+    if (i >= lo(3 * L + 1) && i < hi(3 * L + 1)) quantise(c, i, i + 1);
+    const int rs0 = i - 1;
+    if (rs0 >= lo(3 * L) && rs0 < hi(3 * L)) stem(c, rs0, rs0 + 1);
+    for (int b = 0; b < L; ++b) {
+      const int r = i - 4 - 3 * b, ext = 3 * (L - 1 - b);
+      if (r >= lo(ext) && r < hi(ext)) {
+        block(c, b, r, r + 1);
+        if (b == L - 1) project(c, L, r, r + 1);
+      }
+    }
   }
 }
 
@@ -270,12 +299,14 @@ void rows16(const Ctx& c, int stage, int blocks, int y0, int y1) {
 
 namespace msvs::fixedk {
 RowFn row_fn_avx512(int wd) { return wd == 16 ? &avx512::rows16 : avx512::row_fn(wd); }
+BandFn band_fn_avx512(int wd) { return wd == 16 ? &avx512::band16 : nullptr; }
 bool avx512_planar(int wd) { return wd == 16; }
 }  // namespace msvs::fixedk
 #else
 #include "fixed_kernels.hpp"
 namespace msvs::fixedk {
 RowFn row_fn_avx512(int) { return nullptr; }
+BandFn band_fn_avx512(int) { return nullptr; }
 bool avx512_planar(int) { return false; }
 }  // namespace msvs::fixedk
 #endif

@@ -115,10 +115,12 @@ class FixedEncoder {
   float proj_scale_ = 1, proj_b_ = 0;
   std::vector<Block> blocks_;
   // Padded activations: input (H+2)x(W+2)xC int16, residual ping-pong (H+6)x(W+6)xWd int16.
-  // The planar kernels: pair planes of the input, act_a_/act_b_ as Wd planes (fixed_kernels.hpp).
+  // The planar kernels: pair planes of the input, act_a_/act_b_ as Wd planes, or per band the
+  // rings of every stage in act_a_ (fixed_kernels.hpp).
   std::vector<std::int16_t> in_q_, act_a_, act_b_;
   std::vector<std::int32_t> in_pairs_;
-  int alloc_w_ = 0, alloc_h_ = 0;
+  std::vector<std::int16_t> zero_row_;
+  int alloc_w_ = 0, alloc_h_ = 0, alloc_bands_ = 0;
   bool alloc_planar_ = false;
 };
 
