@@ -61,13 +61,30 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
     for (std::size_t i = 0; i < r.size(); ++i)
       ASSERT_EQ(r.data()[i], o.data()[i]) << w << "x" << h << " pixel " << i << " level " << to_string(q.level());
   }
+  // The stage-by-stage order (taken when a stage hook times the kernels) gives the same bits as
+  // the banded one, and the hook sees every stage begin and end.
+  {
+    int calls = 0;
+    q.set_level(best_simd_level());
+    q.set_stage_hook({[](void* ctx, int, bool) { ++*static_cast<int*>(ctx); }, &calls});
+    Image staged;
+    ASSERT_TRUE(q.run(in, staged).ok());
+    q.set_stage_hook({});
+    EXPECT_EQ(calls, 2 * (3 + q.weights().blocks));
+    for (std::size_t i = 0; i < ref.size(); ++i) ASSERT_EQ(ref.data()[i], staged.data()[i]) << "staged, pixel " << i;
+  }
   // Threads do not change the result either.
-  ThreadPool pool(2);
-  q.set_level(best_simd_level());
-  q.set_parallel(&pool);
-  Image par;
-  ASSERT_TRUE(q.run(in, par).ok());
-  for (std::size_t i = 0; i < ref.size(); ++i) ASSERT_EQ(ref.data()[i], par.data()[i]) << i;
+  // (Bands of rows per worker: 2, and 3 with bands shorter than their 13-row halo.)
+  for (int workers : {2, 3}) {
+    ThreadPool pool(workers);
+    q.set_level(best_simd_level());
+    q.set_parallel(&pool);
+    Image par;
+    ASSERT_TRUE(q.run(in, par).ok());
+    for (std::size_t i = 0; i < ref.size(); ++i)
+      ASSERT_EQ(ref.data()[i], par.data()[i]) << workers << " workers, " << i;
+    q.set_parallel(nullptr);
+  }
 }
 
 TEST(FixedEncoder, AtLeast40dBAgainstTheFloatEngineOnTheTestSplit) {
