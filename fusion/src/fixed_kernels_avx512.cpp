@@ -128,10 +128,9 @@ void stem(const Ctx& c, int y0, int y1) {
   }
 }
 
-// LayerNorm -> pw1 -> GELU -> pw2 -> residual for 16 pixels (one lane each). d: the depthwise
-// output (15-bit), res: the block input; out: the block output (int16 range), all per channel.
-void block_tail(const FixedEncoder::Block& B, std::int64_t eps, const __m512i* d, const __m512i* res, __m512i* out) {
-  constexpr int E = 64;
+// LayerNorm of 16 pixels (one lane each) of the 15-bit depthwise output d, as y + 128 in u8 quads
+// of channels (4kq .. 4kq+3) per pixel: the u8 operand of pw1's vpdpbusd.
+void layer_norm(std::int64_t eps, const __m512i* d, __m512i* yq) {
   // Mean as round(sum / 16) with floor division (the generic kernel's rule for WD = 16).
   __m512i sum = d[0];
   for (int k = 1; k < 16; ++k) sum = _mm512_add_epi32(sum, d[k]);
@@ -154,50 +153,71 @@ void block_tail(const FixedEncoder::Block& B, std::int64_t eps, const __m512i* d
   const __m512 fv = _mm512_insertf32x8(_mm512_castps256_ps512(_mm512_cvtepi64_ps(vlo)), _mm512_cvtepi64_ps(vhi), 1);
   const __m512 rinv = _mm512_div_ps(_mm512_set1_ps(127.0F), _mm512_sqrt_ps(fv));
   const __m512 l127 = _mm512_set1_ps(-127.0F), h127 = _mm512_set1_ps(127.0F);
-  __m512i yv[16];
-  for (int k = 0; k < 16; ++k)
-    yv[k] =
-        _mm512_cvtps_epi32(_mm512_min_ps(_mm512_max_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(dc[k]), rinv), l127), h127));
-  // y + 128 as u8 quads of channels (4kq .. 4kq+3) per pixel.
   const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80));
-  __m512i yq[4];
-  for (int kq = 0; kq < 4; ++kq)
-    yq[kq] = _mm512_xor_si512(quads(yv[4 * kq], yv[4 * kq + 1], yv[4 * kq + 2], yv[4 * kq + 3]), x80);
-  // pw1 -> int8 GELU index -> LUT (u8), four hidden channels per quad.
+  for (int kq = 0; kq < 4; ++kq) {
+    __m512i yv[4];
+    for (int i = 0; i < 4; ++i)
+      yv[i] = _mm512_cvtps_epi32(
+          _mm512_min_ps(_mm512_max_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(dc[4 * kq + i]), rinv), l127), h127));
+    yq[kq] = _mm512_xor_si512(quads(yv[0], yv[1], yv[2], yv[3]), x80);
+  }
+}
+
+// pw1 -> GELU -> pw2 -> residual for the 16 even (a) and 16 odd (b) pixels of a strip together, so
+// every broadcast weight serves two dot products. res: the block input; out: the block output
+// (int16 range), per channel.
+void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, const __m512i* resa, const __m512i* resb,
+         __m512i* outa, __m512i* outb) {
+  constexpr int E = 64;
+  const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80));
   const __m512i L0 = _mm512_loadu_si512(B.lut.data()), L1 = _mm512_loadu_si512(B.lut.data() + 64);
   const __m512i L2 = _mm512_loadu_si512(B.lut.data() + 128), L3 = _mm512_loadu_si512(B.lut.data() + 192);
-  const std::int8_t* w1q = B.pw1_vnni.data();  // [kq][j][4]
-  __m512i hq[E / 4];
-  for (int jq = 0; jq < E / 4; ++jq) {
-    __m512i g[4];
-    for (int i = 0; i < 4; ++i) {
-      const int j = 4 * jq + i;
-      __m512i h = bcast(B.pw1_b[static_cast<std::size_t>(j)]);
-      for (int kq = 0; kq < 4; ++kq) h = _mm512_dpbusd_epi32(h, yq[kq], bcast(quad_at(w1q + (kq * E + j) * 4)));
-      // rq8: the packs below saturate to int8 as its clamp does.
-      g[i] = _mm512_cvtps_epi32(
-          _mm512_mul_ps(_mm512_cvtepi32_ps(h), _mm512_set1_ps(B.pw1_m[static_cast<std::size_t>(j)])));
-    }
-    const __m512i idx = _mm512_xor_si512(quads(g[0], g[1], g[2], g[3]), x80);
+  auto gelu = [&](__m512i g0, __m512i g1, __m512i g2, __m512i g3) {
+    const __m512i idx = _mm512_xor_si512(quads(g0, g1, g2, g3), x80);
     const __m512i lo = _mm512_permutex2var_epi8(L0, idx, L1);
     const __m512i hi = _mm512_permutex2var_epi8(L2, idx, L3);
-    hq[jq] = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
+    return _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
+  };
+  // pw1 -> int8 GELU index -> LUT (u8), four hidden channels per quad.
+  const std::int8_t* w1q = B.pw1_vnni.data();  // [kq][j][4]
+  __m512i hqa[E / 4], hqb[E / 4];
+  for (int jq = 0; jq < E / 4; ++jq) {
+    __m512i ga[4], gb[4];
+    for (int i = 0; i < 4; ++i) {
+      const int j = 4 * jq + i;
+      __m512i ha = bcast(B.pw1_b[static_cast<std::size_t>(j)]), hb = ha;
+      for (int kq = 0; kq < 4; ++kq) {
+        const __m512i w = bcast(quad_at(w1q + (kq * E + j) * 4));
+        ha = _mm512_dpbusd_epi32(ha, yqa[kq], w);
+        hb = _mm512_dpbusd_epi32(hb, yqb[kq], w);
+      }
+      // rq8: the packs in quads() saturate to int8 as its clamp does.
+      const __m512 m = _mm512_set1_ps(B.pw1_m[static_cast<std::size_t>(j)]);
+      ga[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(ha), m));
+      gb[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(hb), m));
+    }
+    hqa[jq] = gelu(ga[0], ga[1], ga[2], ga[3]);
+    hqb[jq] = gelu(gb[0], gb[1], gb[2], gb[3]);
   }
-  // pw2 (layer scale folded) -> residual, saturated to int16.
+  // pw2 (layer scale folded) -> residual, saturated to int16; four output channels at a time.
   const std::int8_t* w2q = B.pw2_vnni.data();  // [jq][k][4]
   const __m512 lo32 = _mm512_set1_ps(-2147483520.0F), hi32 = _mm512_set1_ps(2147483520.0F);
-  // Four output channels at a time over all 16 quads (hq stays in registers; four chains).
   for (int k0 = 0; k0 < 16; k0 += 4) {
-    __m512i acc[4];
-    for (int i = 0; i < 4; ++i) acc[i] = bcast(B.pw2_b[static_cast<std::size_t>(k0 + i)]);
+    __m512i acca[4], accb[4];
+    for (int i = 0; i < 4; ++i) acca[i] = accb[i] = bcast(B.pw2_b[static_cast<std::size_t>(k0 + i)]);
 #pragma GCC unroll 16
     for (int jq = 0; jq < E / 4; ++jq)
-      for (int i = 0; i < 4; ++i)
-        acc[i] = _mm512_dpbusd_epi32(acc[i], hq[jq], bcast(quad_at(w2q + (jq * 16 + k0 + i) * 4)));
+      for (int i = 0; i < 4; ++i) {
+        const __m512i w = bcast(quad_at(w2q + (jq * 16 + k0 + i) * 4));
+        acca[i] = _mm512_dpbusd_epi32(acca[i], hqa[jq], w);
+        accb[i] = _mm512_dpbusd_epi32(accb[i], hqb[jq], w);
+      }
     for (int i = 0; i < 4; ++i) {
       const int k = k0 + i;
-      const __m512i r = requant(acc[i], _mm512_set1_ps(B.pw2_m[static_cast<std::size_t>(k)]), lo32, hi32);
-      out[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(res[k], r), bcast(32767)), bcast(-32768));
+      const __m512 m = _mm512_set1_ps(B.pw2_m[static_cast<std::size_t>(k)]);
+      const __m512i ra = requant(acca[i], m, lo32, hi32), rb = requant(accb[i], m, lo32, hi32);
+      outa[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(resa[k], ra), bcast(32767)), bcast(-32768));
+      outb[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(resb[k], rb), bcast(32767)), bcast(-32768));
     }
   }
 }
@@ -233,9 +253,10 @@ void block(const Ctx& c, int b, int y0, int y1) {
         re[k] = _mm512_srai_epi32(_mm512_slli_epi32(rv, 16), 16);
         ro[k] = _mm512_srai_epi32(rv, 16);
       }
-      __m512i oe[16], oo[16];
-      block_tail(B, c.ln_eps_q[b], de, re, oe);
-      block_tail(B, c.ln_eps_q[b], dod, ro, oo);
+      __m512i yqe[4], yqo[4], oe[16], oo[16];
+      layer_norm(c.ln_eps_q[b], de, yqe);
+      layer_norm(c.ln_eps_q[b], dod, yqo);
+      mlp(B, yqe, yqo, re, ro, oe, oo);
       const __mmask32 m = mask32(c.W - x0);
       for (int k = 0; k < 16; ++k) _mm512_mask_storeu_epi16(arow_w(c, dst, k, y) + x0, m, pair16(oe[k], oo[k]));
     }
