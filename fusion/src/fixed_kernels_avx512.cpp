@@ -242,8 +242,8 @@ void block(const Ctx& c, int b, int y0, int y1) {
           const std::int16_t* r = rows[ky];
           for (int pr = 0; pr < 4; ++pr) {
             const __m512i wv = bcast(w[ky * 4 + pr]);
-            e[pr] = _mm512_dpwssd_epi32(e[pr], _mm512_loadu_si512(r + 2 * pr), wv);
-            o[pr] = _mm512_dpwssd_epi32(o[pr], _mm512_loadu_si512(r + 2 * pr + 1), wv);
+            e[pr] = _mm512_dpwssd_epi32(e[pr], wv, _mm512_loadu_si512(r + 2 * pr));  // the load folds as src2
+            o[pr] = _mm512_dpwssd_epi32(o[pr], wv, _mm512_loadu_si512(r + 2 * pr + 1));
           }
         }
         const __m512 m = _mm512_set1_ps(B.dw_m[static_cast<std::size_t>(k)]);
