@@ -5,8 +5,10 @@
 //   build/release/fusion/bench/bench_encoder_kernels [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <vector>
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -88,7 +90,63 @@ __attribute__((target("avx512f,avx512vnni"))) double vnni_peak_gmacs() {
   benchmark::DoNotOptimize(sink);
   return static_cast<double>(n) * 8 * 64 / s * 1e-9;
 }
+// Dot-product instructions per second (vpdpbusd and vpdpwssd issue alike; measured with both).
+__attribute__((target("avx512f,avx512vnni"))) double dot_peak_per_s() {
+  __m512i a[8];
+  for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_epi32(i);
+  const __m512i u = _mm512_set1_epi16(3), s16 = _mm512_set1_epi16(-2);
+  const long n = 20'000'000;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (long k = 0; k < n; ++k)
+    for (int i = 0; i < 8; ++i) a[i] = _mm512_dpwssd_epi32(a[i], u, s16);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  long long sink = 0;
+  for (auto& v : a) sink += _mm512_reduce_add_epi32(v);
+  benchmark::DoNotOptimize(sink);
+  return static_cast<double>(n) * 8 / s;
+}
 #endif
+
+// Streaming bandwidth, one core: read 64 MB and write 64 MB (bytes moved per second).
+double stream_bytes_per_s() {
+  static std::vector<float> a(16u << 20, 1.0F), b(16u << 20);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int r = 0; r < 4; ++r)
+    for (std::size_t i = 0; i < a.size(); ++i) b[i] = a[i] * 1.0001F;
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  benchmark::DoNotOptimize(b.data());
+  return 4.0 * 2.0 * static_cast<double>(a.size() * sizeof(float)) / s;
+}
+double dot_peak() {
+#if defined(__x86_64__)
+  static const double p = __builtin_cpu_supports("avx512vnni") ? dot_peak_per_s() : 0.0;
+  return p;
+#else
+  return 0.0;
+#endif
+}
+double stream_peak() {
+  static const double p = stream_bytes_per_s();
+  return p;
+}
+// What bounds each AVX-512 fixed-point stage and its time at that bound (seconds per frame):
+// stem and block by their dot-product instructions per pixel (the stem: 16 outputs x 3 rows x 5 band
+// pairs x 3 columns per 16 pixels; a block: the depthwise 7 rows x 4 tap pairs x 2 parities per 16
+// channels and 32 pixels, pw1 64 x 4 and pw2 16 x 16 per 16 pixels), the projection by the bytes it
+// moves when run stage by stage (16 int16 in, one float out plus its write-allocate).
+double fixed_bound_seconds(int stage, int blocks, const char** what) {
+  const double px = double{kSize} * kSize;
+  if (stage == 1) {
+    *what = "dot";
+    return dot_peak() > 0 ? px * 45.0 / dot_peak() : 0.0;
+  }
+  if (stage >= 2 && stage < 2 + blocks) {
+    *what = "dot";
+    return dot_peak() > 0 ? px * (28.0 + 16.0 + 16.0) / dot_peak() : 0.0;
+  }
+  *what = "memory";
+  return px * (16.0 * 2.0 + 8.0) / stream_peak();
+}
 
 double fma_peak() {
 #if defined(__x86_64__)
@@ -115,6 +173,14 @@ void BM_PeakVnni(benchmark::State& st) {
   for (auto _ : st) benchmark::DoNotOptimize(vnni_peak());
   st.counters["GMAC/s"] = vnni_peak();
 }
+void BM_PeakDotInstructions(benchmark::State& st) {
+  for (auto _ : st) benchmark::DoNotOptimize(dot_peak());
+  st.counters["G/s"] = dot_peak() * 1e-9;
+}
+void BM_StreamBandwidth(benchmark::State& st) {
+  for (auto _ : st) benchmark::DoNotOptimize(stream_peak());
+  st.counters["GB/s"] = stream_peak() * 1e-9;
+}
 
 // Args: stage (1 stem, 2 block 0, 6 projection), level.
 void BM_FixedStage(benchmark::State& st) {
@@ -130,18 +196,31 @@ void BM_FixedStage(benchmark::State& st) {
   q.set_stage_hook({&Timer::fn, &t});
   msvs::Image out;
   (void)q.run(frame(), out);
+  std::vector<double> times;
   for (auto _ : st) {
     t.seconds = 0;
     (void)q.run(frame(), out);
     st.SetIterationTime(t.seconds);
+    times.push_back(t.seconds);
   }
   st.SetLabel(std::string(to_string(q.level())) + (stage == 1 ? " stem" : stage == 2 ? " block" : " projection"));
   const double macs = stage_macs(stage, weights().blocks);
   st.counters["GMAC/s"] =
       benchmark::Counter(macs * 1e-9 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
-  if (vnni_peak() > 0 && q.level() == SimdLevel::kAvx512)
-    st.counters["of_vnni_peak"] = benchmark::Counter(macs * 1e-9 / vnni_peak() * static_cast<double>(st.iterations()),
-                                                     benchmark::Counter::kIsRate);
+  if (q.level() == SimdLevel::kAvx512) {
+    // x_bound: measured time / time at the stage's bound (1 = at the bound).
+    const char* what = "";
+    const double bound = fixed_bound_seconds(stage, weights().blocks, &what);
+    if (bound > 0) {
+      std::sort(times.begin(), times.end());
+      st.counters["x_bound"] = times[times.size() / 2] / bound;  // median time / time at the bound
+      st.SetLabel(std::string(to_string(q.level())) +
+                  (stage == 1   ? " stem"
+                   : stage == 2 ? " block"
+                                : " projection") +
+                  ", bound: " + what);
+    }
+  }
 }
 
 void BM_FloatStage(benchmark::State& st) {
@@ -175,6 +254,8 @@ void BM_FloatStage(benchmark::State& st) {
 
 BENCHMARK(BM_PeakFma)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PeakVnni)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PeakDotInstructions)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StreamBandwidth)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FloatStage)->Arg(1)->Arg(2)->Arg(6)->UseManualTime()->Iterations(5)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FixedStage)
     ->ArgsProduct({{1, 2, 6},

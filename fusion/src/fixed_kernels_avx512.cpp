@@ -165,7 +165,7 @@ void layer_norm(std::int64_t eps, const __m512i* d, __m512i* yq) {
 
 // pw1 -> GELU -> pw2 -> residual for the 16 even (a) and 16 odd (b) pixels of a strip together, so
 // every broadcast weight serves two dot products. res: the block input; out: the block output
-// (int16 range), per channel.
+// (int32; saturated at the store), per channel.
 void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, const __m512i* resa, const __m512i* resb,
          __m512i* outa, __m512i* outb) {
   constexpr int E = 64;
@@ -199,7 +199,7 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
     hqa[jq] = gelu(ga[0], ga[1], ga[2], ga[3]);
     hqb[jq] = gelu(gb[0], gb[1], gb[2], gb[3]);
   }
-  // pw2 (layer scale folded) -> residual, saturated to int16; four output channels at a time.
+  // pw2 (layer scale folded) -> residual; four output channels at a time.
   const std::int8_t* w2q = B.pw2_vnni.data();  // [jq][k][4]
   const __m512 lo32 = _mm512_set1_ps(-2147483520.0F), hi32 = _mm512_set1_ps(2147483520.0F);
   for (int k0 = 0; k0 < 16; k0 += 4) {
@@ -216,8 +216,8 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
       const int k = k0 + i;
       const __m512 m = _mm512_set1_ps(B.pw2_m[static_cast<std::size_t>(k)]);
       const __m512i ra = requant(acca[i], m, lo32, hi32), rb = requant(accb[i], m, lo32, hi32);
-      outa[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(resa[k], ra), bcast(32767)), bcast(-32768));
-      outb[k] = _mm512_max_epi32(_mm512_min_epi32(_mm512_add_epi32(resb[k], rb), bcast(32767)), bcast(-32768));
+      outa[k] = _mm512_add_epi32(resa[k], ra);  // saturated to int16 by the pack at the store
+      outb[k] = _mm512_add_epi32(resb[k], rb);
     }
   }
 }
@@ -258,7 +258,11 @@ void block(const Ctx& c, int b, int y0, int y1) {
       layer_norm(c.ln_eps_q[b], dod, yqo);
       mlp(B, yqe, yqo, re, ro, oe, oo);
       const __mmask32 m = mask32(c.W - x0);
-      for (int k = 0; k < 16; ++k) _mm512_mask_storeu_epi16(arow_w(c, dst, k, y) + x0, m, pair16(oe[k], oo[k]));
+      // Saturating pack (sat16): [e0-3, o0-3] per 128-bit lane, then one in-lane shuffle to e0 o0 e1 o1 ...
+      const __m512i inter = _mm512_broadcast_i32x4(_mm_setr_epi8(0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15));
+      for (int k = 0; k < 16; ++k)
+        _mm512_mask_storeu_epi16(arow_w(c, dst, k, y) + x0, m,
+                                 _mm512_shuffle_epi8(_mm512_packs_epi32(oe[k], oo[k]), inter));
     }
   }
 }
