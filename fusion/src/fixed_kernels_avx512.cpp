@@ -272,11 +272,14 @@ void project(const Ctx& c, int which, int y0, int y1) {
   const __m512 sc = _mm512_set1_ps(c.proj_scale), pb = _mm512_set1_ps(c.proj_b);
   for (int y = y0; y < y1; ++y) {
     float* out = c.out + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W);
+    const std::int16_t* rows[16];
+    for (int k = 0; k < 16; ++k) rows[k] = arow(c, which, k, y);
     for (int x0 = 0; x0 < c.W; x0 += 16) {
       __m512i acc = _mm512_setzero_si512();
       for (int k = 0; k < 16; ++k) {
-        const __m512i a =
-            _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(arow(c, which, k, y) + x0)));
+        // 16 read streams: the hardware prefetchers do not follow them all (stage-by-stage order).
+        _mm_prefetch(reinterpret_cast<const char*>(rows[k] + x0 + 256), _MM_HINT_T0);
+        const __m512i a = _mm512_cvtepi16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(rows[k] + x0)));
         acc = _mm512_add_epi32(acc, _mm512_mullo_epi32(a, bcast(c.proj[k])));
       }
       _mm512_mask_storeu_ps(out + x0, mask16(c.W - x0), _mm512_add_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(acc), sc), pb));
