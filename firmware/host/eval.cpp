@@ -309,7 +309,11 @@ int run_eval(const EvalOptions& o) {
   const std::vector<std::string> dom_methods =
       o.quick ? std::vector<std::string>{"lb", "ps"} : std::vector<std::string>{"lb", "ps", "mean", "pca"};
   J["domain"] = nlohmann::json::array();
-  std::map<std::string, std::vector<double>> dom_rate;
+  // Vehicle (where every method converges from the paper's disturbance) and, in the full run,
+  // forest (where none does): is forest's basin small, or is it lost altogether?
+  const std::vector<std::string> dom_families =
+      o.quick ? std::vector<std::string>{"vehicle"} : std::vector<std::string>{"vehicle", "forest"};
+  std::map<std::string, std::map<std::string, std::vector<double>>> dom_rate;  // family -> method -> per level
   GaussianRng g(o.seed * 7919 + 11);
   std::vector<std::array<double, 6>> poses;
   for (const auto& [tm, rd] : levels)
@@ -317,35 +321,41 @@ int run_eval(const EvalOptions& o) {
       const Eigen::Vector3d t = unit(g) * tm, w = unit(g) * rd;
       poses.push_back({t.x(), t.y(), t.z(), w.x(), w.y(), w.z()});
     }
-  for (const std::string& m : dom_methods) {
-    std::size_t p = 0;
-    for (const auto& [tm, rd] : levels) {
-      int ok = 0;
-      double it_sum = 0;
-      for (int k = 0; k < per_level; ++k, ++p) {
-        auto r = R.run("vehicle", m, 0, poses[p], o.seed);
-        if (!r) return fail(r.error());
-        ok += r->converged ? 1 : 0;
-        it_sum += r->converged ? r->iterations : 0;
+  for (const std::string& fam : dom_families)
+    for (const std::string& m : dom_methods) {
+      std::size_t p = 0;
+      for (const auto& [tm, rd] : levels) {
+        int ok = 0;
+        double it_sum = 0;
+        for (int k = 0; k < per_level; ++k, ++p) {
+          auto r = R.run(fam, m, 0, poses[p], o.seed);
+          if (!r) return fail(r.error());
+          ok += r->converged ? 1 : 0;
+          it_sum += r->converged ? r->iterations : 0;
+        }
+        const double rate = static_cast<double>(ok) / per_level;
+        dom_rate[fam][m].push_back(rate);
+        J["domain"].push_back({{"family", fam},
+                               {"method", m},
+                               {"translation_m", tm},
+                               {"rotation_deg", rd},
+                               {"poses", per_level},
+                               {"success_rate", rate},
+                               {"mean_iterations_converged", ok ? it_sum / ok : 0.0}});
       }
-      const double rate = static_cast<double>(ok) / per_level;
-      dom_rate[m].push_back(rate);
-      J["domain"].push_back({{"method", m},
-                             {"translation_m", tm},
-                             {"rotation_deg", rd},
-                             {"poses", per_level},
-                             {"success_rate", rate},
-                             {"mean_iterations_converged", ok ? it_sum / ok : 0.0}});
     }
-  }
   {
-    Panel p{"success rate (clean, vehicle); x = displacement level", {}, false};
-    for (const auto& [m, v] : dom_rate) p.series.push_back({m, v});
+    std::vector<Panel> panels;
+    for (const std::string& fam : dom_families) {
+      Panel p{"success rate (clean, " + fam + "); x = displacement level", {}, false};
+      for (const auto& [m, v] : dom_rate[fam]) p.series.push_back({m, v});
+      panels.push_back(p);
+    }
     std::string levels_txt;
     for (const auto& [tm, rd] : levels)
       levels_txt +=
           " " + std::to_string(static_cast<int>(tm * 100)) + "cm/" + std::to_string(static_cast<int>(rd)) + "deg";
-    if (auto st = plot_panels(o.out + "/domain.png", {p}, "convergence domain:" + levels_txt, "displacement level");
+    if (auto st = plot_panels(o.out + "/domain.png", panels, "convergence domain:" + levels_txt, "displacement level");
         !st)
       return fail(st.error());
     figures.push_back("domain.png");
@@ -462,20 +472,22 @@ int run_eval(const EvalOptions& o) {
     md << "| " << t["method"].get<std::string>() << " | " << t["fusion_512_ms"].get<double>() << " | "
        << t["control_ms_at_run_size"].get<double>() << " |\n";
   md << "\nThe paper: fused image " << kPaperFusionMs << " ms, whole cycle " << kPaperCycleMs
-     << " ms (14-core workstation). Here: " << o.threads << " threads.\n\n## Convergence domain (vehicle, clean)\n\n"
-     << "At " << sweep_size << " px (the sweeps run hundreds of servoing runs).\n\n"
-     << "| method |";
-  for (const auto& [tm, rd] : levels) md << " " << tm << " m / " << rd << "° |";
-  md << "\n|---|";
-  for (std::size_t k = 0; k < levels.size(); ++k) md << "---|";
-  md << "\n";
-  for (const auto& [m, v] : dom_rate) {
-    md << "| " << m << " |";
-    for (const double x : v) md << " " << static_cast<int>(std::lround(100 * x)) << "% |";
+     << " ms (14-core workstation). Here: " << o.threads << " threads.\n\n## Convergence domain (clean)\n\n"
+     << "At " << sweep_size << " px (the sweeps run hundreds of servoing runs).\n\n";
+  for (const std::string& fam : dom_families) {
+    md << "| " << fam << ": method |";
+    for (const auto& [tm, rd] : levels) md << " " << tm << " m / " << rd << "° |";
+    md << "\n|---|";
+    for (std::size_t k = 0; k < levels.size(); ++k) md << "---|";
+    md << "\n";
+    for (const auto& [m, v] : dom_rate[fam]) {
+      md << "| " << m << " |";
+      for (const double x : v) md << " " << static_cast<int>(std::lround(100 * x)) << "% |";
+      md << "\n";
+    }
     md << "\n";
   }
-  md << "\n"
-     << per_level << " random initial poses per size (random translation direction and rotation axis, seed " << o.seed
+  md << per_level << " random initial poses per size (random translation direction and rotation axis, seed " << o.seed
      << ").\n\n## Noise sweep (vehicle, 0.4 m + " << rotations.front() << "°)\n\n| method |";
   for (const double v : vars) md << " var " << v << " |";
   md << "\n|---|";
@@ -580,13 +592,26 @@ int run_eval(const EvalOptions& o) {
           "minimum; it also costs the most time per frame (timing table).\n";
   }
   // Domain: does the success rate fall with the displacement?
-  md << "- Convergence domain (vehicle, clean):";
-  for (const auto& [m, v] : dom_rate) {
-    if (v.empty()) continue;
-    md << " " << m << " " << static_cast<int>(std::lround(100 * v.front())) << "% at the smallest displacement, "
-       << static_cast<int>(std::lround(100 * v.back())) << "% at the largest;";
+  for (const std::string& fam : dom_families) {
+    md << "- Convergence domain (" << fam << ", clean):";
+    for (const auto& [m, v] : dom_rate[fam]) {
+      if (v.empty()) continue;
+      md << " " << m << " " << static_cast<int>(std::lround(100 * v.front())) << "% at the smallest displacement, "
+         << static_cast<int>(std::lround(100 * v.back())) << "% at the largest;";
+    }
+    md << "\n";
   }
-  md << " the photometric cost's basin, not the fusion alone, bounds it: large displacements move most pixels "
+  if (dom_rate.count("forest") != 0 && !dom_rate["forest"]["lb"].empty() && !dom_rate["vehicle"]["lb"].empty()) {
+    const double f0 = dom_rate["forest"]["lb"].front(), v0 = dom_rate["vehicle"]["lb"].front();
+    md << "  Forest against vehicle at the smallest displacement, learned fusion: "
+       << static_cast<int>(std::lround(100 * f0)) << "% vs " << static_cast<int>(std::lround(100 * v0)) << "%. "
+       << (f0 + 1e-9 < v0 ? "Forest's basin is smaller. Its texture is mostly vertical trunks of similar width (nearly "
+                            "invariant along y, repeating along x); plausibly its cost has neighbouring minima about "
+                            "a trunk spacing apart, which the paper's 0.4 m (a 1.5x scale change) starts beyond. "
+                          : "Forest's failures from the paper's disturbance are then its size, not a lost basin. ")
+       << "\n";
+  }
+  md << "  The photometric cost's basin, not the fusion alone, bounds it: large displacements move most pixels "
         "beyond the linear range of the image gradient.\n";
   {
     std::ofstream f(o.out + "/report.md");
