@@ -74,7 +74,8 @@ TEST(RunService, NotifiesReadyWatchdogAndStopping) {
   Notify n(::testing::TempDir() + "/msvs-notify-ok");
   const std::string cfg = write_config("svc_ok.toml", "[camera]\nsize = 32\n[fusion]\nmethod = \"mean\"\n");
   const pid_t pid = start(cfg, n.path);
-  const auto msgs = n.collect(4000);
+  // 6 s: READY can take seconds under ASan on a loaded 2-core machine (a 4 s window once saw 2 pings).
+  const auto msgs = n.collect(6000);
   EXPECT_GE(count(msgs, "READY=1"), 1);
   EXPECT_GE(count(msgs, "WATCHDOG=1"), 3) << "about every 300 ms";
   EXPECT_GE(count(msgs, "STATUS=IDLE"), 1);
