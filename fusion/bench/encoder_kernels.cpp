@@ -76,35 +76,27 @@ __attribute__((target("avx512f"))) double fma_peak_gmacs() {
   benchmark::DoNotOptimize(sink);
   return static_cast<double>(n) * 8 * 16 / s * 1e-9;
 }
-__attribute__((target("avx512f,avx512vnni"))) double vnni_peak_gmacs() {
+// Dot-product instructions per second, one core, 8 independent chains: vpdpbusd (u8 x s8, 64 MACs
+// each) or vpdpwssd (int16 pairs, 32 MACs each; the depthwise and the stem).
+template <bool int16_pairs>
+__attribute__((target("avx512f,avx512vnni"))) double dot_rate() {
   __m512i a[8];
   for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_epi32(i);
-  const __m512i u = _mm512_set1_epi8(3), s8 = _mm512_set1_epi8(-2);
+  const __m512i u = int16_pairs ? _mm512_set1_epi16(3) : _mm512_set1_epi8(3);
+  const __m512i w = int16_pairs ? _mm512_set1_epi16(-2) : _mm512_set1_epi8(-2);
   const long n = 20'000'000;
   const auto t0 = std::chrono::steady_clock::now();
   for (long k = 0; k < n; ++k)
-    for (int i = 0; i < 8; ++i) a[i] = _mm512_dpbusd_epi32(a[i], u, s8);
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  long long sink = 0;
-  for (auto& v : a) sink += _mm512_reduce_add_epi32(v);
-  benchmark::DoNotOptimize(sink);
-  return static_cast<double>(n) * 8 * 64 / s * 1e-9;
-}
-// Dot-product instructions per second (vpdpbusd and vpdpwssd issue alike; measured with both).
-__attribute__((target("avx512f,avx512vnni"))) double dot_peak_per_s() {
-  __m512i a[8];
-  for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_epi32(i);
-  const __m512i u = _mm512_set1_epi16(3), s16 = _mm512_set1_epi16(-2);
-  const long n = 20'000'000;
-  const auto t0 = std::chrono::steady_clock::now();
-  for (long k = 0; k < n; ++k)
-    for (int i = 0; i < 8; ++i) a[i] = _mm512_dpwssd_epi32(a[i], u, s16);
+    for (int i = 0; i < 8; ++i)
+      a[i] = int16_pairs ? _mm512_dpwssd_epi32(a[i], u, w) : _mm512_dpbusd_epi32(a[i], u, w);  // constant: no branch
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   long long sink = 0;
   for (auto& v : a) sink += _mm512_reduce_add_epi32(v);
   benchmark::DoNotOptimize(sink);
   return static_cast<double>(n) * 8 / s;
 }
+double vnni_peak_gmacs() { return dot_rate<false>() * 64 * 1e-9; }
+double dot_peak_per_s() { return dot_rate<true>(); }
 #endif
 
 // Streaming bandwidth, one core: read 64 MB and write 64 MB (bytes moved per second).

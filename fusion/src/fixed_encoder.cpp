@@ -276,7 +276,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     fn = fixedk::row_fn_scalar(WD);
   } else if (level_ == SimdLevel::kAvx512 && !probe_.on()) {  // probes: the channels-last kernels
     fn = fixedk::row_fn_avx512(WD);
-    planar = fn != nullptr && fixedk::avx512_planar(WD);
+    planar = fn != nullptr && fixedk::band_fn_avx512(WD) != nullptr;  // row_fn_avx512 is then planar too
   }
   if (fn == nullptr) fn = fixedk::row_fn_base(WD);
   const int rs = fixedk::planar_row_stride(W);
@@ -339,7 +339,6 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     c.ln_eps_q[b] = static_cast<std::int64_t>(std::ceil(e));
   }
   c.probe = probe_.on() ? &probe_ : nullptr;
-  c.planar = planar;
   c.rs = rs;
   c.zero_row = zero_row_.data();
   c.stem_pw = stem_pw_.data();

@@ -33,7 +33,6 @@ struct Ctx {
   // output (0: stem, 1 + b: block b) as Wd planes of ring_rows rows x rs int16 (row y in slot
   // y & ring_mask), in_pairs the quantised input as ceil(C/2) such planes of int32 (two bands per
   // lane); rows outside the image read zero_row (2 rs int16 of zeros).
-  bool planar = false;
   int rs = 0, ring_rows = 0, ring_mask = 0;
   std::int16_t* buf[9] = {};
   std::int32_t* in_pairs = nullptr;
@@ -54,10 +53,9 @@ using RowFn = void (*)(const Ctx& c, int stage, int blocks, int y0, int y1);
 RowFn row_fn_scalar(int wd);
 RowFn row_fn_base(int wd);
 RowFn row_fn_avx512(int wd);  // nullptr when not built
-bool avx512_planar(int wd);   // the AVX-512 kernels for this width use the planar layout
 // Every stage for output rows [y0, y1) in one pass over ring buffers (planar kernels only).
 using BandFn = void (*)(const Ctx& c, int blocks, int y0, int y1);
-BandFn band_fn_avx512(int wd);  // nullptr when not built or not planar
+BandFn band_fn_avx512(int wd);  // the planar kernels for this width; nullptr when not built or none
 constexpr int kRingRows = 8;
 
 }  // namespace msvs::fixedk

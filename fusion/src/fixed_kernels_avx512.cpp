@@ -328,13 +328,11 @@ void band16(const Ctx& c, int blocks, int y0, int y1) {
 namespace msvs::fixedk {
 RowFn row_fn_avx512(int wd) { return wd == 16 ? &avx512::rows16 : avx512::row_fn(wd); }
 BandFn band_fn_avx512(int wd) { return wd == 16 ? &avx512::band16 : nullptr; }
-bool avx512_planar(int wd) { return wd == 16; }
 }  // namespace msvs::fixedk
 #else
 #include "fixed_kernels.hpp"
 namespace msvs::fixedk {
 RowFn row_fn_avx512(int) { return nullptr; }
 BandFn band_fn_avx512(int) { return nullptr; }
-bool avx512_planar(int) { return false; }
 }  // namespace msvs::fixedk
 #endif
