@@ -12,8 +12,8 @@
 // cycles per pixel per block. With pixels in the lanes:
 // - depthwise: one int16 plane row loaded at x holds the pairs (x+2i, x+2i+1) in its int32 lanes,
 //   so vpdpwssd with the tap pair (w[kx], w[kx+1]) advances 16 even output pixels by two taps, and the
-//   same load one pixel later the 16 odd ones: 28 vpdpwssd per pixel for 784 MACs, operands straight
-//   from memory, no shuffles (the 7th tap of a row pairs with a zero weight);
+//   same load one pixel later the 16 odd ones: 28 vpdpwssd per pixel for 784 MACs, no shuffles (the
+//   7th tap of a row pairs with a zero weight); two output rows share each load (dw_strip);
 // - LayerNorm: the channel sums are vertical adds, the sums of squares vpmaddwd of two channels;
 // - the 1x1 layers: vpdpbusd of four channels' u8 (packed per pixel: packs + one in-lane vpshufb)
 //   against a broadcast weight quad, 16 pixels per instruction; requantisation and the GELU table
@@ -222,47 +222,101 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
   }
 }
 
-// Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes).
+// The depthwise 7x7 of channel k for a strip of 32 pixels of output rows y (and y + 1 when Two):
+// rows[r] is input row y - 3 + r at the strip start - 3. Each 64-byte load at (x0 + j) crosses a
+// cache line for j != 0 (which costs a load port twice: a dot with such an operand runs at half
+// rate), so with two output rows every load feeds both rows' dot products (input row r is tap row r
+// of row y and r - 1 of row y + 1): 64 loads for 112 vpdpwssd instead of 112.
+template <bool Two>
+void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, __m512i* de0, __m512i* do0,
+              __m512i* de1, __m512i* do1) {
+  const std::int32_t* w = B.dw_pairs.data() + static_cast<std::size_t>(k) * 28;
+  // Four chains per parity and row (one chain would wait on vpdpwssd's latency).
+  const __m512i bias = bcast(B.dw_b[static_cast<std::size_t>(k)]), z = _mm512_setzero_si512();
+  __m512i e0[4] = {bias, z, z, z}, o0[4] = {bias, z, z, z}, e1[4] = {bias, z, z, z}, o1[4] = {bias, z, z, z};
+  for (int r = 0; r < (Two ? 8 : 7); ++r) {
+    for (int pr = 0; pr < 4; ++pr) {
+      __m512i le = _mm512_loadu_si512(rows[r] + 2 * pr), lo = _mm512_loadu_si512(rows[r] + 2 * pr + 1);
+      // Keep each load in a register for its two uses: left alone, GCC folds it into both dot products.
+      if (Two) asm("" : "+v"(le), "+v"(lo));
+      if (r < 7) {
+        const __m512i wv = bcast(w[r * 4 + pr]);
+        e0[pr] = _mm512_dpwssd_epi32(e0[pr], wv, le);
+        o0[pr] = _mm512_dpwssd_epi32(o0[pr], wv, lo);
+      }
+      if (Two && r > 0) {
+        const __m512i wv = bcast(w[(r - 1) * 4 + pr]);
+        e1[pr] = _mm512_dpwssd_epi32(e1[pr], wv, le);
+        o1[pr] = _mm512_dpwssd_epi32(o1[pr], wv, lo);
+      }
+    }
+  }
+  const __m512 m = _mm512_set1_ps(B.dw_m[static_cast<std::size_t>(k)]);
+  const __m512 lo15 = _mm512_set1_ps(-16383.0F), hi15 = _mm512_set1_ps(16383.0F);
+  auto sum = [](const __m512i* a) {
+    return _mm512_add_epi32(_mm512_add_epi32(a[0], a[1]), _mm512_add_epi32(a[2], a[3]));
+  };
+  de0[k] = requant(sum(e0), m, lo15, hi15);
+  do0[k] = requant(sum(o0), m, lo15, hi15);
+  if (Two) {
+    de1[k] = requant(sum(e1), m, lo15, hi15);
+    do1[k] = requant(sum(o1), m, lo15, hi15);
+  }
+}
+
+// LayerNorm -> MLP -> residual of one output row's strip (de/dod: its depthwise output; rin: the
+// block input row at the strip start; out: the block output row there).
+void block_tail(const Ctx& c, int b, const __m512i* de, const __m512i* dod, const std::int16_t* const* rin,
+                std::int16_t* const* out, int x0) {
+  __m512i re[16], ro[16];
+  for (int k = 0; k < 16; ++k) {
+    const __m512i rv = _mm512_loadu_si512(rin[k] + x0);
+    re[k] = _mm512_srai_epi32(_mm512_slli_epi32(rv, 16), 16);
+    ro[k] = _mm512_srai_epi32(rv, 16);
+  }
+  __m512i yqe[4], yqo[4], oe[16], oo[16];
+  layer_norm(c.ln_eps_q[b], de, yqe);
+  layer_norm(c.ln_eps_q[b], dod, yqo);
+  mlp(c.blocks[b], yqe, yqo, re, ro, oe, oo);
+  const __mmask32 m = mask32(c.W - x0);
+  // Saturating pack (sat16): [e0-3, o0-3] per 128-bit lane, then one in-lane shuffle to e0 o0 e1 o1 ...
+  const __m512i inter = _mm512_broadcast_i32x4(_mm_setr_epi8(0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15));
+  for (int k = 0; k < 16; ++k)
+    _mm512_mask_storeu_epi16(out[k] + x0, m, _mm512_shuffle_epi8(_mm512_packs_epi32(oe[k], oo[k]), inter));
+}
+
+// Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes), two output
+// rows at a time where the range has them (see dw_strip).
 void block(const Ctx& c, int b, int y0, int y1) {
   const FixedEncoder::Block& B = c.blocks[b];
   const int src = b, dst = b + 1;
-  const __m512 lo15 = _mm512_set1_ps(-16383.0F), hi15 = _mm512_set1_ps(16383.0F);
-  for (int y = y0; y < y1; ++y) {
+  for (int y = y0; y < y1; y += 2) {
+    const bool two = y + 1 < y1;
+    // Row pointers once per row pair, not per strip: [k][r] input rows y - 3 .. y + 4.
+    const std::int16_t* rows[16][8];
+    const std::int16_t* rin0[16];
+    const std::int16_t* rin1[16];
+    std::int16_t* out0[16];
+    std::int16_t* out1[16];
+    for (int k = 0; k < 16; ++k) {
+      for (int r = 0; r < 8; ++r) rows[k][r] = arow(c, src, k, y - 3 + r) - 3;
+      rin0[k] = rows[k][3] + 3;
+      rin1[k] = rows[k][4] + 3;
+      out0[k] = arow_w(c, dst, k, y);
+      out1[k] = two ? arow_w(c, dst, k, y + 1) : nullptr;
+    }
     for (int x0 = 0; x0 < c.W; x0 += 32) {
-      __m512i de[16], dod[16], re[16], ro[16];
+      __m512i de0[16], do0[16], de1[16], do1[16];
       for (int k = 0; k < 16; ++k) {
-        const std::int16_t* rows[7];
-        for (int ky = 0; ky < 7; ++ky) rows[ky] = arow(c, src, k, y - 3 + ky) + x0 - 3;
-        const std::int32_t* w = B.dw_pairs.data() + static_cast<std::size_t>(k) * 28;
-        // Four chains each for even and odd pixels (one chain would wait on vpdpwssd's latency).
-        __m512i e[4] = {bcast(B.dw_b[static_cast<std::size_t>(k)]), _mm512_setzero_si512(), _mm512_setzero_si512(),
-                        _mm512_setzero_si512()};
-        __m512i o[4] = {e[0], e[1], e[2], e[3]};
-        for (int ky = 0; ky < 7; ++ky) {
-          const std::int16_t* r = rows[ky];
-          for (int pr = 0; pr < 4; ++pr) {
-            const __m512i wv = bcast(w[ky * 4 + pr]);
-            e[pr] = _mm512_dpwssd_epi32(e[pr], wv, _mm512_loadu_si512(r + 2 * pr));  // the load folds as src2
-            o[pr] = _mm512_dpwssd_epi32(o[pr], wv, _mm512_loadu_si512(r + 2 * pr + 1));
-          }
-        }
-        const __m512 m = _mm512_set1_ps(B.dw_m[static_cast<std::size_t>(k)]);
-        de[k] = requant(_mm512_add_epi32(_mm512_add_epi32(e[0], e[1]), _mm512_add_epi32(e[2], e[3])), m, lo15, hi15);
-        dod[k] = requant(_mm512_add_epi32(_mm512_add_epi32(o[0], o[1]), _mm512_add_epi32(o[2], o[3])), m, lo15, hi15);
-        const __m512i rv = _mm512_loadu_si512(arow(c, src, k, y) + x0);
-        re[k] = _mm512_srai_epi32(_mm512_slli_epi32(rv, 16), 16);
-        ro[k] = _mm512_srai_epi32(rv, 16);
+        const std::int16_t* rk[8];
+        for (int r = 0; r < 8; ++r) rk[r] = rows[k][r] + x0;
+        if (two)
+          dw_strip<true>(B, k, rk, de0, do0, de1, do1);
+        else
+          dw_strip<false>(B, k, rk, de0, do0, nullptr, nullptr);
       }
-      __m512i yqe[4], yqo[4], oe[16], oo[16];
-      layer_norm(c.ln_eps_q[b], de, yqe);
-      layer_norm(c.ln_eps_q[b], dod, yqo);
-      mlp(B, yqe, yqo, re, ro, oe, oo);
-      const __mmask32 m = mask32(c.W - x0);
-      // Saturating pack (sat16): [e0-3, o0-3] per 128-bit lane, then one in-lane shuffle to e0 o0 e1 o1 ...
-      const __m512i inter = _mm512_broadcast_i32x4(_mm_setr_epi8(0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15));
-      for (int k = 0; k < 16; ++k)
-        _mm512_mask_storeu_epi16(arow_w(c, dst, k, y) + x0, m,
-                                 _mm512_shuffle_epi8(_mm512_packs_epi32(oe[k], oo[k]), inter));
+      block_tail(c, b, de0, do0, rin0, out0, x0);
+      if (two) block_tail(c, b, de1, do1, rin1, out1, x0);
     }
   }
 }
@@ -299,26 +353,27 @@ void rows16(const Ctx& c, int stage, int blocks, int y0, int y1) {
   }
 }
 
-// Every stage over the output rows [y0, y1) in one pass, a row of each stage per step: quantise
-// row i, stem row i-1, block b row i-4-3b, projection with the last block. Each stage lags its
-// producer by its halo, so its input rows are the last 8 the producer wrote (the rings) and stay
-// in L1/L2; a band recomputes the 3L+1 rows of halo its neighbours also compute (on its own
-// buffers), so bands need no synchronisation.
+// Every stage over the output rows [y0, y1) in one pass, two rows of each stage per step (the
+// blocks' depthwise shares its loads between two rows, see dw_strip): quantise rows [i, i+2), stem
+// [i-1, i+1), block b [i-4-3b, i-2-3b), projection with the last block. Each stage lags its
+// producer by its halo, so its input rows are the last 8 the producer wrote (the rings: block b
+// reads rows i-7-3b .. i-3b) and stay in L1/L2; a band recomputes the 3L+1 rows of halo its
+// neighbours also compute (on its own buffers), so bands need no synchronisation.
 void band16(const Ctx& c, int blocks, int y0, int y1) {
   const int L = blocks;
-  auto lo = [&](int ext) { return std::max(0, y0 - ext); };
-  auto hi = [&](int ext) { return std::min(c.H, y1 + ext); };
-  for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; ++i) {
-    if (i >= lo(3 * L + 1) && i < hi(3 * L + 1)) quantise(c, i, i + 1);
-    const int rs0 = i - 1;
-    if (rs0 >= lo(3 * L) && rs0 < hi(3 * L)) stem(c, rs0, rs0 + 1);
-    for (int b = 0; b < L; ++b) {
-      const int r = i - 4 - 3 * b, ext = 3 * (L - 1 - b);
-      if (r >= lo(ext) && r < hi(ext)) {
-        block(c, b, r, r + 1);
-        if (b == L - 1) project(c, L, r, r + 1);
-      }
-    }
+  // Rows [a, a+2) of a stage whose output is needed over [y0 - ext, y1 + ext), clipped to the image.
+  auto run = [&](int a, int ext, auto&& f) {
+    const int lo = std::max({a, 0, y0 - ext}), hi = std::min({a + 2, c.H, y1 + ext});
+    if (lo < hi) f(lo, hi);
+  };
+  for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; i += 2) {
+    run(i, 3 * L + 1, [&](int a, int e) { quantise(c, a, e); });
+    run(i - 1, 3 * L, [&](int a, int e) { stem(c, a, e); });
+    for (int b = 0; b < L; ++b)
+      run(i - 4 - 3 * b, 3 * (L - 1 - b), [&](int a, int e) {
+        block(c, b, a, e);
+        if (b == L - 1) project(c, L, a, e);
+      });
   }
 }
 
