@@ -468,9 +468,12 @@ int run_eval(const EvalOptions& o) {
   md << "## Timing (the paper's Table I beside this machine)\n\n| method | fused image 512x512 (ms) | control law (ms, "
         "at "
      << R.size << " px) |\n|---|---|---|\n";
-  for (const auto& t : timing)
-    md << "| " << t["method"].get<std::string>() << " | " << t["fusion_512_ms"].get<double>() << " | "
-       << t["control_ms_at_run_size"].get<double>() << " |\n";
+  for (const auto& t : timing) {
+    char b[160];
+    std::snprintf(b, sizeof b, "| %s | %.1f | %.2f |\n", t["method"].get<std::string>().c_str(),
+                  t["fusion_512_ms"].get<double>(), t["control_ms_at_run_size"].get<double>());
+    md << b;
+  }
   md << "\nThe paper: fused image " << kPaperFusionMs << " ms, whole cycle " << kPaperCycleMs
      << " ms (14-core workstation). Here: " << o.threads << " threads.\n\n## Convergence domain (clean)\n\n"
      << "At " << sweep_size << " px (the sweeps run hundreds of servoing runs).\n\n";
@@ -593,13 +596,15 @@ int run_eval(const EvalOptions& o) {
   }
   // Domain: does the success rate fall with the displacement?
   for (const std::string& fam : dom_families) {
-    md << "- Convergence domain (" << fam << ", clean):";
+    md << "- Convergence domain (" << fam << ", clean), success at the smallest and the largest displacement:";
+    const char* sep = " ";
     for (const auto& [m, v] : dom_rate[fam]) {
       if (v.empty()) continue;
-      md << " " << m << " " << static_cast<int>(std::lround(100 * v.front())) << "% at the smallest displacement, "
-         << static_cast<int>(std::lround(100 * v.back())) << "% at the largest;";
+      md << sep << m << " " << static_cast<int>(std::lround(100 * v.front())) << "% and "
+         << static_cast<int>(std::lround(100 * v.back())) << "%";
+      sep = "; ";
     }
-    md << "\n";
+    md << ".\n";
   }
   if (dom_rate.count("forest") != 0 && !dom_rate["forest"]["lb"].empty() && !dom_rate["vehicle"]["lb"].empty()) {
     const double f0 = dom_rate["forest"]["lb"].front(), v0 = dom_rate["vehicle"]["lb"].front();
