@@ -215,6 +215,41 @@ void BM_FixedStage(benchmark::State& st) {
   }
 }
 
+// The whole fixed-point encoder in the production (banded) schedule on one thread: every stage's
+// rows stay in the 8-row rings (L1/L2), so this is what the kernels cost together; x_bound against
+// the sum of the stages' bounds (stem + blocks + projection; the input quantisation has none).
+void BM_FixedBanded(benchmark::State& st) {
+  msvs::FixedEncoder q;
+  if (!q.load(weights()).ok()) {
+    st.SkipWithError("no calibrated weights");
+    return;
+  }
+  q.set_level(SimdLevel::kAvx512);
+  if (q.level() != SimdLevel::kAvx512) {
+    st.SkipWithError("the banded schedule runs the planar AVX-512 kernels");
+    return;
+  }
+  msvs::Image out;
+  (void)q.run(frame(), out);
+  std::vector<double> times;
+  for (auto _ : st) {
+    const auto t0 = std::chrono::steady_clock::now();
+    (void)q.run(frame(), out);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    st.SetIterationTime(s);
+    times.push_back(s);
+  }
+  const int L = weights().blocks;
+  const char* what = "";
+  double bound = fixed_bound_seconds(1, L, &what) + fixed_bound_seconds(2 + L, L, &what);
+  for (int b = 0; b < L; ++b) bound += fixed_bound_seconds(2 + b, L, &what);
+  if (bound > 0) {
+    std::sort(times.begin(), times.end());
+    st.counters["x_bound"] = times[times.size() / 2] / bound;
+  }
+  st.SetLabel("avx512-vnni, 1 thread, banded: stem + " + std::to_string(L) + " blocks + projection");
+}
+
 void BM_FloatStage(benchmark::State& st) {
   const int stage = static_cast<int>(st.range(0));
   msvs::FloatEncoder f;
@@ -249,6 +284,7 @@ BENCHMARK(BM_PeakVnni)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PeakDotInstructions)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StreamBandwidth)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FloatStage)->Arg(1)->Arg(2)->Arg(6)->UseManualTime()->Iterations(5)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FixedBanded)->UseManualTime()->Iterations(7)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FixedStage)
     ->ArgsProduct({{1, 2, 6},
                    {static_cast<int>(SimdLevel::kScalar), static_cast<int>(SimdLevel::kAvx2),

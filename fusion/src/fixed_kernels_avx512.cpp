@@ -234,20 +234,25 @@ void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* ro
   // Four chains per parity and row (one chain would wait on vpdpwssd's latency).
   const __m512i bias = bcast(B.dw_b[static_cast<std::size_t>(k)]), z = _mm512_setzero_si512();
   __m512i e0[4] = {bias, z, z, z}, o0[4] = {bias, z, z, z}, e1[4] = {bias, z, z, z}, o1[4] = {bias, z, z, z};
-  for (int r = 0; r < (Two ? 8 : 7); ++r) {
-    for (int pr = 0; pr < 4; ++pr) {
+  // Tap pair pr outer: weight (r, pr) serves row y at input row r and row y + 1 at r + 1, so each
+  // is broadcast once (the four pr chains are independent and overlap).
+#pragma GCC unroll 4
+  for (int pr = 0; pr < 4; ++pr) {
+    __m512i wprev = z;
+#pragma GCC unroll 8
+    for (int r = 0; r < (Two ? 8 : 7); ++r) {
       __m512i le = _mm512_loadu_si512(rows[r] + 2 * pr), lo = _mm512_loadu_si512(rows[r] + 2 * pr + 1);
       // Keep each load in a register for its two uses: left alone, GCC folds it into both dot products.
       if (Two) asm("" : "+v"(le), "+v"(lo));
+      if (Two && r > 0) {
+        e1[pr] = _mm512_dpwssd_epi32(e1[pr], wprev, le);
+        o1[pr] = _mm512_dpwssd_epi32(o1[pr], wprev, lo);
+      }
       if (r < 7) {
         const __m512i wv = bcast(w[r * 4 + pr]);
         e0[pr] = _mm512_dpwssd_epi32(e0[pr], wv, le);
         o0[pr] = _mm512_dpwssd_epi32(o0[pr], wv, lo);
-      }
-      if (Two && r > 0) {
-        const __m512i wv = bcast(w[(r - 1) * 4 + pr]);
-        e1[pr] = _mm512_dpwssd_epi32(e1[pr], wv, le);
-        o1[pr] = _mm512_dpwssd_epi32(o1[pr], wv, lo);
+        wprev = wv;
       }
     }
   }
