@@ -347,7 +347,7 @@ int run_eval(const EvalOptions& o) {
   {
     std::vector<Panel> panels;
     for (const std::string& fam : dom_families) {
-      Panel p{"success rate (clean, " + fam + "); x = displacement level", {}, false};
+      Panel p{"success rate (clean, " + fam + "); x = displacement level", {}, false, 0.0, 1.0};
       for (const auto& [m, v] : dom_rate[fam]) p.series.push_back({m, v});
       panels.push_back(p);
     }
@@ -361,18 +361,56 @@ int run_eval(const EvalOptions& o) {
     figures.push_back("domain.png");
   }
 
-  // 3. Noise sweep (vehicle, the reproduction's disturbance).
+  // 3. Noise sweep (vehicle, the reproduction's disturbance): per level, runs with independent
+  // noise seeds; success rate and the mean final error of the runs that converged.
   const std::vector<double> vars =
       o.quick ? std::vector<double>{0.005, 0.04} : std::vector<double>{0.005, 0.01, 0.02, 0.04, 0.08};
+  const int noise_seeds = o.quick ? 1 : 5;
   J["noise_sweep"] = nlohmann::json::array();
-  std::map<std::string, std::vector<double>> noise_err;
+  std::map<std::string, std::vector<double>> noise_err, noise_rate;
   for (const std::string& m : dom_methods)
     for (const double v : vars) {
-      auto r = R.run("vehicle", m, v, {0, 0, -0.4, 0, 0, rotations.front()}, o.seed);
-      if (!r) return fail(r.error());
-      J["noise_sweep"].push_back(to_json(r.value()));
-      noise_err[m].push_back(r->converged ? r->t_mm : std::nan(""));
+      int ok = 0;
+      double e = 0;
+      for (int k = 0; k < noise_seeds; ++k) {
+        auto r = R.run("vehicle", m, v, {0, 0, -0.4, 0, 0, rotations.front()},
+                       o.seed + 1000 * static_cast<std::uint64_t>(k));
+        if (!r) return fail(r.error());
+        nlohmann::json jr = to_json(r.value());
+        jr["noise_seed"] = o.seed + 1000 * static_cast<std::uint64_t>(k);
+        J["noise_sweep"].push_back(jr);
+        if (r->converged) {
+          ++ok;
+          e += r->t_mm;
+        }
+      }
+      noise_rate[m].push_back(static_cast<double>(ok) / noise_seeds);
+      noise_err[m].push_back(ok > 0 ? e / ok : std::nan(""));
     }
+  {
+    Panel pr{"success rate (vehicle, 0.4 m + " + std::to_string(static_cast<int>(rotations.front())) +
+                 " deg); x = noise level",
+             {},
+             false,
+             0.0,
+             1.0};
+    Panel pe{"mean final error of the converged runs (mm, log)", {}, true};
+    for (const auto& [m, v] : noise_rate) pr.series.push_back({m, v});
+    for (const auto& [m, v] : noise_err) pe.series.push_back({m, v});
+    std::string levels_txt;
+    for (const double v : vars) {
+      char b[24];
+      std::snprintf(b, sizeof b, " %g", v);
+      levels_txt += b;
+    }
+    if (auto st = plot_panels(o.out + "/noise.png", {pr, pe},
+                              "noise sweep, variance" + levels_txt + " (mean 0.05), " + std::to_string(noise_seeds) +
+                                  " noise seeds per level",
+                              "noise level");
+        !st)
+      return fail(st.error());
+    figures.push_back("noise.png");
+  }
 
   // 4. The ViSP scenario beside ViSP itself.
   {
@@ -491,21 +529,23 @@ int run_eval(const EvalOptions& o) {
     md << "\n";
   }
   md << per_level << " random initial poses per size (random translation direction and rotation axis, seed " << o.seed
-     << ").\n\n## Noise sweep (vehicle, 0.4 m + " << rotations.front() << "°)\n\n| method |";
+     << ").\n\n## Noise sweep (vehicle, 0.4 m + " << rotations.front() << "°)\n\n"
+     << noise_seeds << " runs per level with independent noise seeds (noise mean 0.05): success rate, and the mean "
+     << "final error of the runs that converged.\n\n| method |";
   for (const double v : vars) md << " var " << v << " |";
   md << "\n|---|";
   for (std::size_t k = 0; k < vars.size(); ++k) md << "---|";
   md << "\n";
   for (const auto& [m, v] : noise_err) {
     md << "| " << m << " |";
-    for (const double e : v) {
-      if (std::isnan(e)) {
-        md << " **no** |";
-      } else {
-        char b[32];
-        std::snprintf(b, sizeof b, " %.2f mm |", e);
-        md << b;
-      }
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      char b[48];
+      const int pct = static_cast<int>(std::lround(100 * noise_rate[m][k]));
+      if (std::isnan(v[k]))
+        std::snprintf(b, sizeof b, " **0%%** |");
+      else
+        std::snprintf(b, sizeof b, " %d%%, %.2f mm |", pct, v[k]);
+      md << b;
     }
     md << "\n";
   }
@@ -618,6 +658,29 @@ int run_eval(const EvalOptions& o) {
   }
   md << "  The photometric cost's basin, not the fusion alone, bounds it: large displacements move most pixels "
         "beyond the linear range of the image gradient.\n";
+  // Noise: which method holds up as the variance grows?
+  md << "- Noise sweep (vehicle, " << noise_seeds << " noise seeds per level), success at variance " << vars.front()
+     << " and " << vars.back() << ":";
+  {
+    const char* sep = " ";
+    for (const auto& [m, v] : noise_rate) {
+      md << sep << m << " " << static_cast<int>(std::lround(100 * v.front())) << "% and "
+         << static_cast<int>(std::lround(100 * v.back())) << "%";
+      sep = "; ";
+    }
+    md << ".";
+    if (noise_rate.count("lb") != 0 && noise_rate.count("ps") != 0) {
+      double lb = 0, ps = 0;
+      for (const double v : noise_rate["lb"]) lb += v;
+      for (const double v : noise_rate["ps"]) ps += v;
+      md << (lb > ps   ? " Over the sweep learned fusion succeeds more often than Pixel Selection"
+             : lb < ps ? " Over the sweep Pixel Selection succeeds more often than learned fusion"
+                       : " Over the sweep learned fusion and Pixel Selection succeed equally often")
+         << " (" << static_cast<int>(std::lround(100 * lb / static_cast<double>(vars.size()))) << "% vs "
+         << static_cast<int>(std::lround(100 * ps / static_cast<double>(vars.size()))) << "% of the runs).";
+    }
+    md << "\n";
+  }
   {
     std::ofstream f(o.out + "/report.md");
     f << md.str();

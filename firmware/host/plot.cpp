@@ -53,23 +53,31 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const Panel& p) {
   const double pad = 0.05 * (hi - lo);
   lo -= pad;
   hi += pad;
+  if (!p.log_y && std::isfinite(p.y_min) && std::isfinite(p.y_max) && p.y_max > p.y_min) {
+    const double fpad = 0.04 * (p.y_max - p.y_min);
+    lo = p.y_min - fpad;
+    hi = p.y_max + fpad;
+  }
   auto X = [&](std::size_t i) {
     return plot.x + static_cast<int>(std::lround(static_cast<double>(i) * plot.width / static_cast<double>(n - 1)));
   };
   auto Y = [&](double v) {
     return plot.y + plot.height - static_cast<int>(std::lround((tr(v) - lo) / (hi - lo) * plot.height));
   };
-  // Grid and tick labels.
+  // Grid and tick labels (at the fixed range's quarters when it has one).
+  const bool fixed = !p.log_y && std::isfinite(p.y_min) && std::isfinite(p.y_max) && p.y_max > p.y_min;
+  const double tlo = fixed ? p.y_min : lo, thi = fixed ? p.y_max : hi;
   for (int k = 0; k <= 4; ++k) {
-    const double t = lo + (hi - lo) * k / 4.0;
-    const int y = plot.y + plot.height - plot.height * k / 4;
+    const double t = tlo + (thi - tlo) * k / 4.0;
+    const int y = fixed ? Y(t) : plot.y + plot.height - plot.height * k / 4;
     cv::line(img, {plot.x, y}, {plot.x + plot.width, y}, {225, 225, 225}, 1);
     cv::putText(img, fmt(p.log_y ? std::pow(10.0, t) : t), {area.x + 5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
                 {0, 0, 0}, 1, cv::LINE_AA);
   }
   if (!p.log_y && lo < 0 && hi > 0) cv::line(img, {plot.x, Y(0)}, {plot.x + plot.width, Y(0)}, {150, 150, 150}, 1);
-  for (int k = 0; k <= 5; ++k) {
-    const auto i = static_cast<std::size_t>(std::lround(static_cast<double>(n - 1) * k / 5.0));
+  const int xt = n <= 6 ? static_cast<int>(n) - 1 : 5;  // every index when there are few
+  for (int k = 0; k <= xt; ++k) {
+    const auto i = static_cast<std::size_t>(std::lround(static_cast<double>(n - 1) * k / xt));
     cv::putText(img, std::to_string(i), {X(i) - 10, plot.y + plot.height + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
                 {0, 0, 0}, 1, cv::LINE_AA);
   }
@@ -80,6 +88,10 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const Panel& p) {
       if (std::isfinite(ser.y[i])) pts.emplace_back(X(i), Y(ser.y[i]));
     const cv::Scalar c = kColours[s % 6];
     cv::polylines(img, pts, false, c, 2, cv::LINE_AA);
+    // Few samples (sweeps): a marker per point, smaller for each later series, so series that
+    // coincide stay visible as concentric rings.
+    if (n <= 20)
+      for (const cv::Point& q : pts) cv::circle(img, q, std::max(2, 8 - 2 * static_cast<int>(s)), c, 2, cv::LINE_AA);
     const int ly = plot.y + 18 + 20 * static_cast<int>(s);
     cv::line(img, {plot.x + plot.width + 12, ly - 4}, {plot.x + plot.width + 36, ly - 4}, c, 2);
     cv::putText(img, ser.label, {plot.x + plot.width + 42, ly}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1,
@@ -93,7 +105,7 @@ Status plot_panels(const std::string& path, const std::vector<Panel>& panels, co
                    const std::string& x_label) {
   const int W = 900;
   const int ph = 230;
-  cv::Mat img(40 + ph * static_cast<int>(panels.size()), W, CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::Mat img(60 + ph * static_cast<int>(panels.size()), W, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::putText(img, title, {20, 26}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {0, 0, 0}, 1, cv::LINE_AA);
   for (std::size_t i = 0; i < panels.size(); ++i) draw_panel(img, {0, 40 + ph * static_cast<int>(i), W, ph}, panels[i]);
   cv::putText(img, x_label, {W / 2 - 30, img.rows - 6}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 0, 0}, 1, cv::LINE_AA);

@@ -1,6 +1,7 @@
 // Convergence figures with OpenCV drawing (host only): the panels of the paper's convergence plots.
 #pragma once
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,9 @@ struct Panel {
   std::string title;
   std::vector<Series> series;
   bool log_y = false;
+  // A fixed y range (e.g. 0..1 for a rate); NaN: from the data.
+  double y_min = std::numeric_limits<double>::quiet_NaN();
+  double y_max = std::numeric_limits<double>::quiet_NaN();
 };
 
 // Panels stacked vertically, x = the sample index (named by x_label).
