@@ -95,8 +95,15 @@ __attribute__((target("avx512f,avx512vnni"))) double dot_rate() {
   benchmark::DoNotOptimize(sink);
   return static_cast<double>(n) * 8 / s;
 }
-double vnni_peak_gmacs() { return dot_rate<false>() * 64 * 1e-9; }
-double dot_peak_per_s() { return dot_rate<true>(); }
+// A peak is the best of five runs (a run the VM's scheduler interrupts reads low).
+template <bool int16_pairs>
+double best_dot_rate() {
+  double best = 0;
+  for (int k = 0; k < 5; ++k) best = std::max(best, dot_rate<int16_pairs>());
+  return best;
+}
+double vnni_peak_gmacs() { return best_dot_rate<false>() * 64 * 1e-9; }
+double dot_peak_per_s() { return best_dot_rate<true>(); }
 #endif
 
 // Streaming bandwidth, one core: read 64 MB and write 64 MB (bytes moved per second).
@@ -118,7 +125,7 @@ double dot_peak() {
 #endif
 }
 double stream_peak() {
-  static const double p = stream_bytes_per_s();
+  static const double p = std::max({stream_bytes_per_s(), stream_bytes_per_s(), stream_bytes_per_s()});
   return p;
 }
 // What bounds each AVX-512 fixed-point stage and its time at that bound (seconds per frame):

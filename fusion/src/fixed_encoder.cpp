@@ -274,7 +274,8 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   bool planar = false;
   if (level_ == SimdLevel::kScalar) {
     fn = fixedk::row_fn_scalar(WD);
-  } else if (level_ == SimdLevel::kAvx512 && !probe_.on()) {  // probes: the channels-last kernels
+  } else if (level_ == SimdLevel::kAvx512 && !probe_.on() && (C + 1) / 2 <= fixedk::kPlanarMaxPairs) {
+    // (probes: the channels-last kernels; so are cubes of more bands than the planar stem holds)
     fn = fixedk::row_fn_avx512(WD);
     planar = fn != nullptr && fixedk::band_fn_avx512(WD) != nullptr;  // row_fn_avx512 is then planar too
   }
@@ -349,7 +350,6 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
       bc[static_cast<std::size_t>(k)] = c;
       fixedk::Ctx& b = bc[static_cast<std::size_t>(k)];
       b.ring_rows = fixedk::kRingRows;
-      b.ring_mask = fixedk::kRingRows - 1;
       b.in_pairs = in_pairs_.data() + ring_in * static_cast<std::size_t>(k);
       for (int st = 0; st <= L; ++st)
         b.buf[st] = act_a_.data() + ring_act * (static_cast<std::size_t>(k) * static_cast<std::size_t>(L + 1) +
@@ -363,7 +363,6 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   if (planar) {
     // Stage by stage: whole planes, ping-pong.
     c.ring_rows = H;
-    c.ring_mask = -1;
     c.in_pairs = in_pairs_.data();
     for (int st = 0; st <= L; ++st) c.buf[st] = st % 2 == 0 ? act_a_.data() : act_b_.data();
   }

@@ -31,9 +31,9 @@ struct Ctx {
   const Probe* probe = nullptr;
   // Planar layout (the AVX-512 kernels for W = 16, see planar_row_stride): buf[s] holds stage s's
   // output (0: stem, 1 + b: block b) as Wd planes of ring_rows rows x rs int16 (row y in slot
-  // y & ring_mask), in_pairs the quantised input as ceil(C/2) such planes of int32 (two bands per
+  // y % ring_rows), in_pairs the quantised input as ceil(C/2) such planes of int32 (two bands per
   // lane); rows outside the image read zero_row (2 rs int16 of zeros).
-  int rs = 0, ring_rows = 0, ring_mask = 0;
+  int rs = 0, ring_rows = 0;
   std::int16_t* buf[9] = {};
   std::int32_t* in_pairs = nullptr;
   const std::int16_t* zero_row = nullptr;
@@ -56,6 +56,11 @@ RowFn row_fn_avx512(int wd);  // nullptr when not built
 // Every stage for output rows [y0, y1) in one pass over ring buffers (planar kernels only).
 using BandFn = void (*)(const Ctx& c, int blocks, int y0, int y1);
 BandFn band_fn_avx512(int wd);  // the planar kernels for this width; nullptr when not built or none
-constexpr int kRingRows = 8;
+// The banded schedule: rows of each stage per step, and the ring rows per stage (a block reads
+// kBandStep + 6 rows of its producer's ring).
+constexpr int kBandStep = 3;
+// Band pairs the planar stem takes (16 bands; the TOUCAN has 10).
+constexpr int kPlanarMaxPairs = 8;
+constexpr int kRingRows = 12;
 
 }  // namespace msvs::fixedk

@@ -13,7 +13,7 @@
 // - depthwise: one int16 plane row loaded at x holds the pairs (x+2i, x+2i+1) in its int32 lanes,
 //   so vpdpwssd with the tap pair (w[kx], w[kx+1]) advances 16 even output pixels by two taps, and the
 //   same load one pixel later the 16 odd ones: 28 vpdpwssd per pixel for 784 MACs, no shuffles (the
-//   7th tap of a row pairs with a zero weight); two output rows share each load (dw_strip);
+//   7th tap of a row pairs with a zero weight); kBandStep output rows share each load (dw_strip);
 // - LayerNorm: the channel sums are vertical adds, the sums of squares vpmaddwd of two channels;
 // - the 1x1 layers: vpdpbusd of four channels' u8 (packed per pixel: packs + one in-lane vpshufb)
 //   against a broadcast weight quad, 16 pixels per instruction; requantisation and the GELU table
@@ -56,12 +56,12 @@ inline __m512i quads(__m512i v0, __m512i v1, __m512i v2, __m512i v3) {
 
 // Row y of plane ch of stage output s (0: stem, 1 + b: block b), or of band pair cp of the
 // quantised input: rows outside the image are the shared zero row (the vertical halo), the rest
-// live in a ring of ring_rows (all rows in the stage-by-stage order, 8 in the banded one).
+// live in a ring of ring_rows (all rows in the stage-by-stage order, kRingRows in the banded one).
 const std::int16_t* arow(const Ctx& c, int s, int ch, int y) {
   if (y < 0 || y >= c.H) return c.zero_row + kPlanarOff;
   return c.buf[s] +
          (static_cast<std::size_t>(ch) * static_cast<std::size_t>(c.ring_rows) +
-          static_cast<std::size_t>(y & c.ring_mask)) *
+          static_cast<std::size_t>(static_cast<unsigned>(y) % static_cast<unsigned>(c.ring_rows))) *
              static_cast<std::size_t>(c.rs) +
          kPlanarOff;
 }
@@ -70,7 +70,7 @@ const std::int32_t* irow(const Ctx& c, int cp, int y) {
   if (y < 0 || y >= c.H) return reinterpret_cast<const std::int32_t*>(c.zero_row) + kPlanarOff;
   return c.in_pairs +
          (static_cast<std::size_t>(cp) * static_cast<std::size_t>(c.ring_rows) +
-          static_cast<std::size_t>(y & c.ring_mask)) *
+          static_cast<std::size_t>(static_cast<unsigned>(y) % static_cast<unsigned>(c.ring_rows))) *
              static_cast<std::size_t>(c.rs) +
          kPlanarOff;
 }
@@ -107,12 +107,18 @@ void stem(const Ctx& c, int y0, int y1) {
   const int CP = (c.C + 1) / 2;
   const __m512 lo = _mm512_set1_ps(-32768.0F), hi = _mm512_set1_ps(32767.0F);
   for (int y = y0; y < y1; ++y) {
+    // Row pointers once per row (the ring slot is a division).
+    const std::int32_t* in[3][kPlanarMaxPairs];
+    std::int16_t* out[16];
+    for (int ky = 0; ky < 3; ++ky)
+      for (int cp = 0; cp < CP; ++cp) in[ky][cp] = irow(c, cp, y - 1 + ky) - 1;
+    for (int o = 0; o < 16; ++o) out[o] = arow_w(c, 0, o, y);
     for (int x0 = 0; x0 < c.W; x0 += 16) {
       __m512i acc[16];
       for (int o = 0; o < 16; ++o) acc[o] = bcast(c.stem_b[o]);
       for (int ky = 0; ky < 3; ++ky) {
         for (int cp = 0; cp < CP; ++cp) {
-          const std::int32_t* r = irow(c, cp, y - 1 + ky) + x0 - 1;
+          const std::int32_t* r = in[ky][cp] + x0;
           for (int kx = 0; kx < 3; ++kx) {
             const __m512i a = _mm512_loadu_si512(r + kx);
             const std::int32_t* w = c.stem_pw + static_cast<std::size_t>(((ky * 3 + kx) * CP + cp) * 16);
@@ -122,7 +128,7 @@ void stem(const Ctx& c, int y0, int y1) {
       }
       const __mmask16 m = mask16(c.W - x0);
       for (int o = 0; o < 16; ++o)
-        _mm256_mask_storeu_epi16(arow_w(c, 0, o, y) + x0, m,
+        _mm256_mask_storeu_epi16(out[o] + x0, m,
                                  _mm512_cvtepi32_epi16(requant(acc[o], _mm512_set1_ps(c.stem_m[o]), lo, hi)));
     }
   }
@@ -222,37 +228,38 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
   }
 }
 
-// The depthwise 7x7 of channel k for a strip of 32 pixels of output rows y (and y + 1 when Two):
-// rows[r] is input row y - 3 + r at the strip start - 3. Each 64-byte load at (x0 + j) crosses a
-// cache line for j != 0 (which costs a load port twice: a dot with such an operand runs at half
-// rate), so with two output rows every load feeds both rows' dot products (input row r is tap row r
-// of row y and r - 1 of row y + 1): 64 loads for 112 vpdpwssd instead of 112.
-template <bool Two>
-void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, __m512i* de0, __m512i* do0,
-              __m512i* de1, __m512i* do1) {
+// The depthwise 7x7 of channel k for a strip of 32 pixels of R output rows y .. y + R - 1: rows[r]
+// is input row y - 3 + r at the strip start - 3; de[j] / dod[j] receive row y + j's even / odd
+// pixels. A 64-byte load at (x0 + j) crosses a cache line for j != 0, and a line-crossing load
+// takes a load port twice (measured: one per cycle, so a dot product with such an operand runs at
+// half rate). With R output rows every load feeds R rows' dot products (input row r is tap row
+// r - j of row y + j): R = 3 issues 72 loads for 168 vpdpwssd, about the two load ports' rate.
+template <int R>
+void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, __m512i* const* de,
+              __m512i* const* dod) {
   const std::int32_t* w = B.dw_pairs.data() + static_cast<std::size_t>(k) * 28;
-  // Four chains per parity and row (one chain would wait on vpdpwssd's latency).
   const __m512i bias = bcast(B.dw_b[static_cast<std::size_t>(k)]), z = _mm512_setzero_si512();
-  __m512i e0[4] = {bias, z, z, z}, o0[4] = {bias, z, z, z}, e1[4] = {bias, z, z, z}, o1[4] = {bias, z, z, z};
-  // Tap pair pr outer: weight (r, pr) serves row y at input row r and row y + 1 at r + 1, so each
-  // is broadcast once (the four pr chains are independent and overlap).
+  // acc[j][0 / 1][pr]: row y + j, even / odd pixels, tap pair pr (four chains per row and parity:
+  // one chain would wait on vpdpwssd's latency).
+  __m512i acc[R][2][4];
+  for (int j = 0; j < R; ++j)
+    for (int q = 0; q < 2; ++q) acc[j][q][0] = bias, acc[j][q][1] = acc[j][q][2] = acc[j][q][3] = z;
+      // Tap pair pr outer: its seven weights are broadcast once for all rows.
 #pragma GCC unroll 4
   for (int pr = 0; pr < 4; ++pr) {
-    __m512i wprev = z;
-#pragma GCC unroll 8
-    for (int r = 0; r < (Two ? 8 : 7); ++r) {
+    __m512i wv[7];
+    for (int t = 0; t < 7; ++t) wv[t] = bcast(w[t * 4 + pr]);
+#pragma GCC unroll 9
+    for (int r = 0; r < R + 6; ++r) {
       __m512i le = _mm512_loadu_si512(rows[r] + 2 * pr), lo = _mm512_loadu_si512(rows[r] + 2 * pr + 1);
-      // Keep each load in a register for its two uses: left alone, GCC folds it into both dot products.
-      if (Two) asm("" : "+v"(le), "+v"(lo));
-      if (Two && r > 0) {
-        e1[pr] = _mm512_dpwssd_epi32(e1[pr], wprev, le);
-        o1[pr] = _mm512_dpwssd_epi32(o1[pr], wprev, lo);
-      }
-      if (r < 7) {
-        const __m512i wv = bcast(w[r * 4 + pr]);
-        e0[pr] = _mm512_dpwssd_epi32(e0[pr], wv, le);
-        o0[pr] = _mm512_dpwssd_epi32(o0[pr], wv, lo);
-        wprev = wv;
+      // Keep each load in a register for its uses: left alone, GCC folds it into every dot product.
+      if (R > 1) asm("" : "+v"(le), "+v"(lo));
+#pragma GCC unroll 3
+      for (int j = 0; j < R; ++j) {
+        const int t = r - j;
+        if (t < 0 || t > 6) continue;
+        acc[j][0][pr] = _mm512_dpwssd_epi32(acc[j][0][pr], wv[t], le);
+        acc[j][1][pr] = _mm512_dpwssd_epi32(acc[j][1][pr], wv[t], lo);
       }
     }
   }
@@ -261,11 +268,9 @@ void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* ro
   auto sum = [](const __m512i* a) {
     return _mm512_add_epi32(_mm512_add_epi32(a[0], a[1]), _mm512_add_epi32(a[2], a[3]));
   };
-  de0[k] = requant(sum(e0), m, lo15, hi15);
-  do0[k] = requant(sum(o0), m, lo15, hi15);
-  if (Two) {
-    de1[k] = requant(sum(e1), m, lo15, hi15);
-    do1[k] = requant(sum(o1), m, lo15, hi15);
+  for (int j = 0; j < R; ++j) {
+    de[j][k] = requant(sum(acc[j][0]), m, lo15, hi15);
+    dod[j][k] = requant(sum(acc[j][1]), m, lo15, hi15);
   }
 }
 
@@ -290,38 +295,41 @@ void block_tail(const Ctx& c, int b, const __m512i* de, const __m512i* dod, cons
     _mm512_mask_storeu_epi16(out[k] + x0, m, _mm512_shuffle_epi8(_mm512_packs_epi32(oe[k], oo[k]), inter));
 }
 
-// Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes), two output
-// rows at a time where the range has them (see dw_strip).
+// Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes), kBandStep
+// output rows at a time where the range has them (see dw_strip).
 void block(const Ctx& c, int b, int y0, int y1) {
+  constexpr int S = kBandStep;
   const FixedEncoder::Block& B = c.blocks[b];
   const int src = b, dst = b + 1;
-  for (int y = y0; y < y1; y += 2) {
-    const bool two = y + 1 < y1;
-    // Row pointers once per row pair, not per strip: [k][r] input rows y - 3 .. y + 4.
-    const std::int16_t* rows[16][8];
-    const std::int16_t* rin0[16];
-    const std::int16_t* rin1[16];
-    std::int16_t* out0[16];
-    std::int16_t* out1[16];
+  for (int y = y0; y < y1; y += S) {
+    const int n = std::min(S, y1 - y);
+    // Row pointers once per pass, not per strip: [k][r] input rows y - 3 .. y + S + 2.
+    const std::int16_t* rows[16][S + 6];
+    const std::int16_t* rin[S][16];
+    std::int16_t* out[S][16];
     for (int k = 0; k < 16; ++k) {
-      for (int r = 0; r < 8; ++r) rows[k][r] = arow(c, src, k, y - 3 + r) - 3;
-      rin0[k] = rows[k][3] + 3;
-      rin1[k] = rows[k][4] + 3;
-      out0[k] = arow_w(c, dst, k, y);
-      out1[k] = two ? arow_w(c, dst, k, y + 1) : nullptr;
+      for (int r = 0; r < S + 6; ++r) rows[k][r] = arow(c, src, k, y - 3 + r) - 3;
+      for (int j = 0; j < n; ++j) {
+        rin[j][k] = rows[k][3 + j] + 3;
+        out[j][k] = arow_w(c, dst, k, y + j);
+      }
     }
     for (int x0 = 0; x0 < c.W; x0 += 32) {
-      __m512i de0[16], do0[16], de1[16], do1[16];
+      __m512i de[S][16], dod[S][16];
+      __m512i* dep[S];
+      __m512i* dop[S];
+      for (int j = 0; j < S; ++j) dep[j] = de[j], dop[j] = dod[j];
       for (int k = 0; k < 16; ++k) {
-        const std::int16_t* rk[8];
-        for (int r = 0; r < 8; ++r) rk[r] = rows[k][r] + x0;
-        if (two)
-          dw_strip<true>(B, k, rk, de0, do0, de1, do1);
+        const std::int16_t* rk[S + 6];
+        for (int r = 0; r < S + 6; ++r) rk[r] = rows[k][r] + x0;
+        if (n == 3)
+          dw_strip<3>(B, k, rk, dep, dop);
+        else if (n == 2)
+          dw_strip<2>(B, k, rk, dep, dop);
         else
-          dw_strip<false>(B, k, rk, de0, do0, nullptr, nullptr);
+          dw_strip<1>(B, k, rk, dep, dop);
       }
-      block_tail(c, b, de0, do0, rin0, out0, x0);
-      if (two) block_tail(c, b, de1, do1, rin1, out1, x0);
+      for (int j = 0; j < n; ++j) block_tail(c, b, de[j], dod[j], rin[j], out[j], x0);
     }
   }
 }
@@ -358,20 +366,23 @@ void rows16(const Ctx& c, int stage, int blocks, int y0, int y1) {
   }
 }
 
-// Every stage over the output rows [y0, y1) in one pass, two rows of each stage per step (the
-// blocks' depthwise shares its loads between two rows, see dw_strip): quantise rows [i, i+2), stem
-// [i-1, i+1), block b [i-4-3b, i-2-3b), projection with the last block. Each stage lags its
-// producer by its halo, so its input rows are the last 8 the producer wrote (the rings: block b
-// reads rows i-7-3b .. i-3b) and stay in L1/L2; a band recomputes the 3L+1 rows of halo its
-// neighbours also compute (on its own buffers), so bands need no synchronisation.
+// Every stage over the output rows [y0, y1) in one pass, S = kBandStep rows of each stage per step
+// (the blocks' depthwise shares its loads between S rows, see dw_strip): quantise rows [i, i+S),
+// stem [i-1, i-1+S), block b [i-4-3b, i-4-3b+S), projection with the last block. Each stage lags
+// its producer by its halo, so its input rows are the last S + 6 the producer wrote (block b reads
+// rows i-7-3b .. i-2-3b+S), which the rings of kRingRows hold, in L1/L2; a band recomputes the
+// 3L+1 rows of halo its neighbours also compute (on its own buffers), so bands need no
+// synchronisation.
 void band16(const Ctx& c, int blocks, int y0, int y1) {
+  constexpr int S = kBandStep;
+  static_assert(kRingRows >= S + 6, "a block reads S + 6 rows of its producer's ring");
   const int L = blocks;
-  // Rows [a, a+2) of a stage whose output is needed over [y0 - ext, y1 + ext), clipped to the image.
+  // Rows [a, a+S) of a stage whose output is needed over [y0 - ext, y1 + ext), clipped to the image.
   auto run = [&](int a, int ext, auto&& f) {
-    const int lo = std::max({a, 0, y0 - ext}), hi = std::min({a + 2, c.H, y1 + ext});
+    const int lo = std::max({a, 0, y0 - ext}), hi = std::min({a + S, c.H, y1 + ext});
     if (lo < hi) f(lo, hi);
   };
-  for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; i += 2) {
+  for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; i += S) {
     run(i, 3 * L + 1, [&](int a, int e) { quantise(c, a, e); });
     run(i - 1, 3 * L, [&](int a, int e) { stem(c, a, e); });
     for (int b = 0; b < L; ++b)
