@@ -322,6 +322,10 @@ void block(const Ctx& c, int b, int y0, int y1) {
       for (int k = 0; k < 16; ++k) {
         const std::int16_t* rk[S + 6];
         for (int r = 0; r < S + 6; ++r) rk[r] = rows[k][r] + x0;
+        // The pass's n new input rows (the rest were read by the previous pass): 16 channels x n
+        // read streams, more than the hardware prefetchers follow (stage by stage they come from
+        // memory, measured as stalls on their first loads); four strips ahead.
+        for (int r = 6; r < n + 6; ++r) _mm_prefetch(reinterpret_cast<const char*>(rk[r] + 3 + 128), _MM_HINT_T0);
         if (n == 3)
           dw_strip<3>(B, k, rk, dep, dop);
         else if (n == 2)
