@@ -79,12 +79,11 @@ __attribute__((target("avx512f"))) double fma_peak_gmacs() {
 // Dot-product instructions per second, one core, 8 independent chains: vpdpbusd (u8 x s8, 64 MACs
 // each) or vpdpwssd (int16 pairs, 32 MACs each; the depthwise and the stem).
 template <bool int16_pairs>
-__attribute__((target("avx512f,avx512vnni"))) double dot_rate() {
+__attribute__((target("avx512f,avx512vnni"))) double dot_rate(long n = 20'000'000) {
   __m512i a[8];
   for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_epi32(i);
   const __m512i u = int16_pairs ? _mm512_set1_epi16(3) : _mm512_set1_epi8(3);
   const __m512i w = int16_pairs ? _mm512_set1_epi16(-2) : _mm512_set1_epi8(-2);
-  const long n = 20'000'000;
   const auto t0 = std::chrono::steady_clock::now();
   for (long k = 0; k < n; ++k)
     for (int i = 0; i < 8; ++i)
@@ -100,6 +99,14 @@ template <bool int16_pairs>
 double best_dot_rate() {
   double best = 0;
   for (int k = 0; k < 5; ++k) best = std::max(best, dot_rate<int16_pairs>());
+  return best;
+}
+// The rate right now (best of three 2.6 ms probes): this VM's speed drifts with its neighbours by
+// tens of percent within a minute, so x_bound compares each kernel run with a probe taken just
+// before it rather than with one peak taken at the start.
+double dot_rate_now() {
+  double best = 0;
+  for (int k = 0; k < 3; ++k) best = std::max(best, dot_rate<true>(2'000'000));
   return best;
 }
 double vnni_peak_gmacs() { return best_dot_rate<false>() * 64 * 1e-9; }
@@ -124,6 +131,9 @@ double dot_peak() {
   return 0.0;
 #endif
 }
+#if !defined(__x86_64__)
+double dot_rate_now() { return 0.0; }
+#endif
 double stream_peak() {
   static const double p = std::max({stream_bytes_per_s(), stream_bytes_per_s(), stream_bytes_per_s()});
   return p;
@@ -133,15 +143,15 @@ double stream_peak() {
 // pairs x 3 columns per 16 pixels; a block: the depthwise 7 rows x 4 tap pairs x 2 parities per 16
 // channels and 32 pixels, pw1 64 x 4 and pw2 16 x 16 per 16 pixels), the projection by the bytes it
 // moves when run stage by stage (16 int16 in, one float out plus its write-allocate).
-double fixed_bound_seconds(int stage, int blocks, const char** what) {
+double fixed_bound_seconds(int stage, int blocks, const char** what, double rate) {
   const double px = double{kSize} * kSize;
   if (stage == 1) {
     *what = "dot";
-    return dot_peak() > 0 ? px * 45.0 / dot_peak() : 0.0;
+    return rate > 0 ? px * 45.0 / rate : 0.0;
   }
   if (stage >= 2 && stage < 2 + blocks) {
     *what = "dot";
-    return dot_peak() > 0 ? px * (28.0 + 16.0 + 16.0) / dot_peak() : 0.0;
+    return rate > 0 ? px * (28.0 + 16.0 + 16.0) / rate : 0.0;
   }
   *what = "memory";
   return px * (16.0 * 2.0 + 8.0) / stream_peak();
@@ -195,24 +205,26 @@ void BM_FixedStage(benchmark::State& st) {
   q.set_stage_hook({&Timer::fn, &t});
   msvs::Image out;
   (void)q.run(frame(), out);
-  std::vector<double> times;
+  const bool avx512 = q.level() == SimdLevel::kAvx512;
+  const char* what = "";
+  std::vector<double> ratios;  // per run: its time / the time at the bound (the dot rate probed just before)
   for (auto _ : st) {
+    const double rate = avx512 ? dot_rate_now() : 0.0;
     t.seconds = 0;
     (void)q.run(frame(), out);
     st.SetIterationTime(t.seconds);
-    times.push_back(t.seconds);
+    const double bound = fixed_bound_seconds(stage, weights().blocks, &what, rate);
+    if (bound > 0) ratios.push_back(t.seconds / bound);
   }
   st.SetLabel(std::string(to_string(q.level())) + (stage == 1 ? " stem" : stage == 2 ? " block" : " projection"));
   const double macs = stage_macs(stage, weights().blocks);
   st.counters["GMAC/s"] =
       benchmark::Counter(macs * 1e-9 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
-  if (q.level() == SimdLevel::kAvx512) {
-    // x_bound: measured time / time at the stage's bound (1 = at the bound).
-    const char* what = "";
-    const double bound = fixed_bound_seconds(stage, weights().blocks, &what);
-    if (bound > 0) {
-      std::sort(times.begin(), times.end());
-      st.counters["x_bound"] = times[times.size() / 2] / bound;  // median time / time at the bound
+  if (avx512 && !ratios.empty()) {
+    // x_bound: the median over runs of time / time at the stage's bound (1 = at the bound).
+    {
+      std::sort(ratios.begin(), ratios.end());
+      st.counters["x_bound"] = ratios[ratios.size() / 2];
       st.SetLabel(std::string(to_string(q.level())) +
                   (stage == 1   ? " stem"
                    : stage == 2 ? " block"
@@ -223,7 +235,7 @@ void BM_FixedStage(benchmark::State& st) {
 }
 
 // The whole fixed-point encoder in the production (banded) schedule on one thread: every stage's
-// rows stay in the 8-row rings (L1/L2), so this is what the kernels cost together; x_bound against
+// rows stay in the rings (L1/L2), so this is what the kernels cost together; x_bound against
 // the sum of the stages' bounds (stem + blocks + projection; the input quantisation has none).
 void BM_FixedBanded(benchmark::State& st) {
   msvs::FixedEncoder q;
@@ -238,21 +250,22 @@ void BM_FixedBanded(benchmark::State& st) {
   }
   msvs::Image out;
   (void)q.run(frame(), out);
-  std::vector<double> times;
+  const int L = weights().blocks;
+  std::vector<double> ratios;
   for (auto _ : st) {
+    const double rate = dot_rate_now();
     const auto t0 = std::chrono::steady_clock::now();
     (void)q.run(frame(), out);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     st.SetIterationTime(s);
-    times.push_back(s);
+    const char* what = "";
+    double bound = fixed_bound_seconds(1, L, &what, rate) + fixed_bound_seconds(2 + L, L, &what, rate);
+    for (int b = 0; b < L; ++b) bound += fixed_bound_seconds(2 + b, L, &what, rate);
+    if (bound > 0) ratios.push_back(s / bound);
   }
-  const int L = weights().blocks;
-  const char* what = "";
-  double bound = fixed_bound_seconds(1, L, &what) + fixed_bound_seconds(2 + L, L, &what);
-  for (int b = 0; b < L; ++b) bound += fixed_bound_seconds(2 + b, L, &what);
-  if (bound > 0) {
-    std::sort(times.begin(), times.end());
-    st.counters["x_bound"] = times[times.size() / 2] / bound;
+  if (!ratios.empty()) {
+    std::sort(ratios.begin(), ratios.end());
+    st.counters["x_bound"] = ratios[ratios.size() / 2];
   }
   st.SetLabel("avx512-vnni, 1 thread, banded: stem + " + std::to_string(L) + " blocks + projection");
 }
@@ -297,6 +310,6 @@ BENCHMARK(BM_FixedStage)
                    {static_cast<int>(SimdLevel::kScalar), static_cast<int>(SimdLevel::kAvx2),
                     static_cast<int>(SimdLevel::kAvx512)}})
     ->UseManualTime()
-    ->Iterations(3)
+    ->Iterations(7)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();
