@@ -33,4 +33,7 @@ if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND benchmark_FOUND)
   target_link_libraries(bench_encoder_kernels PRIVATE msvs_fusion msvs_models msvs_drivers benchmark::benchmark msvs_warnings)
   # The peak loops use AVX-512 intrinsics under target attributes (GCC 12 header false positive).
   target_compile_options(bench_encoder_kernels PRIVATE -Wno-uninitialized -Wno-maybe-uninitialized)
+  # Issue-slot and line-crossing-load probes (inline assembly; prints, asserts nothing).
+  add_executable(pipe_probe bench/pipe_probe.cpp)
+  target_link_libraries(pipe_probe PRIVATE msvs_warnings)
 endif()
