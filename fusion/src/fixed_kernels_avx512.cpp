@@ -232,8 +232,9 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
 // is input row y - 3 + r at the strip start - 3; de[j] / dod[j] receive row y + j's even / odd
 // pixels. A 64-byte load at (x0 + j) crosses a cache line for j != 0, and a line-crossing load
 // takes a load port twice (measured: one per cycle, so a dot product with such an operand runs at
-// half rate). With R output rows every load feeds R rows' dot products (input row r is tap row
-// r - j of row y + j): R = 3 issues 72 loads for 168 vpdpwssd, about the two load ports' rate.
+// half rate; fusion/bench/pipe_probe.cpp). With R output rows every load feeds R rows' dot
+// products (input row r is tap row r - j of row y + j): R = 3 issues 72 loads (63 crossing a line)
+// for 168 vpdpwssd, which the load ports sustain at about the dot-product rate.
 template <int R>
 void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, __m512i* const* de,
               __m512i* const* dod) {
@@ -242,9 +243,13 @@ void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* ro
   // acc[j][0 / 1][pr]: row y + j, even / odd pixels, tap pair pr (four chains per row and parity:
   // one chain would wait on vpdpwssd's latency).
   __m512i acc[R][2][4];
-  for (int j = 0; j < R; ++j)
-    for (int q = 0; q < 2; ++q) acc[j][q][0] = bias, acc[j][q][1] = acc[j][q][2] = acc[j][q][3] = z;
-      // Tap pair pr outer: its seven weights are broadcast once for all rows.
+  for (int j = 0; j < R; ++j) {
+    for (int q = 0; q < 2; ++q) {
+      acc[j][q][0] = bias;
+      acc[j][q][1] = acc[j][q][2] = acc[j][q][3] = z;
+    }
+  }
+  // Tap pair pr outer: its seven weights are broadcast once for all rows.
 #pragma GCC unroll 4
   for (int pr = 0; pr < 4; ++pr) {
     __m512i wv[7];
@@ -324,7 +329,8 @@ void block(const Ctx& c, int b, int y0, int y1) {
         for (int r = 0; r < S + 6; ++r) rk[r] = rows[k][r] + x0;
         // The pass's n new input rows (the rest were read by the previous pass): 16 channels x n
         // read streams, more than the hardware prefetchers follow (stage by stage they come from
-        // memory, measured as stalls on their first loads); four strips ahead.
+        // memory, measured as stalls on their first loads); four strips ahead (past a row's end on
+        // the last strips: a prefetch never faults).
         for (int r = 6; r < n + 6; ++r) _mm_prefetch(reinterpret_cast<const char*>(rk[r] + 3 + 128), _MM_HINT_T0);
         if (n == 3)
           dw_strip<3>(B, k, rk, dep, dop);
