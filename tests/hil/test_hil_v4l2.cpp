@@ -140,9 +140,12 @@ TEST(HilV4l2, StreamsCountsFaultsAndReconnectsToVivid) {
               static_cast<unsigned long long>(before.frames), static_cast<unsigned long long>(before.good),
               static_cast<unsigned long long>(before.dropped));
 
-  // Sequence gaps: vivid drops half of its buffers (their sequence numbers are skipped).
+  // Sequence gaps: vivid drops half of its buffers (their sequence numbers are skipped). Frames
+  // filled before the control took effect may still be queued (a CI run under load delivered 12
+  // frames with a single gap), so pump in fours until the gaps show, up to 48 frames.
   ASSERT_TRUE(ctl.set(drop_id, 50));
-  EXPECT_EQ(pump(svc, clock, cube, 12, 60), 12);
+  for (int k = 0; k < 12 && svc.health().dropped <= before.dropped + 3; ++k)
+    EXPECT_EQ(pump(svc, clock, cube, 4, 30), 4);
   ASSERT_TRUE(ctl.set(drop_id, 0));
   EXPECT_GT(svc.health().dropped, before.dropped + 3) << "sequence gaps counted as dropped";
 
