@@ -236,8 +236,8 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
 // products (input row r is tap row r - j of row y + j): R = 3 issues 72 loads (63 crossing a line)
 // for 168 vpdpwssd, which the load ports sustain at about the dot-product rate.
 template <int R>
-void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, __m512i* const* de,
-              __m512i* const* dod) {
+void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, __m512i (*de)[16],
+              __m512i (*dod)[16]) {
   const std::int32_t* w = B.dw_pairs.data() + static_cast<std::size_t>(k) * 28;
   const __m512i bias = bcast(B.dw_b[static_cast<std::size_t>(k)]), z = _mm512_setzero_si512();
   // acc[j][0 / 1][pr]: row y + j, even / odd pixels, tap pair pr (four chains per row and parity:
@@ -304,6 +304,7 @@ void block_tail(const Ctx& c, int b, const __m512i* de, const __m512i* dod, cons
 // output rows at a time where the range has them (see dw_strip).
 void block(const Ctx& c, int b, int y0, int y1) {
   constexpr int S = kBandStep;
+  static_assert(S == 3, "the dw_strip dispatch below covers passes of 1 to 3 rows");
   const FixedEncoder::Block& B = c.blocks[b];
   const int src = b, dst = b + 1;
   for (int y = y0; y < y1; y += S) {
@@ -321,9 +322,6 @@ void block(const Ctx& c, int b, int y0, int y1) {
     }
     for (int x0 = 0; x0 < c.W; x0 += 32) {
       __m512i de[S][16], dod[S][16];
-      __m512i* dep[S];
-      __m512i* dop[S];
-      for (int j = 0; j < S; ++j) dep[j] = de[j], dop[j] = dod[j];
       for (int k = 0; k < 16; ++k) {
         const std::int16_t* rk[S + 6];
         for (int r = 0; r < S + 6; ++r) rk[r] = rows[k][r] + x0;
@@ -333,11 +331,11 @@ void block(const Ctx& c, int b, int y0, int y1) {
         // the last strips: a prefetch never faults).
         for (int r = 6; r < n + 6; ++r) _mm_prefetch(reinterpret_cast<const char*>(rk[r] + 3 + 128), _MM_HINT_T0);
         if (n == 3)
-          dw_strip<3>(B, k, rk, dep, dop);
+          dw_strip<3>(B, k, rk, de, dod);
         else if (n == 2)
-          dw_strip<2>(B, k, rk, dep, dop);
+          dw_strip<2>(B, k, rk, de, dod);
         else
-          dw_strip<1>(B, k, rk, dep, dop);
+          dw_strip<1>(B, k, rk, de, dod);
       }
       for (int j = 0; j < n; ++j) block_tail(c, b, de[j], dod[j], rin[j], out[j], x0);
     }
