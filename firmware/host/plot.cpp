@@ -53,7 +53,8 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const Panel& p) {
   const double pad = 0.05 * (hi - lo);
   lo -= pad;
   hi += pad;
-  if (!p.log_y && std::isfinite(p.y_min) && std::isfinite(p.y_max) && p.y_max > p.y_min) {
+  const bool fixed = !p.log_y && std::isfinite(p.y_min) && std::isfinite(p.y_max) && p.y_max > p.y_min;
+  if (fixed) {
     const double fpad = 0.04 * (p.y_max - p.y_min);
     lo = p.y_min - fpad;
     hi = p.y_max + fpad;
@@ -65,7 +66,6 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const Panel& p) {
     return plot.y + plot.height - static_cast<int>(std::lround((tr(v) - lo) / (hi - lo) * plot.height));
   };
   // Grid and tick labels (at the fixed range's quarters when it has one).
-  const bool fixed = !p.log_y && std::isfinite(p.y_min) && std::isfinite(p.y_max) && p.y_max > p.y_min;
   const double tlo = fixed ? p.y_min : lo, thi = fixed ? p.y_max : hi;
   for (int k = 0; k <= 4; ++k) {
     const double t = tlo + (thi - tlo) * k / 4.0;
