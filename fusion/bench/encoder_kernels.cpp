@@ -216,21 +216,18 @@ void BM_FixedStage(benchmark::State& st) {
     const double bound = fixed_bound_seconds(stage, weights().blocks, &what, rate);
     if (bound > 0) ratios.push_back(t.seconds / bound);
   }
-  st.SetLabel(std::string(to_string(q.level())) + (stage == 1 ? " stem" : stage == 2 ? " block" : " projection"));
+  const std::string label = std::string(to_string(q.level())) + (stage == 1   ? " stem"
+                                                                 : stage == 2 ? " block"
+                                                                              : " projection");
+  st.SetLabel(label);
   const double macs = stage_macs(stage, weights().blocks);
   st.counters["GMAC/s"] =
       benchmark::Counter(macs * 1e-9 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
   if (avx512 && !ratios.empty()) {
     // x_bound: the median over runs of time / time at the stage's bound (1 = at the bound).
-    {
-      std::sort(ratios.begin(), ratios.end());
-      st.counters["x_bound"] = ratios[ratios.size() / 2];
-      st.SetLabel(std::string(to_string(q.level())) +
-                  (stage == 1   ? " stem"
-                   : stage == 2 ? " block"
-                                : " projection") +
-                  ", bound: " + what);
-    }
+    std::sort(ratios.begin(), ratios.end());
+    st.counters["x_bound"] = ratios[ratios.size() / 2];
+    st.SetLabel(label + ", bound: " + what);
   }
 }
 
