@@ -183,6 +183,19 @@ Status fused_figure(const std::string& family, int size, const std::string& path
   return ok_status();
 }
 
+// " lb 100% and 0%; mean ...": each method's success rate at the first and the last sweep level.
+std::string first_last_rates(const std::map<std::string, std::vector<double>>& rates) {
+  std::string out;
+  const char* sep = " ";
+  for (const auto& [m, v] : rates) {
+    if (v.empty()) continue;
+    out += sep + m + " " + std::to_string(std::lround(100 * v.front())) + "% and " +
+           std::to_string(std::lround(100 * v.back())) + "%";
+    sep = "; ";
+  }
+  return out;
+}
+
 std::string cell(const Row& r) {
   char b[96];
   if (r.converged)
@@ -373,11 +386,11 @@ int run_eval(const EvalOptions& o) {
       int ok = 0;
       double e = 0;
       for (int k = 0; k < noise_seeds; ++k) {
-        auto r = R.run("vehicle", m, v, {0, 0, -0.4, 0, 0, rotations.front()},
-                       o.seed + 1000 * static_cast<std::uint64_t>(k));
+        const std::uint64_t seed = o.seed + 1000 * static_cast<std::uint64_t>(k);
+        auto r = R.run("vehicle", m, v, {0, 0, -0.4, 0, 0, rotations.front()}, seed);
         if (!r) return fail(r.error());
         nlohmann::json jr = to_json(r.value());
-        jr["noise_seed"] = o.seed + 1000 * static_cast<std::uint64_t>(k);
+        jr["noise_seed"] = seed;
         J["noise_sweep"].push_back(jr);
         if (r->converged) {
           ++ok;
@@ -636,15 +649,8 @@ int run_eval(const EvalOptions& o) {
   }
   // Domain: does the success rate fall with the displacement?
   for (const std::string& fam : dom_families) {
-    md << "- Convergence domain (" << fam << ", clean), success at the smallest and the largest displacement:";
-    const char* sep = " ";
-    for (const auto& [m, v] : dom_rate[fam]) {
-      if (v.empty()) continue;
-      md << sep << m << " " << static_cast<int>(std::lround(100 * v.front())) << "% and "
-         << static_cast<int>(std::lround(100 * v.back())) << "%";
-      sep = "; ";
-    }
-    md << ".\n";
+    md << "- Convergence domain (" << fam
+       << ", clean), success at the smallest and the largest displacement:" << first_last_rates(dom_rate[fam]) << ".\n";
   }
   if (dom_rate.count("forest") != 0 && !dom_rate["forest"]["lb"].empty() && !dom_rate["vehicle"]["lb"].empty()) {
     const double f0 = dom_rate["forest"]["lb"].front(), v0 = dom_rate["vehicle"]["lb"].front();
@@ -662,13 +668,7 @@ int run_eval(const EvalOptions& o) {
   md << "- Noise sweep (vehicle, " << noise_seeds << " noise seeds per level), success at variance " << vars.front()
      << " and " << vars.back() << ":";
   {
-    const char* sep = " ";
-    for (const auto& [m, v] : noise_rate) {
-      md << sep << m << " " << static_cast<int>(std::lround(100 * v.front())) << "% and "
-         << static_cast<int>(std::lround(100 * v.back())) << "%";
-      sep = "; ";
-    }
-    md << ".";
+    md << first_last_rates(noise_rate) << ".";
     if (noise_rate.count("lb") != 0 && noise_rate.count("ps") != 0) {
       double lb = 0, ps = 0;
       for (const double v : noise_rate["lb"]) lb += v;
