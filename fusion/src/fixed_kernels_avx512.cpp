@@ -137,34 +137,41 @@ void stem(const Ctx& c, int y0, int y1) {
 // LayerNorm of 16 pixels (one lane each) of the 15-bit depthwise output d, as y + 128 in u8 quads
 // of channels (4kq .. 4kq+3) per pixel: the u8 operand of pw1's vpdpbusd.
 void layer_norm(std::int64_t eps, const __m512i* d, __m512i* yq) {
-  // Mean as round(sum / 16) with floor division (the generic kernel's rule for WD = 16).
-  __m512i sum = d[0];
-  for (int k = 1; k < 16; ++k) sum = _mm512_add_epi32(sum, d[k]);
+  // Mean as round(sum / 16) with floor division (the generic kernel's rule for WD = 16); four
+  // partial sums, not one chain.
+  __m512i s01 = _mm512_add_epi32(d[0], d[1]), s23 = _mm512_add_epi32(d[2], d[3]);
+  for (int k = 4; k < 16; k += 4) {
+    s01 = _mm512_add_epi32(s01, _mm512_add_epi32(d[k], d[k + 1]));
+    s23 = _mm512_add_epi32(s23, _mm512_add_epi32(d[k + 2], d[k + 3]));
+  }
+  const __m512i sum = _mm512_add_epi32(s01, s23);
   const __m512i mean = _mm512_srai_epi32(_mm512_add_epi32(_mm512_slli_epi32(sum, 1), bcast(16)), 5);
   __m512i dc[16];
   for (int k = 0; k < 16; ++k) dc[k] = _mm512_sub_epi32(d[k], mean);
-  // Sum of squares, exact: |dc| <= 32766, so vpmaddwd of two channels is < 2^31 and two of those
-  // summed are < 2^32 as unsigned; the four partials are widened to int64.
-  __m512i vlo = _mm512_set1_epi64(eps), vhi = vlo;
+  // Sum of squares, exact in uint32: |d| <= 16383 (the depthwise requantisation's clamp), so
+  // sum (d - mean)^2 = sum d^2 - 16 mu^2 + 16 (mu - mean)^2 <= 16 * 16383^2 + 4 < 2^32 (mu: the
+  // exact mean, |mu - mean| <= 1/2); vpmaddwd of two channels is < 2^31. Widened to int64 once,
+  // for eps.
+  __m512i sa = _mm512_setzero_si512(), sb = sa;
   for (int k = 0; k < 16; k += 4) {
     const __m512i p0 = pair16(dc[k], dc[k + 1]), p1 = pair16(dc[k + 2], dc[k + 3]);
-    const __m512i s = _mm512_add_epi32(_mm512_madd_epi16(p0, p0), _mm512_madd_epi16(p1, p1));
-    vlo = _mm512_add_epi64(vlo, _mm512_cvtepu32_epi64(_mm512_castsi512_si256(s)));
-    vhi = _mm512_add_epi64(vhi, _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(s, 1)));
+    sa = _mm512_add_epi32(sa, _mm512_madd_epi16(p0, p0));
+    sb = _mm512_add_epi32(sb, _mm512_madd_epi16(p1, p1));
   }
-  const __m512i one = _mm512_set1_epi64(1);
-  vlo = _mm512_max_epi64(vlo, one);
-  vhi = _mm512_max_epi64(vhi, one);
-  // r = 127 / sqrt(v) and y = sat(round(dc * r)), as the generic kernel (IEEE, correctly rounded).
+  const __m512i s = _mm512_add_epi32(sa, sb);
+  const __m512i e = _mm512_set1_epi64(eps), one = _mm512_set1_epi64(1);
+  const __m512i vlo = _mm512_max_epi64(_mm512_add_epi64(e, _mm512_cvtepu32_epi64(_mm512_castsi512_si256(s))), one);
+  const __m512i vhi =
+      _mm512_max_epi64(_mm512_add_epi64(e, _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(s, 1))), one);
+  // r = 127 / sqrt(v) and y = round(dc * r), as the generic kernel (IEEE, correctly rounded). Its
+  // clamp to +-127 never binds (|dc| <= sqrt(v), so |dc * r| <= 127 up to rounding, which stays below
+  // 127.5), so it is left out; the packs in quads() saturate regardless.
   const __m512 fv = _mm512_insertf32x8(_mm512_castps256_ps512(_mm512_cvtepi64_ps(vlo)), _mm512_cvtepi64_ps(vhi), 1);
   const __m512 rinv = _mm512_div_ps(_mm512_set1_ps(127.0F), _mm512_sqrt_ps(fv));
-  const __m512 l127 = _mm512_set1_ps(-127.0F), h127 = _mm512_set1_ps(127.0F);
   const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80));
   for (int kq = 0; kq < 4; ++kq) {
     __m512i yv[4];
-    for (int i = 0; i < 4; ++i)
-      yv[i] = _mm512_cvtps_epi32(
-          _mm512_min_ps(_mm512_max_ps(_mm512_mul_ps(_mm512_cvtepi32_ps(dc[4 * kq + i]), rinv), l127), h127));
+    for (int i = 0; i < 4; ++i) yv[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(dc[4 * kq + i]), rinv));
     yq[kq] = _mm512_xor_si512(quads(yv[0], yv[1], yv[2], yv[3]), x80);
   }
 }
