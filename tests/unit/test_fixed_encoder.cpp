@@ -87,6 +87,35 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
   }
 }
 
+// Far outside the calibrated range the stages saturate. With the depthwise weights 300x the trained
+// ones (the calibration kept), most depthwise outputs sit at their clamp (+-16383) with mixed signs,
+// so a pixel's LayerNorm sum of squares reaches 16 * 16383^2 > 2^31 (the AVX-512 kernel sums it in
+// uint32, exact below 2^32: a signed sum fails here). Bit-exact still.
+TEST(FixedEncoder, BitExactWhereEveryStageSaturates) {
+  EncoderWeights w = embedded_image();
+  for (int b = 0; b < w.blocks; ++b)
+    for (float& f : w.tensors.at("blocks." + std::to_string(b) + ".dw.weight").data) f *= 300.0F;
+  FixedEncoder q;
+  ASSERT_TRUE(q.load(w).ok());
+  Cube in(10, 70, 23);
+  for (int b = 0; b < in.bands(); ++b)
+    for (int y = 0; y < in.height(); ++y)
+      for (int x = 0; x < in.width(); ++x) {
+        // Stripes and checkers of +-1, a different pattern per band.
+        const int v = b % 3 == 0 ? (x / 3 + y / 2) % 2 : b % 3 == 1 ? (x + y) % 2 : (x * 7 + y * 3 + b) % 5 > 1;
+        in.band_view(b)(y, x) = v != 0 ? 1.0F : -1.0F;
+      }
+  q.set_level(SimdLevel::kScalar);
+  Image ref;
+  ASSERT_TRUE(q.run(in, ref).ok());
+  q.set_level(best_simd_level());
+  Image out;
+  ASSERT_TRUE(q.run(in, out).ok());
+  ASSERT_EQ(out.size(), ref.size());
+  for (std::size_t i = 0; i < ref.size(); ++i)
+    ASSERT_EQ(ref.data()[i], out.data()[i]) << "pixel " << i << " level " << to_string(q.level());
+}
+
 TEST(FixedEncoder, AtLeast40dBAgainstTheFloatEngineOnTheTestSplit) {
   const EncoderWeights w = embedded_image();
   FixedEncoder q;
