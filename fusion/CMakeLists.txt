@@ -1,10 +1,10 @@
 # Pure fusion and inference. No I/O, no clocks; links hal only (never drivers).
 add_library(msvs_fusion STATIC src/gradient.cpp src/fusion.cpp src/weights.cpp src/encoder.cpp
             src/fixed_encoder.cpp src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp
-            src/float_kernels_avx512.cpp)
+            src/fixed_kernels_avx2.cpp src/float_kernels_avx512.cpp)
 # One requantisation rule everywhere: no FMA contraction in the integer kernels (bit-exact builds).
 set_source_files_properties(src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp
-                            src/fixed_encoder.cpp PROPERTIES COMPILE_OPTIONS
+                            src/fixed_kernels_avx2.cpp src/fixed_encoder.cpp PROPERTIES COMPILE_OPTIONS
                             "-ffp-contract=off;-Wno-sign-conversion;-Wno-double-promotion")
 # (Index arithmetic over fixed channel counts and float->double constant folding: the two warnings
 # above only add casts there; -Wconversion stays on.)

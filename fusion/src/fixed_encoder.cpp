@@ -189,6 +189,7 @@ Status FixedEncoder::load(const EncoderWeights& w) {
     B.pw1_t.assign(static_cast<std::size_t>(Wd * E), 0);
     B.pw1_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
     B.pw1_b.resize(static_cast<std::size_t>(E));
+    B.pw1_b_s.resize(static_cast<std::size_t>(E));
     B.pw1_m.resize(static_cast<std::size_t>(E));
     for (int j = 0; j < E; ++j) {
       std::int32_t wsum = 0;
@@ -201,6 +202,7 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       const double sc = s_y * s1[static_cast<std::size_t>(j)];
       // The kernels feed y + 128 (u8): subtract 128 * sum(w).
       B.pw1_b[static_cast<std::size_t>(j)] = qbias(b1f[static_cast<std::size_t>(j)], sc) - 128 * wsum;
+      B.pw1_b_s[static_cast<std::size_t>(j)] = B.pw1_b[static_cast<std::size_t>(j)] + 128 * wsum;
       B.pw1_m[static_cast<std::size_t>(j)] = static_cast<float>(sc / B.s_g);
     }
     // GELU LUT over the int8 index; output u8 with zero point.
@@ -225,6 +227,7 @@ Status FixedEncoder::load(const EncoderWeights& w) {
     B.pw2_t.assign(static_cast<std::size_t>(Wd * E), 0);
     B.pw2_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
     B.pw2_b.resize(static_cast<std::size_t>(Wd));
+    B.pw2_b_s.resize(static_cast<std::size_t>(Wd));
     B.pw2_m.resize(static_cast<std::size_t>(Wd));
     for (int c = 0; c < Wd; ++c) {
       std::int32_t wsum = 0;
@@ -238,6 +241,8 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       const double b2 =
           static_cast<double>(ls[static_cast<std::size_t>(c)]) * T(w, p + "pw2.bias")[static_cast<std::size_t>(c)];
       B.pw2_b[static_cast<std::size_t>(c)] = qbias(b2, sc) - B.z_h * wsum;
+      // The AVX2 kernels feed h - 128 (int8) rather than h (u8): add 128 * sum(w) back.
+      B.pw2_b_s[static_cast<std::size_t>(c)] = B.pw2_b[static_cast<std::size_t>(c)] + 128 * wsum;
       B.pw2_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / s_a_);
     }
   }
@@ -271,20 +276,24 @@ template <int WD>
 Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   const int C = w_.channels;
   fixedk::RowFn fn = nullptr;
+  fixedk::BandFn band_fn = nullptr;
   bool planar = false;
   if (level_ == SimdLevel::kScalar) {
     fn = fixedk::row_fn_scalar(WD);
-  } else if (level_ == SimdLevel::kAvx512 && !probe_.on() && (C + 1) / 2 <= fixedk::kPlanarMaxPairs) {
+  } else if ((level_ == SimdLevel::kAvx512 || level_ == SimdLevel::kAvx2) && !probe_.on() &&
+             (C + 1) / 2 <= fixedk::kPlanarMaxPairs) {
     // (probes: the channels-last kernels; so are cubes of more bands than the planar stem holds)
-    fn = fixedk::row_fn_avx512(WD);
-    planar = fn != nullptr && fixedk::band_fn_avx512(WD) != nullptr;  // row_fn_avx512 is then planar too
+    const bool avx512 = level_ == SimdLevel::kAvx512;
+    fn = avx512 ? fixedk::row_fn_avx512(WD) : fixedk::row_fn_avx2(WD);
+    band_fn = avx512 ? fixedk::band_fn_avx512(WD) : fixedk::band_fn_avx2(WD);
+    planar = fn != nullptr && band_fn != nullptr;  // the row kernels are then planar too
   }
   if (fn == nullptr) fn = fixedk::row_fn_base(WD);
   const int rs = fixedk::planar_row_stride(W);
   const int L = static_cast<int>(blocks_.size());
   // The planar kernels run every stage in one pass over row bands (one per worker, ring buffers)
   // unless a stage hook asks for the stages one by one (to time each kernel alone).
-  fixedk::BandFn band = planar && hook_.fn == nullptr ? fixedk::band_fn_avx512(WD) : nullptr;
+  fixedk::BandFn band = planar && hook_.fn == nullptr ? band_fn : nullptr;
   const int bands = band == nullptr ? 0 : std::clamp(pool_ != nullptr ? pool_->workers() : 1, 1, std::min(H, 16));
   const int CP = (C + 1) / 2;
   const std::size_t ring_in = static_cast<std::size_t>(CP) * fixedk::kRingRows * static_cast<std::size_t>(rs);

@@ -5,6 +5,7 @@
 // so every build gives bit-identical results (tests/unit/test_fixed_encoder.cpp checks it).
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 
@@ -53,14 +54,85 @@ using RowFn = void (*)(const Ctx& c, int stage, int blocks, int y0, int y1);
 RowFn row_fn_scalar(int wd);
 RowFn row_fn_base(int wd);
 RowFn row_fn_avx512(int wd);  // nullptr when not built
+RowFn row_fn_avx2(int wd);    // the planar AVX2 kernels: W = 16 only, else nullptr (and off x86-64)
 // Every stage for output rows [y0, y1) in one pass over ring buffers (planar kernels only).
 using BandFn = void (*)(const Ctx& c, int blocks, int y0, int y1);
 BandFn band_fn_avx512(int wd);  // the planar kernels for this width; nullptr when not built or none
+BandFn band_fn_avx2(int wd);
 // The banded schedule: rows of each stage per step, and the ring rows per stage (a block reads
 // kBandStep + 6 rows of its producer's ring).
 constexpr int kBandStep = 3;
 // Band pairs the planar stem takes (16 bands; the TOUCAN has 10).
 constexpr int kPlanarMaxPairs = 8;
 constexpr int kRingRows = 12;
+
+// Row y of plane ch of stage output s (0: stem, 1 + b: block b), or of band pair cp of the
+// quantised input (planar layout): rows outside the image are the shared zero row (the vertical
+// halo), the rest live in a ring of ring_rows (all rows in the stage-by-stage order, kRingRows in
+// the banded one).
+inline const std::int16_t* planar_row(const Ctx& c, int s, int ch, int y) {
+  if (y < 0 || y >= c.H) return c.zero_row + kPlanarOff;
+  return c.buf[s] +
+         (static_cast<std::size_t>(ch) * static_cast<std::size_t>(c.ring_rows) +
+          static_cast<std::size_t>(static_cast<unsigned>(y) % static_cast<unsigned>(c.ring_rows))) *
+             static_cast<std::size_t>(c.rs) +
+         kPlanarOff;
+}
+inline std::int16_t* planar_row_w(const Ctx& c, int s, int ch, int y) {
+  return const_cast<std::int16_t*>(planar_row(c, s, ch, y));
+}
+inline const std::int32_t* planar_in_row(const Ctx& c, int cp, int y) {
+  if (y < 0 || y >= c.H) return reinterpret_cast<const std::int32_t*>(c.zero_row) + kPlanarOff;
+  return c.in_pairs +
+         (static_cast<std::size_t>(cp) * static_cast<std::size_t>(c.ring_rows) +
+          static_cast<std::size_t>(static_cast<unsigned>(y) % static_cast<unsigned>(c.ring_rows))) *
+             static_cast<std::size_t>(c.rs) +
+         kPlanarOff;
+}
+inline std::int32_t* planar_in_row_w(const Ctx& c, int cp, int y) {
+  return const_cast<std::int32_t*>(planar_in_row(c, cp, y));
+}
+
+// The planar kernels of one instruction set: K::quantise, K::stem, K::block(c, b, y0, y1) and
+// K::project(c, which, y0, y1) over rows [y0, y1).
+template <class K>
+void planar_rows(const Ctx& c, int stage, int blocks, int y0, int y1) {
+  if (stage == 0) {
+    K::quantise(c, y0, y1);
+  } else if (stage == 1) {
+    K::stem(c, y0, y1);
+  } else if (stage < 2 + blocks) {
+    K::block(c, stage - 2, y0, y1);
+  } else {
+    K::project(c, blocks, y0, y1);
+  }
+}
+
+// Every stage over the output rows [y0, y1) in one pass, S = kBandStep rows of each stage per step
+// (the blocks' depthwise shares its loads between S rows): quantise rows [i, i+S), stem
+// [i-1, i-1+S), block b [i-4-3b, i-4-3b+S), projection with the last block. Each stage lags its
+// producer by its halo, so its input rows are the last S + 6 the producer wrote (block b reads rows
+// i-7-3b .. i-2-3b+S), which the rings of kRingRows hold, in L1/L2; a band recomputes the 3L+1 rows
+// of halo its neighbours also compute (on its own buffers), so bands need no synchronisation.
+template <class K>
+void planar_band(const Ctx& c, int blocks, int y0, int y1) {
+  constexpr int S = kBandStep;
+  static_assert(kRingRows >= S + 6, "a block reads S + 6 rows of its producer's ring");
+  const int L = blocks;
+  // Rows [a, a+S) of a stage whose output is needed over [y0 - ext, y1 + ext), clipped to the image.
+  auto run = [&](int a, int ext, auto&& f) {
+    const int lo = std::max({a, 0, y0 - ext}), hi = std::min({a + S, c.H, y1 + ext});
+    if (lo < hi) f(lo, hi);
+  };
+  for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; i += S) {
+    run(i, 3 * L + 1, [&](int a, int e) { K::quantise(c, a, e); });
+    run(i - 1, 3 * L, [&](int a, int e) { K::stem(c, a, e); });
+    for (int b = 0; b < L; ++b)
+      run(i - 4 - 3 * b, 3 * (L - 1 - b), [&](int a, int e) {
+        K::block(c, b, a, e);
+        if (b == L - 1) K::project(c, L, a, e);
+      });
+  }
+}
 
 }  // namespace msvs::fixedk

@@ -54,27 +54,10 @@ inline __m512i quads(__m512i v0, __m512i v1, __m512i v2, __m512i v3) {
   return _mm512_shuffle_epi8(b, sh);
 }
 
-// Row y of plane ch of stage output s (0: stem, 1 + b: block b), or of band pair cp of the
-// quantised input: rows outside the image are the shared zero row (the vertical halo), the rest
-// live in a ring of ring_rows (all rows in the stage-by-stage order, kRingRows in the banded one).
-const std::int16_t* arow(const Ctx& c, int s, int ch, int y) {
-  if (y < 0 || y >= c.H) return c.zero_row + kPlanarOff;
-  return c.buf[s] +
-         (static_cast<std::size_t>(ch) * static_cast<std::size_t>(c.ring_rows) +
-          static_cast<std::size_t>(static_cast<unsigned>(y) % static_cast<unsigned>(c.ring_rows))) *
-             static_cast<std::size_t>(c.rs) +
-         kPlanarOff;
-}
-std::int16_t* arow_w(const Ctx& c, int s, int ch, int y) { return const_cast<std::int16_t*>(arow(c, s, ch, y)); }
-const std::int32_t* irow(const Ctx& c, int cp, int y) {
-  if (y < 0 || y >= c.H) return reinterpret_cast<const std::int32_t*>(c.zero_row) + kPlanarOff;
-  return c.in_pairs +
-         (static_cast<std::size_t>(cp) * static_cast<std::size_t>(c.ring_rows) +
-          static_cast<std::size_t>(static_cast<unsigned>(y) % static_cast<unsigned>(c.ring_rows))) *
-             static_cast<std::size_t>(c.rs) +
-         kPlanarOff;
-}
-std::int32_t* irow_w(const Ctx& c, int cp, int y) { return const_cast<std::int32_t*>(irow(c, cp, y)); }
+const std::int16_t* arow(const Ctx& c, int s, int ch, int y) { return planar_row(c, s, ch, y); }
+std::int16_t* arow_w(const Ctx& c, int s, int ch, int y) { return planar_row_w(c, s, ch, y); }
+const std::int32_t* irow(const Ctx& c, int cp, int y) { return planar_in_row(c, cp, y); }
+std::int32_t* irow_w(const Ctx& c, int cp, int y) { return planar_in_row_w(c, cp, y); }
 
 // Stage 0: the cube rows quantised into band-pair planes.
 void quantise(const Ctx& c, int y0, int y1) {
@@ -369,51 +352,19 @@ void project(const Ctx& c, int which, int y0, int y1) {
   }
 }
 
-void rows16(const Ctx& c, int stage, int blocks, int y0, int y1) {
-  if (stage == 0) {
-    quantise(c, y0, y1);
-  } else if (stage == 1) {
-    stem(c, y0, y1);
-  } else if (stage < 2 + blocks) {
-    block(c, stage - 2, y0, y1);
-  } else {
-    project(c, blocks, y0, y1);
-  }
-}
-
-// Every stage over the output rows [y0, y1) in one pass, S = kBandStep rows of each stage per step
-// (the blocks' depthwise shares its loads between S rows, see dw_strip): quantise rows [i, i+S),
-// stem [i-1, i-1+S), block b [i-4-3b, i-4-3b+S), projection with the last block. Each stage lags
-// its producer by its halo, so its input rows are the last S + 6 the producer wrote (block b reads
-// rows i-7-3b .. i-2-3b+S), which the rings of kRingRows hold, in L1/L2; a band recomputes the
-// 3L+1 rows of halo its neighbours also compute (on its own buffers), so bands need no
-// synchronisation.
-void band16(const Ctx& c, int blocks, int y0, int y1) {
-  constexpr int S = kBandStep;
-  static_assert(kRingRows >= S + 6, "a block reads S + 6 rows of its producer's ring");
-  const int L = blocks;
-  // Rows [a, a+S) of a stage whose output is needed over [y0 - ext, y1 + ext), clipped to the image.
-  auto run = [&](int a, int ext, auto&& f) {
-    const int lo = std::max({a, 0, y0 - ext}), hi = std::min({a + S, c.H, y1 + ext});
-    if (lo < hi) f(lo, hi);
-  };
-  for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; i += S) {
-    run(i, 3 * L + 1, [&](int a, int e) { quantise(c, a, e); });
-    run(i - 1, 3 * L, [&](int a, int e) { stem(c, a, e); });
-    for (int b = 0; b < L; ++b)
-      run(i - 4 - 3 * b, 3 * (L - 1 - b), [&](int a, int e) {
-        block(c, b, a, e);
-        if (b == L - 1) project(c, L, a, e);
-      });
-  }
-}
+struct Kernels {
+  static void quantise(const Ctx& c, int y0, int y1) { avx512::quantise(c, y0, y1); }
+  static void stem(const Ctx& c, int y0, int y1) { avx512::stem(c, y0, y1); }
+  static void block(const Ctx& c, int b, int y0, int y1) { avx512::block(c, b, y0, y1); }
+  static void project(const Ctx& c, int which, int y0, int y1) { avx512::project(c, which, y0, y1); }
+};
 
 }  // namespace
 }  // namespace msvs::fixedk::avx512
 
 namespace msvs::fixedk {
-RowFn row_fn_avx512(int wd) { return wd == 16 ? &avx512::rows16 : avx512::row_fn(wd); }
-BandFn band_fn_avx512(int wd) { return wd == 16 ? &avx512::band16 : nullptr; }
+RowFn row_fn_avx512(int wd) { return wd == 16 ? &planar_rows<avx512::Kernels> : avx512::row_fn(wd); }
+BandFn band_fn_avx512(int wd) { return wd == 16 ? &planar_band<avx512::Kernels> : nullptr; }
 }  // namespace msvs::fixedk
 #else
 #include "fixed_kernels.hpp"

@@ -48,49 +48,53 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
     for (std::size_t i = 0; i < ref.size(); ++i) diff += ref.data()[i] != out.data()[i] ? 1u : 0u;
     EXPECT_EQ(diff, 0u) << "level " << to_string(q.level());
   }
-  // Strip edges of the planar AVX-512 kernels (32 pixels per block strip, 16 per stem and
-  // projection step): one pixel, exact multiples, one past, and a strip and a half.
-  for (const auto& [w, h] :
-       {std::pair{1, 1}, std::pair{16, 3}, std::pair{32, 8}, std::pair{33, 4}, std::pair{48, 2}, std::pair{95, 5}}) {
-    const Cube small = crop(*scene, 7, 9, w, h);
-    q.set_level(SimdLevel::kScalar);
-    Image r, o;
-    ASSERT_TRUE(q.run(small, r).ok());
-    q.set_level(best_simd_level());
-    ASSERT_TRUE(q.run(small, o).ok());
-    for (std::size_t i = 0; i < r.size(); ++i)
-      ASSERT_EQ(r.data()[i], o.data()[i]) << w << "x" << h << " pixel " << i << " level " << to_string(q.level());
-  }
-  // The stage-by-stage order (taken when a stage hook times the kernels) gives the same bits as
-  // the banded one, and the hook sees every stage begin and end.
-  {
-    int calls = 0;
-    q.set_level(best_simd_level());
-    q.set_stage_hook({[](void* ctx, int, bool) { ++*static_cast<int*>(ctx); }, &calls});
-    Image staged;
-    ASSERT_TRUE(q.run(in, staged).ok());
-    q.set_stage_hook({});
-    EXPECT_EQ(calls, 2 * (3 + q.weights().blocks));
-    for (std::size_t i = 0; i < ref.size(); ++i) ASSERT_EQ(ref.data()[i], staged.data()[i]) << "staged, pixel " << i;
-  }
-  // Threads do not change the result either.
-  // (Bands of rows per worker: 2, and 3 with bands shorter than their 13-row halo.)
-  for (int workers : {2, 3}) {
-    ThreadPool pool(workers);
-    q.set_level(best_simd_level());
-    q.set_parallel(&pool);
-    Image par;
-    ASSERT_TRUE(q.run(in, par).ok());
-    for (std::size_t i = 0; i < ref.size(); ++i)
-      ASSERT_EQ(ref.data()[i], par.data()[i]) << workers << " workers, " << i;
-    q.set_parallel(nullptr);
+  // Each SIMD level's kernels (the planar AVX-512 and AVX2 ones on x86-64, the baseline build on
+  // aarch64) over the strip edges, the two stage orders and 1-3 workers.
+  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvx512}) {
+    q.set_level(l);
+    const SimdLevel got = q.level();
+    SCOPED_TRACE(to_string(got));
+    // Strip edges of the planar kernels (AVX-512: 32 pixels per block strip, 16 per stem and
+    // projection step; AVX2: 16 and 8): one pixel, exact multiples, one past, a strip and a half.
+    for (const auto& [w, h] : {std::pair{1, 1}, std::pair{8, 2}, std::pair{16, 3}, std::pair{17, 2}, std::pair{32, 8},
+                               std::pair{33, 4}, std::pair{48, 2}, std::pair{95, 5}}) {
+      const Cube small = crop(*scene, 7, 9, w, h);
+      q.set_level(SimdLevel::kScalar);
+      Image r, o;
+      ASSERT_TRUE(q.run(small, r).ok());
+      q.set_level(l);
+      ASSERT_TRUE(q.run(small, o).ok());
+      for (std::size_t i = 0; i < r.size(); ++i) ASSERT_EQ(r.data()[i], o.data()[i]) << w << "x" << h << " pixel " << i;
+    }
+    // The stage-by-stage order (taken when a stage hook times the kernels) gives the same bits as
+    // the banded one, and the hook sees every stage begin and end.
+    {
+      int calls = 0;
+      q.set_stage_hook({[](void* ctx, int, bool) { ++*static_cast<int*>(ctx); }, &calls});
+      Image staged;
+      ASSERT_TRUE(q.run(in, staged).ok());
+      q.set_stage_hook({});
+      EXPECT_EQ(calls, 2 * (3 + q.weights().blocks));
+      for (std::size_t i = 0; i < ref.size(); ++i) ASSERT_EQ(ref.data()[i], staged.data()[i]) << "staged, pixel " << i;
+    }
+    // Threads do not change the result either.
+    // (Bands of rows per worker: 2, and 3 with bands shorter than their 13-row halo.)
+    for (int workers : {2, 3}) {
+      ThreadPool pool(workers);
+      q.set_parallel(&pool);
+      Image par;
+      ASSERT_TRUE(q.run(in, par).ok());
+      for (std::size_t i = 0; i < ref.size(); ++i)
+        ASSERT_EQ(ref.data()[i], par.data()[i]) << workers << " workers, " << i;
+      q.set_parallel(nullptr);
+    }
   }
 }
 
 // Far outside the calibrated range the stages saturate. With the depthwise weights 300x the trained
 // ones (the calibration kept), most depthwise outputs sit at their clamp (+-16383) with mixed signs,
 // so a pixel's LayerNorm sum of squares reaches 16 * 16383^2 > 2^31 (the AVX-512 kernel sums it in
-// uint32, exact below 2^32: a signed sum fails here). Bit-exact still.
+// uint32, exact below 2^32: a signed sum fails here). Bit-exact still, at every SIMD level.
 TEST(FixedEncoder, BitExactWhereEveryStageSaturates) {
   EncoderWeights w = embedded_image();
   for (int b = 0; b < w.blocks; ++b)
@@ -108,12 +112,14 @@ TEST(FixedEncoder, BitExactWhereEveryStageSaturates) {
   q.set_level(SimdLevel::kScalar);
   Image ref;
   ASSERT_TRUE(q.run(in, ref).ok());
-  q.set_level(best_simd_level());
-  Image out;
-  ASSERT_TRUE(q.run(in, out).ok());
-  ASSERT_EQ(out.size(), ref.size());
-  for (std::size_t i = 0; i < ref.size(); ++i)
-    ASSERT_EQ(ref.data()[i], out.data()[i]) << "pixel " << i << " level " << to_string(q.level());
+  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvx512}) {
+    q.set_level(l);
+    Image out;
+    ASSERT_TRUE(q.run(in, out).ok());
+    ASSERT_EQ(out.size(), ref.size());
+    for (std::size_t i = 0; i < ref.size(); ++i)
+      ASSERT_EQ(ref.data()[i], out.data()[i]) << "pixel " << i << " level " << to_string(q.level());
+  }
 }
 
 TEST(FixedEncoder, AtLeast40dBAgainstTheFloatEngineOnTheTestSplit) {
