@@ -99,7 +99,9 @@ int run_encoder_bench(const EncoderBenchOptions& o, const TorchEncoderTimer& tor
               static_cast<double>(macs) * 1e-6 / fixed_base_ms, psnr_base);
   if (torch_ms >= 0) {
     std::printf("  %-28s %9.2f ms  (float engine vs LibTorch PSNR %.1f dB)\n", "LibTorch", torch_ms, psnr_torch);
-    std::printf("  ratios: LibTorch / float %.1fx, LibTorch / fixed %.1fx\n", torch_ms / float_ms, torch_ms / fixed_ms);
+    std::printf("  ratios: LibTorch / float %.1fx, LibTorch / fixed %.1fx (%s), LibTorch / fixed %.1fx (%s)\n",
+                torch_ms / float_ms, torch_ms / fixed_ms, to_string(best), torch_ms / fixed_base_ms,
+                to_string(base_level));
   } else {
     std::printf("  LibTorch: not linked into this binary (msvs-bench encoder fills it)\n");
   }
