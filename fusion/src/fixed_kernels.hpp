@@ -1,6 +1,8 @@
-// Row kernels of the fixed-point encoder. One source, compiled once per instruction set
-// (fixed_kernels_{scalar,base,avx512}.cpp): the compiler vectorises the channel loops for the
-// target, and the AVX-512 build adds VNNI dot products for the 1x1 layers. Integer arithmetic is
+// Row kernels of the fixed-point encoder. The channels-last ones: one source (fixed_kernels.inc),
+// compiled once per instruction set (fixed_kernels_{scalar,base,avx512}.cpp): the compiler
+// vectorises the channel loops for the target, and the AVX-512 build adds VNNI dot products for the
+// 1x1 layers. The planar ones for W = 16 (pixels in the lanes, the banded schedule below):
+// hand-written per ISA (fixed_kernels_avx512.cpp, fixed_kernels_avx2.cpp). Integer arithmetic is
 // exact and the requantisation is one float multiply + round-half-even with FMA contraction off,
 // so every build gives bit-identical results (tests/unit/test_fixed_encoder.cpp checks it).
 #pragma once
