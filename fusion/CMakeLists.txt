@@ -1,10 +1,10 @@
 # Pure fusion and inference. No I/O, no clocks; links hal only (never drivers).
 add_library(msvs_fusion STATIC src/gradient.cpp src/fusion.cpp src/weights.cpp src/encoder.cpp
             src/fixed_encoder.cpp src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp
-            src/fixed_kernels_avx2.cpp src/float_kernels_avx512.cpp)
+            src/fixed_kernels_avx2.cpp src/fixed_kernels_neon.cpp src/float_kernels_avx512.cpp)
 # One requantisation rule everywhere: no FMA contraction in the integer kernels (bit-exact builds).
 set_source_files_properties(src/fixed_kernels_scalar.cpp src/fixed_kernels_base.cpp src/fixed_kernels_avx512.cpp
-                            src/fixed_kernels_avx2.cpp src/fixed_encoder.cpp PROPERTIES COMPILE_OPTIONS
+                            src/fixed_kernels_avx2.cpp src/fixed_kernels_neon.cpp src/fixed_encoder.cpp PROPERTIES COMPILE_OPTIONS
                             "-ffp-contract=off;-Wno-sign-conversion;-Wno-double-promotion")
 # (Index arithmetic over fixed channel counts and float->double constant folding: the two warnings
 # above only add casts there; -Wconversion stays on.)
@@ -18,6 +18,10 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   # GCC 12's AVX-512 intrinsic headers trip its own (maybe-)uninitialized warning through
   # _mm512_undefined_* (a known false positive); it is silenced for this file only.
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-uninitialized -Wno-maybe-uninitialized)
+endif()
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
+  # The dot-product extension (ARMv8.2 FEAT_DotProd) for this file only; used when the CPU reports it.
+  set_property(SOURCE src/fixed_kernels_neon.cpp APPEND PROPERTY COMPILE_OPTIONS -march=armv8.2-a+dotprod)
 endif()
 target_include_directories(msvs_fusion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_fusion PUBLIC msvs_hal PRIVATE msvs_warnings)

@@ -280,12 +280,18 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   bool planar = false;
   if (level_ == SimdLevel::kScalar) {
     fn = fixedk::row_fn_scalar(WD);
-  } else if ((level_ == SimdLevel::kAvx512 || level_ == SimdLevel::kAvx2) && !probe_.on() &&
-             (C + 1) / 2 <= fixedk::kPlanarMaxPairs) {
+  } else if (!probe_.on() && (C + 1) / 2 <= fixedk::kPlanarMaxPairs) {
     // (probes: the channels-last kernels; so are cubes of more bands than the planar stem holds)
-    const bool avx512 = level_ == SimdLevel::kAvx512;
-    fn = avx512 ? fixedk::row_fn_avx512(WD) : fixedk::row_fn_avx2(WD);
-    band_fn = avx512 ? fixedk::band_fn_avx512(WD) : fixedk::band_fn_avx2(WD);
+    if (level_ == SimdLevel::kAvx512) {
+      fn = fixedk::row_fn_avx512(WD);
+      band_fn = fixedk::band_fn_avx512(WD);
+    } else if (level_ == SimdLevel::kAvx2) {
+      fn = fixedk::row_fn_avx2(WD);
+      band_fn = fixedk::band_fn_avx2(WD);
+    } else {
+      fn = fixedk::row_fn_neon(WD);
+      band_fn = fixedk::band_fn_neon(WD);
+    }
     planar = fn != nullptr && band_fn != nullptr;  // the row kernels are then planar too
   }
   if (fn == nullptr) fn = fixedk::row_fn_base(WD);
