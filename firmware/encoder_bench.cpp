@@ -53,6 +53,11 @@ int run_encoder_bench(const EncoderBenchOptions& o, const TorchEncoderTimer& tor
   qe.set_level(SimdLevel::kAvx2);  // the build's baseline (AVX2 on x86-64, NEON on aarch64)
   const SimdLevel base_level = qe.level();
   const double fixed_base_ms = median_ms(o.reps, [&] { (void)qe.run(*cube, q_base_out); });
+  // Between them on x86-64: AVX2 with the VEX-encoded VNNI dot products, when the CPU has it.
+  qe.set_level(SimdLevel::kAvxVnni);
+  const bool vnni = qe.level() == SimdLevel::kAvxVnni && best != SimdLevel::kAvxVnni;
+  Image q_vnni_out;
+  const double fixed_vnni_ms = vnni ? median_ms(o.reps, [&] { (void)qe.run(*cube, q_vnni_out); }) : 0.0;
   qe.set_level(best);
   const double psnr = psnr_range(f_out, q_out);
   const double psnr_base = psnr_range(f_out, q_base_out);
@@ -97,11 +102,16 @@ int run_encoder_bench(const EncoderBenchOptions& o, const TorchEncoderTimer& tor
   std::printf("  %-28s %9.2f ms  %6.1f GMAC/s  PSNR vs float %.1f dB\n",
               (std::string("fixed-point, ") + to_string(base_level)).c_str(), fixed_base_ms,
               static_cast<double>(macs) * 1e-6 / fixed_base_ms, psnr_base);
+  if (vnni)
+    std::printf("  %-28s %9.2f ms  %6.1f GMAC/s  PSNR vs float %.1f dB\n", "fixed-point, avx-vnni", fixed_vnni_ms,
+                static_cast<double>(macs) * 1e-6 / fixed_vnni_ms, psnr_range(f_out, q_vnni_out));
   if (torch_ms >= 0) {
     std::printf("  %-28s %9.2f ms  (float engine vs LibTorch PSNR %.1f dB)\n", "LibTorch", torch_ms, psnr_torch);
-    std::printf("  ratios: LibTorch / float %.1fx, LibTorch / fixed %.1fx (%s), LibTorch / fixed %.1fx (%s)\n",
+    std::printf("  ratios: LibTorch / float %.1fx, LibTorch / fixed %.1fx (%s), LibTorch / fixed %.1fx (%s)",
                 torch_ms / float_ms, torch_ms / fixed_ms, to_string(best), torch_ms / fixed_base_ms,
                 to_string(base_level));
+    if (vnni) std::printf(", LibTorch / fixed %.1fx (avx-vnni)", torch_ms / fixed_vnni_ms);
+    std::printf("\n");
   } else {
     std::printf("  LibTorch: not linked into this binary (msvs-bench encoder fills it)\n");
   }

@@ -305,7 +305,7 @@ BENCHMARK(BM_FixedBanded)->UseManualTime()->Iterations(7)->Unit(benchmark::kMill
 BENCHMARK(BM_FixedStage)
     ->ArgsProduct({{1, 2, 6},
                    {static_cast<int>(SimdLevel::kScalar), static_cast<int>(SimdLevel::kAvx2),
-                    static_cast<int>(SimdLevel::kAvx512)}})
+                    static_cast<int>(SimdLevel::kAvx512), static_cast<int>(SimdLevel::kAvxVnni)}})
     ->UseManualTime()
     ->Iterations(7)
     ->Unit(benchmark::kMillisecond);

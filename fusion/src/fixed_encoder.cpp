@@ -52,9 +52,21 @@ const char* to_string(SimdLevel s) {
       return "avx512-vnni";
     case SimdLevel::kNeon:
       return "neon";
+    case SimdLevel::kAvxVnni:
+      return "avx-vnni";
   }
   return "?";
 }
+
+namespace {
+bool avx_vnni_available() {
+#if defined(__x86_64__)
+  return fixedk::row_fn_avxvnni(16) != nullptr && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avxvnni");
+#else
+  return false;
+#endif
+}
+}  // namespace
 
 SimdLevel best_simd_level() {
 #if defined(__x86_64__)
@@ -62,6 +74,7 @@ SimdLevel best_simd_level() {
       __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni") &&
       __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("avx512dq"))
     return SimdLevel::kAvx512;
+  if (avx_vnni_available()) return SimdLevel::kAvxVnni;
   return SimdLevel::kAvx2;
 #elif defined(__aarch64__)
   return SimdLevel::kNeon;
@@ -80,12 +93,18 @@ std::string probe_stage_name(int stage) {
 
 void FixedEncoder::set_level(SimdLevel l) {
   const SimdLevel best = best_simd_level();
-  if (l == SimdLevel::kScalar) {
-    level_ = l;
-  } else if (l == SimdLevel::kAvx512) {
-    level_ = best == SimdLevel::kAvx512 ? l : best;
+  if (l == SimdLevel::kScalar || best == SimdLevel::kNeon || best == SimdLevel::kScalar) {
+    level_ = l == SimdLevel::kScalar ? l : best;
+    return;
+  }
+  // x86-64: the highest level this CPU runs that is at most the one asked for (kNeon: the baseline).
+  auto rank = [](SimdLevel v) { return v == SimdLevel::kAvx512 ? 2 : v == SimdLevel::kAvxVnni ? 1 : 0; };
+  if (rank(l) >= 2 && best == SimdLevel::kAvx512) {
+    level_ = SimdLevel::kAvx512;
+  } else if (rank(l) >= 1 && (best == SimdLevel::kAvxVnni || (best == SimdLevel::kAvx512 && avx_vnni_available()))) {
+    level_ = SimdLevel::kAvxVnni;
   } else {
-    level_ = best == SimdLevel::kAvx512 ? SimdLevel::kAvx2 : best;
+    level_ = SimdLevel::kAvx2;
   }
 }
 
@@ -285,6 +304,9 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     if (level_ == SimdLevel::kAvx512) {
       fn = fixedk::row_fn_avx512(WD);
       band_fn = fixedk::band_fn_avx512(WD);
+    } else if (level_ == SimdLevel::kAvxVnni) {
+      fn = fixedk::row_fn_avxvnni(WD);
+      band_fn = fixedk::band_fn_avxvnni(WD);
     } else if (level_ == SimdLevel::kAvx2) {
       fn = fixedk::row_fn_avx2(WD);
       band_fn = fixedk::band_fn_avx2(WD);

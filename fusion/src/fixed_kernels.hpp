@@ -2,7 +2,7 @@
 // compiled once per instruction set (fixed_kernels_{scalar,base,avx512}.cpp): the compiler
 // vectorises the channel loops for the target, and the AVX-512 build adds VNNI dot products for the
 // 1x1 layers. The planar ones for W = 16 (pixels in the lanes, the banded schedule below):
-// hand-written per ISA (fixed_kernels_{avx512,avx2,neon}.cpp). Integer arithmetic is
+// hand-written per ISA (fixed_kernels_{avx512,avx2,avxvnni,neon}.cpp). Integer arithmetic is
 // exact and the requantisation is one float multiply + round-half-even with FMA contraction off,
 // so every build gives bit-identical results (tests/unit/test_fixed_encoder.cpp checks it).
 #pragma once
@@ -55,13 +55,15 @@ using RowFn = void (*)(const Ctx& c, int stage, int blocks, int y0, int y1);
 
 RowFn row_fn_scalar(int wd);
 RowFn row_fn_base(int wd);
-RowFn row_fn_avx512(int wd);  // nullptr when not built
-RowFn row_fn_avx2(int wd);    // the planar AVX2 kernels: W = 16 only, else nullptr (and off x86-64)
-RowFn row_fn_neon(int wd);    // the planar NEON + dot-product kernels: W = 16 on such a CPU, else nullptr
+RowFn row_fn_avx512(int wd);   // nullptr when not built
+RowFn row_fn_avx2(int wd);     // the planar AVX2 kernels: W = 16 only, else nullptr (and off x86-64)
+RowFn row_fn_avxvnni(int wd);  // the same with AVX-VNNI dot products (nullptr when not built)
+RowFn row_fn_neon(int wd);     // the planar NEON + dot-product kernels: W = 16 on such a CPU, else nullptr
 // Every stage for output rows [y0, y1) in one pass over ring buffers (planar kernels only).
 using BandFn = void (*)(const Ctx& c, int blocks, int y0, int y1);
 BandFn band_fn_avx512(int wd);  // the planar kernels for this width; nullptr when not built or none
 BandFn band_fn_avx2(int wd);
+BandFn band_fn_avxvnni(int wd);
 BandFn band_fn_neon(int wd);
 // The banded schedule: rows of each stage per step, and the ring rows per stage (a block reads
 // kBandStep + 6 rows of its producer's ring).

@@ -39,7 +39,7 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
   q.set_level(SimdLevel::kScalar);
   Image ref;
   ASSERT_TRUE(q.run(in, ref).ok());
-  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvx512, SimdLevel::kNeon}) {
+  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvxVnni, SimdLevel::kAvx512, SimdLevel::kNeon}) {
     q.set_level(l);
     Image out;
     ASSERT_TRUE(q.run(in, out).ok());
@@ -48,9 +48,10 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
     for (std::size_t i = 0; i < ref.size(); ++i) diff += ref.data()[i] != out.data()[i] ? 1u : 0u;
     EXPECT_EQ(diff, 0u) << "level " << to_string(q.level());
   }
-  // Each SIMD level's kernels (the planar AVX-512 and AVX2 ones on x86-64, the baseline build on
-  // aarch64) over the strip edges, the two stage orders and 1-3 workers.
-  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvx512}) {
+  // Each SIMD level's kernels (the planar AVX-512, AVX-VNNI and AVX2 ones on x86-64 where the CPU
+  // has them, the planar NEON ones on aarch64) over the strip edges, the two stage orders and 1-3
+  // workers.
+  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvxVnni, SimdLevel::kAvx512}) {
     q.set_level(l);
     const SimdLevel got = q.level();
     SCOPED_TRACE(to_string(got));
@@ -112,7 +113,7 @@ TEST(FixedEncoder, BitExactWhereEveryStageSaturates) {
   q.set_level(SimdLevel::kScalar);
   Image ref;
   ASSERT_TRUE(q.run(in, ref).ok());
-  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvx512}) {
+  for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvxVnni, SimdLevel::kAvx512}) {
     q.set_level(l);
     Image out;
     ASSERT_TRUE(q.run(in, out).ok());

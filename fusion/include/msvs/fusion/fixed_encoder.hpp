@@ -58,7 +58,8 @@ struct StageHook {
   }
 };
 
-enum class SimdLevel { kScalar = 0, kAvx2 = 1, kAvx512 = 2, kNeon = 3 };
+// x86-64 levels rank kAvx2 < kAvxVnni (AVX2 + the VEX-encoded VNNI dot products) < kAvx512.
+enum class SimdLevel { kScalar = 0, kAvx2 = 1, kAvx512 = 2, kNeon = 3, kAvxVnni = 4 };
 const char* to_string(SimdLevel s);
 // The best level this CPU runs (CPU feature query, not I/O).
 SimdLevel best_simd_level();
