@@ -72,11 +72,13 @@ constexpr int kBandStep = 3;
 constexpr int kPlanarMaxPairs = 8;
 constexpr int kRingRows = 12;
 
+// (static: each kernel file compiles these for its own instruction set, so no copy built with
+// AVX-512 may stand in for another at link time.)
 // Row y of plane ch of stage output s (0: stem, 1 + b: block b), or of band pair cp of the
 // quantised input (planar layout): rows outside the image are the shared zero row (the vertical
 // halo), the rest live in a ring of ring_rows (all rows in the stage-by-stage order, kRingRows in
 // the banded one).
-inline const std::int16_t* planar_row(const Ctx& c, int s, int ch, int y) {
+static inline const std::int16_t* planar_row(const Ctx& c, int s, int ch, int y) {
   if (y < 0 || y >= c.H) return c.zero_row + kPlanarOff;
   return c.buf[s] +
          (static_cast<std::size_t>(ch) * static_cast<std::size_t>(c.ring_rows) +
@@ -84,10 +86,10 @@ inline const std::int16_t* planar_row(const Ctx& c, int s, int ch, int y) {
              static_cast<std::size_t>(c.rs) +
          kPlanarOff;
 }
-inline std::int16_t* planar_row_w(const Ctx& c, int s, int ch, int y) {
+static inline std::int16_t* planar_row_w(const Ctx& c, int s, int ch, int y) {
   return const_cast<std::int16_t*>(planar_row(c, s, ch, y));
 }
-inline const std::int32_t* planar_in_row(const Ctx& c, int cp, int y) {
+static inline const std::int32_t* planar_in_row(const Ctx& c, int cp, int y) {
   if (y < 0 || y >= c.H) return reinterpret_cast<const std::int32_t*>(c.zero_row) + kPlanarOff;
   return c.in_pairs +
          (static_cast<std::size_t>(cp) * static_cast<std::size_t>(c.ring_rows) +
@@ -95,7 +97,7 @@ inline const std::int32_t* planar_in_row(const Ctx& c, int cp, int y) {
              static_cast<std::size_t>(c.rs) +
          kPlanarOff;
 }
-inline std::int32_t* planar_in_row_w(const Ctx& c, int cp, int y) {
+static inline std::int32_t* planar_in_row_w(const Ctx& c, int cp, int y) {
   return const_cast<std::int32_t*>(planar_in_row(c, cp, y));
 }
 

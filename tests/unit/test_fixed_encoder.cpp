@@ -1,6 +1,7 @@
-// The fixed-point encoder: bit-exact across kernel builds (scalar reference, baseline SIMD, AVX-512
-// VNNI where the CPU has it; NEON under qemu on aarch64), at least 40 dB PSNR against the float
-// engine on the test split, and clear errors for what it cannot run.
+// The fixed-point encoder: bit-exact across kernel builds (scalar reference; the planar AVX2,
+// AVX-VNNI and AVX-512 VNNI kernels where the CPU has them; the planar NEON ones under qemu on
+// aarch64), at least 40 dB PSNR against the float engine on the test split, and clear errors for
+// what it cannot run.
 #include <gtest/gtest.h>
 
 #include <cmath>
