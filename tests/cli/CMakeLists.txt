@@ -102,3 +102,21 @@ if(SYSTEMD_ANALYZE AND NOT CMAKE_CROSSCOMPILING)
            COMMAND ${SYSTEMD_ANALYZE} verify ${CMAKE_BINARY_DIR}/firmware/test-unit/msvs.service)
   set_tests_properties(service_unit_verify PROPERTIES LABELS cli)
 endif()
+
+# An x86-64 CPU without AVX-512 or AVX-VNNI (qemu's Haswell model: AVX2): the fixed encoder picks its
+# AVX2 kernels there and stays bit-exact, and the whole firmware binary runs, so the run-time
+# dispatch never reaches another instruction set's code.
+find_program(QEMU_X86 qemu-x86_64-static)
+if(QEMU_X86 AND NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "" AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_test(NAME fixed_encoder_on_avx2_cpu
+           COMMAND ${CMAKE_COMMAND} "-DEMU=${QEMU_X86};-cpu;Haswell" -DRC=0
+                   "-DREGEX=\\[  PASSED  \\] 2 tests"
+                   -DWORKDIR=${_tmp} "-DARGS=$<TARGET_FILE:test_fixed_encoder>;--gtest_filter=FixedEncoder.*BitExact*"
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/run_expect.cmake)
+  add_test(NAME cli_bench_encoder_on_avx2_cpu
+           COMMAND ${CMAKE_COMMAND} "-DEMU=${QEMU_X86};-cpu;Haswell" -DRC=0
+                   "-DREGEX=float engine[^\n]*\n  fixed-point, avx2 [^\n]*PSNR vs float [4-9][0-9]"
+                   -DWORKDIR=${_tmp} "-DARGS=$<TARGET_FILE:msvs>;bench;encoder;--size;32"
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/run_expect.cmake)
+  set_tests_properties(fixed_encoder_on_avx2_cpu cli_bench_encoder_on_avx2_cpu PROPERTIES LABELS cli)
+endif()
