@@ -116,6 +116,47 @@ void planar_rows(const Ctx& c, int stage, int blocks, int y0, int y1) {
   }
 }
 
+// One ConvNeXt block over rows [y0, y1), shared by the planar kernel sets: passes of up to
+// kBandStep output rows with the row pointers taken once per pass ([k][r]: input rows y - 3 ..
+// y + S + 2 of channel k, each at the strip start - 3), strips of K::kStrip pixels. Per strip, the
+// depthwise of every channel for all the pass's rows (K::dw<R>: each input row it loads feeds the R
+// output rows it is a tap row of), then LayerNorm -> MLP -> residual per row (K::tail).
+// K::prefetch(rk, n) may fetch the pass's n new input rows ahead.
+template <class K>
+void planar_block(const Ctx& c, int b, int y0, int y1) {
+  constexpr int S = kBandStep;
+  static_assert(S == 3, "the dw dispatch below covers passes of 1 to 3 rows");
+  const FixedEncoder::Block& B = c.blocks[b];
+  for (int y = y0; y < y1; y += S) {
+    const int n = std::min(S, y1 - y);
+    const std::int16_t* rows[16][S + 6];
+    const std::int16_t* rin[S][16];
+    std::int16_t* out[S][16];
+    for (int k = 0; k < 16; ++k) {
+      for (int r = 0; r < S + 6; ++r) rows[k][r] = planar_row(c, b, k, y - 3 + r) - 3;
+      for (int j = 0; j < n; ++j) {
+        rin[j][k] = rows[k][3 + j] + 3;
+        out[j][k] = planar_row_w(c, b + 1, k, y + j);
+      }
+    }
+    for (int x0 = 0; x0 < c.W; x0 += K::kStrip) {
+      typename K::Acc da[S][16], db[S][16];
+      for (int k = 0; k < 16; ++k) {
+        const std::int16_t* rk[S + 6];
+        for (int r = 0; r < S + 6; ++r) rk[r] = rows[k][r] + x0;
+        K::prefetch(rk, n);
+        if (n == 3)
+          K::template dw<3>(B, k, rk, da, db);
+        else if (n == 2)
+          K::template dw<2>(B, k, rk, da, db);
+        else
+          K::template dw<1>(B, k, rk, da, db);
+      }
+      for (int j = 0; j < n; ++j) K::tail(c, b, da[j], db[j], rin[j], out[j], x0);
+    }
+  }
+}
+
 // Every stage over the output rows [y0, y1) in one pass, S = kBandStep rows of each stage per step
 // (the blocks' depthwise shares its loads between S rows): quantise rows [i, i+S), stem
 // [i-1, i-1+S), block b [i-4-3b, i-4-3b+S), projection with the last block. Each stage lags its

@@ -290,48 +290,6 @@ void block_tail(const Ctx& c, int b, const __m512i* de, const __m512i* dod, cons
     _mm512_mask_storeu_epi16(out[k] + x0, m, _mm512_shuffle_epi8(_mm512_packs_epi32(oe[k], oo[k]), inter));
 }
 
-// Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes), kBandStep
-// output rows at a time where the range has them (see dw_strip).
-void block(const Ctx& c, int b, int y0, int y1) {
-  constexpr int S = kBandStep;
-  static_assert(S == 3, "the dw_strip dispatch below covers passes of 1 to 3 rows");
-  const FixedEncoder::Block& B = c.blocks[b];
-  const int src = b, dst = b + 1;
-  for (int y = y0; y < y1; y += S) {
-    const int n = std::min(S, y1 - y);
-    // Row pointers once per pass, not per strip: [k][r] input rows y - 3 .. y + S + 2.
-    const std::int16_t* rows[16][S + 6];
-    const std::int16_t* rin[S][16];
-    std::int16_t* out[S][16];
-    for (int k = 0; k < 16; ++k) {
-      for (int r = 0; r < S + 6; ++r) rows[k][r] = arow(c, src, k, y - 3 + r) - 3;
-      for (int j = 0; j < n; ++j) {
-        rin[j][k] = rows[k][3 + j] + 3;
-        out[j][k] = arow_w(c, dst, k, y + j);
-      }
-    }
-    for (int x0 = 0; x0 < c.W; x0 += 32) {
-      __m512i de[S][16], dod[S][16];
-      for (int k = 0; k < 16; ++k) {
-        const std::int16_t* rk[S + 6];
-        for (int r = 0; r < S + 6; ++r) rk[r] = rows[k][r] + x0;
-        // The pass's n new input rows (the rest were read by the previous pass): 16 channels x n
-        // read streams, more than the hardware prefetchers follow (stage by stage they come from
-        // memory, measured as stalls on their first loads); four strips ahead (past a row's end on
-        // the last strips: a prefetch never faults).
-        for (int r = 6; r < n + 6; ++r) _mm_prefetch(reinterpret_cast<const char*>(rk[r] + 3 + 128), _MM_HINT_T0);
-        if (n == 3)
-          dw_strip<3>(B, k, rk, de, dod);
-        else if (n == 2)
-          dw_strip<2>(B, k, rk, de, dod);
-        else
-          dw_strip<1>(B, k, rk, de, dod);
-      }
-      for (int j = 0; j < n; ++j) block_tail(c, b, de[j], dod[j], rin[j], out[j], x0);
-    }
-  }
-}
-
 // Last stage: the 1x1 projection to one channel, 16 pixels per step.
 void project(const Ctx& c, int which, int y0, int y1) {
   const __m512 sc = _mm512_set1_ps(c.proj_scale), pb = _mm512_set1_ps(c.proj_b);
@@ -352,10 +310,29 @@ void project(const Ctx& c, int which, int y0, int y1) {
   }
 }
 
+// Stages 2..: one ConvNeXt block over strips of 32 pixels (16 even + 16 odd lanes), kBandStep
+// output rows at a time where the range has them (planar_block, dw_strip).
 struct Kernels {
+  using Acc = __m512i;
+  static constexpr int kStrip = 32;
+  template <int R>
+  static void dw(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, Acc (*de)[16], Acc (*dod)[16]) {
+    dw_strip<R>(B, k, rows, de, dod);
+  }
+  static void tail(const Ctx& c, int b, const Acc* de, const Acc* dod, const std::int16_t* const* rin,
+                   std::int16_t* const* out, int x0) {
+    block_tail(c, b, de, dod, rin, out, x0);
+  }
+  // The pass's n new input rows (the rest were read by the previous pass): 16 channels x n read
+  // streams, more than the hardware prefetchers follow (stage by stage they come from memory,
+  // measured as stalls on their first loads); four strips ahead (past a row's end on the last
+  // strips: a prefetch never faults).
+  static void prefetch(const std::int16_t* const* rk, int n) {
+    for (int r = 6; r < n + 6; ++r) _mm_prefetch(reinterpret_cast<const char*>(rk[r] + 3 + 128), _MM_HINT_T0);
+  }
   static void quantise(const Ctx& c, int y0, int y1) { avx512::quantise(c, y0, y1); }
   static void stem(const Ctx& c, int y0, int y1) { avx512::stem(c, y0, y1); }
-  static void block(const Ctx& c, int b, int y0, int y1) { avx512::block(c, b, y0, y1); }
+  static void block(const Ctx& c, int b, int y0, int y1) { planar_block<Kernels>(c, b, y0, y1); }
   static void project(const Ctx& c, int which, int y0, int y1) { avx512::project(c, which, y0, y1); }
 };
 

@@ -269,39 +269,6 @@ void block_tail(const Ctx& c, int b, const int32x4_t* da, const int32x4_t* db, c
   }
 }
 
-void block(const Ctx& c, int b, int y0, int y1) {
-  constexpr int S = kBandStep;
-  static_assert(S == 3, "the dw_strip dispatch below covers passes of 1 to 3 rows");
-  const FixedEncoder::Block& B = c.blocks[b];
-  for (int y = y0; y < y1; y += S) {
-    const int n = std::min(S, y1 - y);
-    const std::int16_t* rows[16][S + 6];
-    const std::int16_t* rin[S][16];
-    std::int16_t* out[S][16];
-    for (int k = 0; k < 16; ++k) {
-      for (int r = 0; r < S + 6; ++r) rows[k][r] = planar_row(c, b, k, y - 3 + r) - 3;
-      for (int j = 0; j < n; ++j) {
-        rin[j][k] = rows[k][3 + j] + 3;
-        out[j][k] = planar_row_w(c, b + 1, k, y + j);
-      }
-    }
-    for (int x0 = 0; x0 < c.W; x0 += 8) {
-      int32x4_t da[S][16], db[S][16];
-      for (int k = 0; k < 16; ++k) {
-        const std::int16_t* rk[S + 6];
-        for (int r = 0; r < S + 6; ++r) rk[r] = rows[k][r] + x0;
-        if (n == 3)
-          dw_strip<3>(B, k, rk, da, db);
-        else if (n == 2)
-          dw_strip<2>(B, k, rk, da, db);
-        else
-          dw_strip<1>(B, k, rk, da, db);
-      }
-      for (int j = 0; j < n; ++j) block_tail(c, b, da[j], db[j], rin[j], out[j], x0);
-    }
-  }
-}
-
 // Last stage: the 1x1 projection to one channel, 4 pixels per step.
 void project(const Ctx& c, int which, int y0, int y1) {
   const float32x4_t sc = vdupq_n_f32(c.proj_scale), pb = vdupq_n_f32(c.proj_b);
@@ -324,10 +291,22 @@ void project(const Ctx& c, int which, int y0, int y1) {
   }
 }
 
+// Stages 2..: one ConvNeXt block over strips of 8 pixels (planar_block).
 struct Kernels {
+  using Acc = int32x4_t;
+  static constexpr int kStrip = 8;
+  template <int R>
+  static void dw(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, Acc (*da)[16], Acc (*db)[16]) {
+    dw_strip<R>(B, k, rows, da, db);
+  }
+  static void tail(const Ctx& c, int b, const Acc* da, const Acc* db, const std::int16_t* const* rin,
+                   std::int16_t* const* out, int x0) {
+    block_tail(c, b, da, db, rin, out, x0);
+  }
+  static void prefetch(const std::int16_t* const*, int) {}
   static void quantise(const Ctx& c, int y0, int y1) { neon::quantise(c, y0, y1); }
   static void stem(const Ctx& c, int y0, int y1) { neon::stem(c, y0, y1); }
-  static void block(const Ctx& c, int b, int y0, int y1) { neon::block(c, b, y0, y1); }
+  static void block(const Ctx& c, int b, int y0, int y1) { planar_block<Kernels>(c, b, y0, y1); }
   static void project(const Ctx& c, int which, int y0, int y1) { neon::project(c, which, y0, y1); }
 };
 
