@@ -95,16 +95,12 @@ void FixedEncoder::set_level(SimdLevel l) {
   const SimdLevel best = best_simd_level();
   if (l == SimdLevel::kScalar || best == SimdLevel::kNeon || best == SimdLevel::kScalar) {
     level_ = l == SimdLevel::kScalar ? l : best;
-    return;
-  }
-  // x86-64: the highest level this CPU runs that is at most the one asked for (kNeon: the baseline).
-  auto rank = [](SimdLevel v) { return v == SimdLevel::kAvx512 ? 2 : v == SimdLevel::kAvxVnni ? 1 : 0; };
-  if (rank(l) >= 2 && best == SimdLevel::kAvx512) {
-    level_ = SimdLevel::kAvx512;
-  } else if (rank(l) >= 1 && (best == SimdLevel::kAvxVnni || (best == SimdLevel::kAvx512 && avx_vnni_available()))) {
+  } else if (l == SimdLevel::kAvx512 && best == SimdLevel::kAvx512) {
+    level_ = l;  // x86-64: the highest level this CPU runs that is at most the one asked for
+  } else if ((l == SimdLevel::kAvx512 || l == SimdLevel::kAvxVnni) && avx_vnni_available()) {
     level_ = SimdLevel::kAvxVnni;
   } else {
-    level_ = SimdLevel::kAvx2;
+    level_ = SimdLevel::kAvx2;  // also for kNeon asked on x86-64: the baseline
   }
 }
 
@@ -219,9 +215,9 @@ Status FixedEncoder::load(const EncoderWeights& w) {
         wsum += v;
       }
       const double sc = s_y * s1[static_cast<std::size_t>(j)];
-      // The kernels feed y + 128 (u8): subtract 128 * sum(w).
-      B.pw1_b[static_cast<std::size_t>(j)] = qbias(b1f[static_cast<std::size_t>(j)], sc) - 128 * wsum;
-      B.pw1_b_s[static_cast<std::size_t>(j)] = B.pw1_b[static_cast<std::size_t>(j)] + 128 * wsum;
+      // The VNNI kernels feed y + 128 (u8): subtract 128 * sum(w); the AVX2 and NEON ones feed y.
+      B.pw1_b_s[static_cast<std::size_t>(j)] = qbias(b1f[static_cast<std::size_t>(j)], sc);
+      B.pw1_b[static_cast<std::size_t>(j)] = B.pw1_b_s[static_cast<std::size_t>(j)] - 128 * wsum;
       B.pw1_m[static_cast<std::size_t>(j)] = static_cast<float>(sc / B.s_g);
     }
     // GELU LUT over the int8 index; output u8 with zero point.
@@ -260,7 +256,7 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       const double b2 =
           static_cast<double>(ls[static_cast<std::size_t>(c)]) * T(w, p + "pw2.bias")[static_cast<std::size_t>(c)];
       B.pw2_b[static_cast<std::size_t>(c)] = qbias(b2, sc) - B.z_h * wsum;
-      // The AVX2 kernels feed h - 128 (int8) rather than h (u8): add 128 * sum(w) back.
+      // The AVX2 and NEON kernels feed h - 128 (int8) rather than h (u8): add 128 * sum(w) back.
       B.pw2_b_s[static_cast<std::size_t>(c)] = B.pw2_b[static_cast<std::size_t>(c)] + 128 * wsum;
       B.pw2_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / s_a_);
     }

@@ -88,13 +88,13 @@ class FixedEncoder {
     std::vector<std::int8_t> pw1_t;       // [Wd][E]
     std::vector<std::int8_t> pw1_vnni;    // [Wd/4][E][4] for u8 x s8 dot products of 4
     std::vector<std::int32_t> pw1_b;      // at s_y * s_w1[j], beta folded
-    std::vector<std::int32_t> pw1_b_s;    // pw1_b for y as int8 (no +128; the AVX2 kernels)
+    std::vector<std::int32_t> pw1_b_s;    // pw1_b for y as int8 (no +128; AVX2, NEON)
     std::vector<float> pw1_m;             // requant to s_g
     std::array<std::uint8_t, 256> lut{};  // GELU: index (int8 + 128) -> uint8
     std::vector<std::int8_t> pw2_t;       // [E][Wd]
     std::vector<std::int8_t> pw2_vnni;    // [E/4][Wd][4]
     std::vector<std::int32_t> pw2_b;      // at s_h * s_w2[c], -z_h * sum(w) folded
-    std::vector<std::int32_t> pw2_b_s;    // pw2_b for h - 128 as int8 (the AVX2 kernels)
+    std::vector<std::int32_t> pw2_b_s;    // pw2_b for h - 128 as int8 (AVX2, NEON)
     std::vector<float> pw2_m;             // requant to s_a
     float s_d = 1, s_g = 1, s_h = 1;
     int z_h = 0;
