@@ -119,7 +119,7 @@ void quantise(const Ctx& c, int y0, int y1) {
 }
 
 // Stage 1: the 3x3 stem, 8 pixels x 8 outputs per step (two halves of the 16: AVX2 has 16
-// registers), band pairs by vpmaddwd.
+// registers), band pairs by dot2.
 void stem(const Ctx& c, int y0, int y1) {
   const int CP = (c.C + 1) / 2;
   const __m256 lo = _mm256_set1_ps(-32768.0F), hi = _mm256_set1_ps(32767.0F);

@@ -54,11 +54,6 @@ inline __m512i quads(__m512i v0, __m512i v1, __m512i v2, __m512i v3) {
   return _mm512_shuffle_epi8(b, sh);
 }
 
-const std::int16_t* arow(const Ctx& c, int s, int ch, int y) { return planar_row(c, s, ch, y); }
-std::int16_t* arow_w(const Ctx& c, int s, int ch, int y) { return planar_row_w(c, s, ch, y); }
-const std::int32_t* irow(const Ctx& c, int cp, int y) { return planar_in_row(c, cp, y); }
-std::int32_t* irow_w(const Ctx& c, int cp, int y) { return planar_in_row_w(c, cp, y); }
-
 // Stage 0: the cube rows quantised into band-pair planes.
 void quantise(const Ctx& c, int y0, int y1) {
   const std::size_t n = static_cast<std::size_t>(c.W) * static_cast<std::size_t>(c.H);
@@ -67,7 +62,7 @@ void quantise(const Ctx& c, int y0, int y1) {
   const __m512 lo = _mm512_set1_ps(-32768.0F), hi = _mm512_set1_ps(32767.0F);
   for (int y = y0; y < y1; ++y) {
     for (int cp = 0; cp < CP; ++cp) {
-      std::int32_t* dst = irow_w(c, cp, y);
+      std::int32_t* dst = planar_in_row_w(c, cp, y);
       for (int x0 = 0; x0 < c.W; x0 += 16) {
         const __mmask16 m = mask16(c.W - x0);
         auto band = [&](int ch) {
@@ -94,8 +89,8 @@ void stem(const Ctx& c, int y0, int y1) {
     const std::int32_t* in[3][kPlanarMaxPairs];
     std::int16_t* out[16];
     for (int ky = 0; ky < 3; ++ky)
-      for (int cp = 0; cp < CP; ++cp) in[ky][cp] = irow(c, cp, y - 1 + ky) - 1;
-    for (int o = 0; o < 16; ++o) out[o] = arow_w(c, 0, o, y);
+      for (int cp = 0; cp < CP; ++cp) in[ky][cp] = planar_in_row(c, cp, y - 1 + ky) - 1;
+    for (int o = 0; o < 16; ++o) out[o] = planar_row_w(c, 0, o, y);
     for (int x0 = 0; x0 < c.W; x0 += 16) {
       __m512i acc[16];
       for (int o = 0; o < 16; ++o) acc[o] = bcast(c.stem_b[o]);
@@ -296,7 +291,7 @@ void project(const Ctx& c, int which, int y0, int y1) {
   for (int y = y0; y < y1; ++y) {
     float* out = c.out + static_cast<std::size_t>(y) * static_cast<std::size_t>(c.W);
     const std::int16_t* rows[16];
-    for (int k = 0; k < 16; ++k) rows[k] = arow(c, which, k, y);
+    for (int k = 0; k < 16; ++k) rows[k] = planar_row(c, which, k, y);
     for (int x0 = 0; x0 < c.W; x0 += 16) {
       __m512i acc = _mm512_setzero_si512();
       for (int k = 0; k < 16; ++k) {
