@@ -96,21 +96,19 @@ int run_encoder_bench(const EncoderBenchOptions& o, const TorchEncoderTimer& tor
               w->channels, w->width, o.threads, o.reps, static_cast<double>(macs) * 1e-9);
   std::printf("  %-28s %9.2f ms  %6.1f GMAC/s\n", "float engine", float_ms,
               static_cast<double>(macs) * 1e-6 / float_ms);
-  std::printf("  %-28s %9.2f ms  %6.1f GMAC/s  PSNR vs float %.1f dB\n",
-              (std::string("fixed-point, ") + to_string(best)).c_str(), fixed_ms,
-              static_cast<double>(macs) * 1e-6 / fixed_ms, psnr);
-  std::printf("  %-28s %9.2f ms  %6.1f GMAC/s  PSNR vs float %.1f dB\n",
-              (std::string("fixed-point, ") + to_string(base_level)).c_str(), fixed_base_ms,
-              static_cast<double>(macs) * 1e-6 / fixed_base_ms, psnr_base);
-  if (vnni)
-    std::printf("  %-28s %9.2f ms  %6.1f GMAC/s  PSNR vs float %.1f dB\n", "fixed-point, avx-vnni", fixed_vnni_ms,
-                static_cast<double>(macs) * 1e-6 / fixed_vnni_ms, psnr_range(f_out, q_vnni_out));
+  auto print_fixed = [&](SimdLevel l, double ms, double db) {
+    std::printf("  %-28s %9.2f ms  %6.1f GMAC/s  PSNR vs float %.1f dB\n",
+                (std::string("fixed-point, ") + to_string(l)).c_str(), ms, static_cast<double>(macs) * 1e-6 / ms, db);
+  };
+  print_fixed(best, fixed_ms, psnr);
+  print_fixed(base_level, fixed_base_ms, psnr_base);
+  if (vnni) print_fixed(SimdLevel::kAvxVnni, fixed_vnni_ms, psnr_range(f_out, q_vnni_out));
   if (torch_ms >= 0) {
     std::printf("  %-28s %9.2f ms  (float engine vs LibTorch PSNR %.1f dB)\n", "LibTorch", torch_ms, psnr_torch);
     std::printf("  ratios: LibTorch / float %.1fx, LibTorch / fixed %.1fx (%s), LibTorch / fixed %.1fx (%s)",
                 torch_ms / float_ms, torch_ms / fixed_ms, to_string(best), torch_ms / fixed_base_ms,
                 to_string(base_level));
-    if (vnni) std::printf(", LibTorch / fixed %.1fx (avx-vnni)", torch_ms / fixed_vnni_ms);
+    if (vnni) std::printf(", LibTorch / fixed %.1fx (%s)", torch_ms / fixed_vnni_ms, to_string(SimdLevel::kAvxVnni));
     std::printf("\n");
   } else {
     std::printf("  LibTorch: not linked into this binary (msvs-bench encoder fills it)\n");
