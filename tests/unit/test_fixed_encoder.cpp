@@ -4,8 +4,10 @@
 // what it cannot run.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
+#include <vector>
 
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/thread_pool.hpp"
@@ -52,9 +54,13 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
   // Each SIMD level's kernels (the planar AVX-512, AVX-VNNI and AVX2 ones on x86-64 where the CPU
   // has them, the planar NEON ones on aarch64) over the strip edges, the two stage orders and 1-3
   // workers.
+  std::vector<SimdLevel> done;
   for (SimdLevel l : {SimdLevel::kAvx2, SimdLevel::kAvxVnni, SimdLevel::kAvx512}) {
     q.set_level(l);
     const SimdLevel got = q.level();
+    // (A level this CPU lacks falls back to one below it: each kernel set once.)
+    if (std::find(done.begin(), done.end(), got) != done.end()) continue;
+    done.push_back(got);
     SCOPED_TRACE(to_string(got));
     // Strip edges of the planar kernels (AVX-512: 32 pixels per block strip, 16 per stem and
     // projection step; AVX2: 16 and 8): one pixel, exact multiples, one past, a strip and a half.
