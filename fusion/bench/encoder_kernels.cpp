@@ -61,38 +61,43 @@ struct Timer {
 };
 
 #if defined(__x86_64__)
-// Peaks, one core: 8 independent chains so latency is hidden.
+// Peaks, one core: kChains independent chains so latency is hidden. 8 chains (latency 4 x 2 pipes
+// in theory) read ~6 % below 12 on this Zen 5 (best of 40 alternating probes: 6.4-6.5 against
+// 6.9-7.0 G vpdpwssd/s; 16 the same as 12, 24 spill); a probe below the peak would flatter x_bound.
+constexpr int kChains = 12;
 __attribute__((target("avx512f"))) double fma_peak_gmacs() {
-  __m512 a[8];
-  for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_ps(1.0F + static_cast<float>(i) * 1e-3F);
+  __m512 a[kChains];
+  for (int i = 0; i < kChains; ++i) a[i] = _mm512_set1_ps(1.0F + static_cast<float>(i) * 1e-3F);
   const __m512 m = _mm512_set1_ps(0.999999F), b = _mm512_set1_ps(1e-7F);
   const long n = 20'000'000;
   const auto t0 = std::chrono::steady_clock::now();
   for (long k = 0; k < n; ++k)
-    for (int i = 0; i < 8; ++i) a[i] = _mm512_fmadd_ps(a[i], m, b);
+#pragma GCC unroll 12
+    for (int i = 0; i < kChains; ++i) a[i] = _mm512_fmadd_ps(a[i], m, b);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   float sink = 0;
   for (auto& v : a) sink += _mm512_reduce_add_ps(v);
   benchmark::DoNotOptimize(sink);
-  return static_cast<double>(n) * 8 * 16 / s * 1e-9;
+  return static_cast<double>(n) * kChains * 16 / s * 1e-9;
 }
-// Dot-product instructions per second, one core, 8 independent chains: vpdpbusd (u8 x s8, 64 MACs
-// each) or vpdpwssd (int16 pairs, 32 MACs each; the depthwise and the stem).
+// Dot-product instructions per second, one core, kChains independent chains: vpdpbusd (u8 x s8,
+// 64 MACs each) or vpdpwssd (int16 pairs, 32 MACs each; the depthwise and the stem).
 template <bool int16_pairs>
 __attribute__((target("avx512f,avx512vnni"))) double dot_rate(long n = 20'000'000) {
-  __m512i a[8];
-  for (int i = 0; i < 8; ++i) a[i] = _mm512_set1_epi32(i);
+  __m512i a[kChains];
+  for (int i = 0; i < kChains; ++i) a[i] = _mm512_set1_epi32(i);
   const __m512i u = int16_pairs ? _mm512_set1_epi16(3) : _mm512_set1_epi8(3);
   const __m512i w = int16_pairs ? _mm512_set1_epi16(-2) : _mm512_set1_epi8(-2);
   const auto t0 = std::chrono::steady_clock::now();
   for (long k = 0; k < n; ++k)
-    for (int i = 0; i < 8; ++i)
+#pragma GCC unroll 12
+    for (int i = 0; i < kChains; ++i)
       a[i] = int16_pairs ? _mm512_dpwssd_epi32(a[i], u, w) : _mm512_dpbusd_epi32(a[i], u, w);  // constant: no branch
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   long long sink = 0;
   for (auto& v : a) sink += _mm512_reduce_add_epi32(v);
   benchmark::DoNotOptimize(sink);
-  return static_cast<double>(n) * 8 / s;
+  return static_cast<double>(n) * kChains / s;
 }
 // A peak is the best of five runs (a run the VM's scheduler interrupts reads low).
 template <bool int16_pairs>
@@ -106,7 +111,7 @@ double best_dot_rate() {
 // before it rather than with one peak taken at the start.
 double dot_rate_now() {
   double best = 0;
-  for (int k = 0; k < 3; ++k) best = std::max(best, dot_rate<true>(2'000'000));
+  for (int k = 0; k < 3; ++k) best = std::max(best, dot_rate<true>(1'400'000));
   return best;
 }
 double vnni_peak_gmacs() { return best_dot_rate<false>() * 64 * 1e-9; }
