@@ -112,53 +112,79 @@ void stem(const Ctx& c, int y0, int y1) {
   }
 }
 
-// LayerNorm of 16 pixels (one lane each) of the 15-bit depthwise output d, as y + 128 in u8 quads
-// of channels (4kq .. 4kq+3) per pixel: the u8 operand of pw1's vpdpbusd.
-void layer_norm(std::int64_t eps, const __m512i* d, __m512i* yq) {
+// LayerNorm of a strip's 16 even (d[0]) and 16 odd (d[1]) pixels, one lane each, of the 15-bit
+// depthwise output, as y + 128 in u8 quads of channels (4kq .. 4kq+3) per pixel: the u8 operand of
+// pw1's vpdpbusd. The two parities go step by step together, so two independent dependency chains
+// (sums, square root, division) are in flight rather than one after the other (the tail 3 % faster
+// than with one call per parity).
+void layer_norm(std::int64_t eps, const __m512i* const d[2], __m512i* const yq[2]) {
   // Mean as round(sum / 16) with floor division (the generic kernel's rule for WD = 16); four
   // partial sums, not one chain.
-  __m512i s01 = _mm512_add_epi32(d[0], d[1]), s23 = _mm512_add_epi32(d[2], d[3]);
-  for (int k = 4; k < 16; k += 4) {
-    s01 = _mm512_add_epi32(s01, _mm512_add_epi32(d[k], d[k + 1]));
-    s23 = _mm512_add_epi32(s23, _mm512_add_epi32(d[k + 2], d[k + 3]));
+  __m512i mean[2];
+#pragma GCC unroll 2
+  for (int s = 0; s < 2; ++s) {
+    __m512i s01 = _mm512_add_epi32(d[s][0], d[s][1]), s23 = _mm512_add_epi32(d[s][2], d[s][3]);
+    for (int k = 4; k < 16; k += 4) {
+      s01 = _mm512_add_epi32(s01, _mm512_add_epi32(d[s][k], d[s][k + 1]));
+      s23 = _mm512_add_epi32(s23, _mm512_add_epi32(d[s][k + 2], d[s][k + 3]));
+    }
+    const __m512i sum = _mm512_add_epi32(s01, s23);
+    mean[s] = _mm512_srai_epi32(_mm512_add_epi32(_mm512_slli_epi32(sum, 1), bcast(16)), 5);
   }
-  const __m512i sum = _mm512_add_epi32(s01, s23);
-  const __m512i mean = _mm512_srai_epi32(_mm512_add_epi32(_mm512_slli_epi32(sum, 1), bcast(16)), 5);
-  __m512i dc[16];
-  for (int k = 0; k < 16; ++k) dc[k] = _mm512_sub_epi32(d[k], mean);
+  __m512i dc[2][16];
+#pragma GCC unroll 2
+  for (int s = 0; s < 2; ++s)
+    for (int k = 0; k < 16; ++k) dc[s][k] = _mm512_sub_epi32(d[s][k], mean[s]);
   // Sum of squares, exact in uint32: |d| <= 16383 (the depthwise requantisation's clamp), so
   // sum (d - mean)^2 = sum d^2 - 16 mu^2 + 16 (mu - mean)^2 <= 16 * 16383^2 + 4 < 2^32 (mu: the
   // exact mean, |mu - mean| <= 1/2); vpmaddwd of two channels is < 2^31. Widened to int64 once,
   // for eps.
-  __m512i sa = _mm512_setzero_si512(), sb = sa;
-  for (int k = 0; k < 16; k += 4) {
-    const __m512i p0 = pair16(dc[k], dc[k + 1]), p1 = pair16(dc[k + 2], dc[k + 3]);
-    sa = _mm512_add_epi32(sa, _mm512_madd_epi16(p0, p0));
-    sb = _mm512_add_epi32(sb, _mm512_madd_epi16(p1, p1));
-  }
-  const __m512i s = _mm512_add_epi32(sa, sb);
+  __m512 rinv[2];
   const __m512i e = _mm512_set1_epi64(eps), one = _mm512_set1_epi64(1);
-  const __m512i vlo = _mm512_max_epi64(_mm512_add_epi64(e, _mm512_cvtepu32_epi64(_mm512_castsi512_si256(s))), one);
-  const __m512i vhi =
-      _mm512_max_epi64(_mm512_add_epi64(e, _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(s, 1))), one);
-  // r = 127 / sqrt(v) and y = round(dc * r), as the generic kernel (IEEE, correctly rounded). Its
-  // clamp to +-127 never binds (|dc| <= sqrt(v), so |dc * r| <= 127 up to rounding, which stays below
-  // 127.5), so it is left out; the packs in quads() saturate regardless.
-  const __m512 fv = _mm512_insertf32x8(_mm512_castps256_ps512(_mm512_cvtepi64_ps(vlo)), _mm512_cvtepi64_ps(vhi), 1);
-  const __m512 rinv = _mm512_div_ps(_mm512_set1_ps(127.0F), _mm512_sqrt_ps(fv));
+#pragma GCC unroll 2
+  for (int s = 0; s < 2; ++s) {
+    __m512i sa = _mm512_setzero_si512(), sb = sa;
+    for (int k = 0; k < 16; k += 4) {
+      const __m512i p0 = pair16(dc[s][k], dc[s][k + 1]), p1 = pair16(dc[s][k + 2], dc[s][k + 3]);
+      sa = _mm512_add_epi32(sa, _mm512_madd_epi16(p0, p0));
+      sb = _mm512_add_epi32(sb, _mm512_madd_epi16(p1, p1));
+    }
+    const __m512i sq = _mm512_add_epi32(sa, sb);
+    const __m512i vlo = _mm512_max_epi64(_mm512_add_epi64(e, _mm512_cvtepu32_epi64(_mm512_castsi512_si256(sq))), one);
+    const __m512i vhi =
+        _mm512_max_epi64(_mm512_add_epi64(e, _mm512_cvtepu32_epi64(_mm512_extracti64x4_epi64(sq, 1))), one);
+    // r = 127 / sqrt(v) and y = round(dc * r), as the generic kernel (IEEE, correctly rounded). Its
+    // clamp to +-127 never binds (|dc| <= sqrt(v), so |dc * r| <= 127 up to rounding, which stays
+    // below 127.5), so it is left out; the packs in quads() saturate regardless.
+    const __m512 fv = _mm512_insertf32x8(_mm512_castps256_ps512(_mm512_cvtepi64_ps(vlo)), _mm512_cvtepi64_ps(vhi), 1);
+    rinv[s] = _mm512_div_ps(_mm512_set1_ps(127.0F), _mm512_sqrt_ps(fv));
+  }
   const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80));
   for (int kq = 0; kq < 4; ++kq) {
-    __m512i yv[4];
-    for (int i = 0; i < 4; ++i) yv[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(dc[4 * kq + i]), rinv));
-    yq[kq] = _mm512_xor_si512(quads(yv[0], yv[1], yv[2], yv[3]), x80);
+#pragma GCC unroll 2
+    for (int s = 0; s < 2; ++s) {
+      __m512i yv[4];
+      for (int i = 0; i < 4; ++i)
+        yv[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(dc[s][4 * kq + i]), rinv[s]));
+      yq[s][kq] = _mm512_xor_si512(quads(yv[0], yv[1], yv[2], yv[3]), x80);
+    }
   }
 }
 
 // pw1 -> GELU -> pw2 -> residual for the 16 even (a) and 16 odd (b) pixels of a strip together, so
-// every broadcast weight serves two dot products. res: the block input; out: the block output
-// (int32; saturated at the store), per channel.
-void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, const __m512i* resa, const __m512i* resb,
-         __m512i* outa, __m512i* outb) {
+// every broadcast weight serves two dot products. rin: the block input rows at the strip start,
+// out: the block output rows there (msk: the strip's pixels inside the row).
+//
+// Written for the out-of-order core rather than in the arithmetic's order (GCC keeps the source
+// order on x86: no pre-allocation scheduling). pw1 is software-pipelined: the dot products of
+// hidden quad jq + 1 are issued before the requantisation and table lookups of quad jq, whose ~25-
+// cycle chain would otherwise leave the dot-product pipes idle; pw2 runs 16 accumulator chains
+// (even and odd hidden quads apart, added at the end: wrapping int32 sums, so the order does not
+// change the result), and each output channel's residual add, pack and store follow its pw2 at
+// once instead of passing through 64 stack vectors. Together the tail takes 18 % less time than
+// in source order (the same bits; measured in a harness alternating both on fixed data).
+void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, const std::int16_t* const* rin,
+         std::int16_t* const* out, int x0, __mmask32 msk) {
   constexpr int E = 64;
   const __m512i x80 = _mm512_set1_epi8(static_cast<char>(0x80));
   const __m512i L0 = _mm512_loadu_si512(B.lut.data()), L1 = _mm512_loadu_si512(B.lut.data() + 64);
@@ -172,43 +198,67 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
   // pw1 -> int8 GELU index -> LUT (u8), four hidden channels per quad.
   const std::int8_t* w1q = B.pw1_vnni.data();  // [kq][j][4]
   __m512i hqa[E / 4], hqb[E / 4];
+  auto dots = [&](int jq, __m512i* ha, __m512i* hb) {  // hidden channels 4jq .. 4jq+3
+    for (int i = 0; i < 4; ++i) ha[i] = hb[i] = bcast(B.pw1_b[static_cast<std::size_t>(4 * jq + i)]);
+    for (int kq = 0; kq < 4; ++kq)
+      for (int i = 0; i < 4; ++i) {
+        const __m512i w = bcast(quad_at(w1q + (kq * E + 4 * jq + i) * 4));
+        ha[i] = _mm512_dpbusd_epi32(ha[i], yqa[kq], w);
+        hb[i] = _mm512_dpbusd_epi32(hb[i], yqb[kq], w);
+      }
+  };
+  __m512i na[4], nb[4];
+  dots(0, na, nb);
   for (int jq = 0; jq < E / 4; ++jq) {
+    __m512i ha[4], hb[4];
+    for (int i = 0; i < 4; ++i) {
+      ha[i] = na[i];
+      hb[i] = nb[i];
+    }
+    if (jq + 1 < E / 4) dots(jq + 1, na, nb);
+    // rq8: the packs in quads() saturate to int8 as its clamp does.
     __m512i ga[4], gb[4];
     for (int i = 0; i < 4; ++i) {
-      const int j = 4 * jq + i;
-      __m512i ha = bcast(B.pw1_b[static_cast<std::size_t>(j)]), hb = ha;
-      for (int kq = 0; kq < 4; ++kq) {
-        const __m512i w = bcast(quad_at(w1q + (kq * E + j) * 4));
-        ha = _mm512_dpbusd_epi32(ha, yqa[kq], w);
-        hb = _mm512_dpbusd_epi32(hb, yqb[kq], w);
-      }
-      // rq8: the packs in quads() saturate to int8 as its clamp does.
-      const __m512 m = _mm512_set1_ps(B.pw1_m[static_cast<std::size_t>(j)]);
-      ga[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(ha), m));
-      gb[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(hb), m));
+      const __m512 m = _mm512_set1_ps(B.pw1_m[static_cast<std::size_t>(4 * jq + i)]);
+      ga[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(ha[i]), m));
+      gb[i] = _mm512_cvtps_epi32(_mm512_mul_ps(_mm512_cvtepi32_ps(hb[i]), m));
     }
     hqa[jq] = gelu(ga[0], ga[1], ga[2], ga[3]);
     hqb[jq] = gelu(gb[0], gb[1], gb[2], gb[3]);
   }
-  // pw2 (layer scale folded) -> residual; four output channels at a time.
+  // pw2 (layer scale folded) -> residual -> store; four output channels at a time.
   const std::int8_t* w2q = B.pw2_vnni.data();  // [jq][k][4]
+  // Saturating pack (sat16): [e0-3, o0-3] per 128-bit lane, then one in-lane shuffle to e0 o0 e1 o1 ...
+  const __m512i inter = _mm512_broadcast_i32x4(_mm_setr_epi8(0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15));
   const __m512 lo32 = _mm512_set1_ps(-2147483520.0F), hi32 = _mm512_set1_ps(2147483520.0F);
   for (int k0 = 0; k0 < 16; k0 += 4) {
-    __m512i acca[4], accb[4];
-    for (int i = 0; i < 4; ++i) acca[i] = accb[i] = bcast(B.pw2_b[static_cast<std::size_t>(k0 + i)]);
+    __m512i acca[4], accb[4], acca2[4], accb2[4];
+    for (int i = 0; i < 4; ++i) {
+      acca[i] = accb[i] = bcast(B.pw2_b[static_cast<std::size_t>(k0 + i)]);
+      acca2[i] = accb2[i] = _mm512_setzero_si512();
+    }
 #pragma GCC unroll 16
-    for (int jq = 0; jq < E / 4; ++jq)
+    for (int jq = 0; jq < E / 4; jq += 2)
       for (int i = 0; i < 4; ++i) {
         const __m512i w = bcast(quad_at(w2q + (jq * 16 + k0 + i) * 4));
         acca[i] = _mm512_dpbusd_epi32(acca[i], hqa[jq], w);
         accb[i] = _mm512_dpbusd_epi32(accb[i], hqb[jq], w);
+        const __m512i w2 = bcast(quad_at(w2q + ((jq + 1) * 16 + k0 + i) * 4));
+        acca2[i] = _mm512_dpbusd_epi32(acca2[i], hqa[jq + 1], w2);
+        accb2[i] = _mm512_dpbusd_epi32(accb2[i], hqb[jq + 1], w2);
       }
+    for (int i = 0; i < 4; ++i) {
+      acca[i] = _mm512_add_epi32(acca[i], acca2[i]);
+      accb[i] = _mm512_add_epi32(accb[i], accb2[i]);
+    }
     for (int i = 0; i < 4; ++i) {
       const int k = k0 + i;
       const __m512 m = _mm512_set1_ps(B.pw2_m[static_cast<std::size_t>(k)]);
       const __m512i ra = requant(acca[i], m, lo32, hi32), rb = requant(accb[i], m, lo32, hi32);
-      outa[k] = _mm512_add_epi32(resa[k], ra);  // saturated to int16 by the pack at the store
-      outb[k] = _mm512_add_epi32(resb[k], rb);
+      const __m512i rv = _mm512_loadu_si512(rin[k] + x0);
+      const __m512i oa = _mm512_add_epi32(_mm512_srai_epi32(_mm512_slli_epi32(rv, 16), 16), ra);
+      const __m512i ob = _mm512_add_epi32(_mm512_srai_epi32(rv, 16), rb);
+      _mm512_mask_storeu_epi16(out[k] + x0, msk, _mm512_shuffle_epi8(_mm512_packs_epi32(oa, ob), inter));
     }
   }
 }
@@ -221,8 +271,8 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
 // products (input row r is tap row r - j of row y + j): R = 3 issues 72 loads (63 crossing a line)
 // for 168 vpdpwssd, which the load ports sustain at about the dot-product rate.
 template <int R>
-void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows, __m512i (*de)[16],
-              __m512i (*dod)[16]) {
+__attribute__((noinline)) void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows,
+                                        __m512i (*de)[16], __m512i (*dod)[16]) {
   const std::int32_t* w = B.dw_pairs.data() + static_cast<std::size_t>(k) * 28;
   const __m512i bias = bcast(B.dw_b[static_cast<std::size_t>(k)]), z = _mm512_setzero_si512();
   // acc[j][0 / 1][pr]: row y + j, even / odd pixels, tap pair pr (four chains per row and parity:
@@ -265,24 +315,17 @@ void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* ro
 }
 
 // LayerNorm -> MLP -> residual of one output row's strip (de/dod: its depthwise output; rin: the
-// block input row at the strip start; out: the block output row there).
-void block_tail(const Ctx& c, int b, const __m512i* de, const __m512i* dod, const std::int16_t* const* rin,
-                std::int16_t* const* out, int x0) {
-  __m512i re[16], ro[16];
-  for (int k = 0; k < 16; ++k) {
-    const __m512i rv = _mm512_loadu_si512(rin[k] + x0);
-    re[k] = _mm512_srai_epi32(_mm512_slli_epi32(rv, 16), 16);
-    ro[k] = _mm512_srai_epi32(rv, 16);
-  }
-  __m512i yqe[4], yqo[4], oe[16], oo[16];
-  layer_norm(c.ln_eps_q[b], de, yqe);
-  layer_norm(c.ln_eps_q[b], dod, yqo);
-  mlp(c.blocks[b], yqe, yqo, re, ro, oe, oo);
-  const __mmask32 m = mask32(c.W - x0);
-  // Saturating pack (sat16): [e0-3, o0-3] per 128-bit lane, then one in-lane shuffle to e0 o0 e1 o1 ...
-  const __m512i inter = _mm512_broadcast_i32x4(_mm_setr_epi8(0, 1, 8, 9, 2, 3, 10, 11, 4, 5, 12, 13, 6, 7, 14, 15));
-  for (int k = 0; k < 16; ++k)
-    _mm512_mask_storeu_epi16(out[k] + x0, m, _mm512_shuffle_epi8(_mm512_packs_epi32(oe[k], oo[k]), inter));
+// block input row at the strip start; out: the block output row there). Out of line, as dw_strip:
+// inlined into planar_block's strip loop (three depthwise variants and the tail in one function)
+// the block ran 8 % slower (BM_FixedStage/2/2, alternating runs); a call per strip and row costs
+// nothing beside ~1000 cycles of work.
+__attribute__((noinline)) void block_tail(const Ctx& c, int b, const __m512i* de, const __m512i* dod,
+                                          const std::int16_t* const* rin, std::int16_t* const* out, int x0) {
+  __m512i yqe[4], yqo[4];
+  const __m512i* const d[2] = {de, dod};
+  __m512i* const yq[2] = {yqe, yqo};
+  layer_norm(c.ln_eps_q[b], d, yq);
+  mlp(c.blocks[b], yqe, yqo, rin, out, x0, mask32(c.W - x0));
 }
 
 // Last stage: the 1x1 projection to one channel, 16 pixels per step.
