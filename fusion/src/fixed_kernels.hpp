@@ -70,7 +70,11 @@ BandFn band_fn_neon(int wd);
 constexpr int kBandStep = 3;
 // Band pairs the planar stem takes (16 bands; the TOUCAN has 10).
 constexpr int kPlanarMaxPairs = 8;
-constexpr int kRingRows = 12;
+// Exactly the S + 6 rows a block reads: within a step every stage runs after its producer, so the
+// producer's next write (the next step) replaces the 3 rows its consumer has just read for the last
+// time (8 rows fail the bit-exact tests). 9 rather than 12 keeps a band's rings (5 stage outputs x
+// 16 planes x 9 rows x 1152 B + the input pairs, 0.93 MB) inside the 1 MB L2 of a Zen 5 core.
+constexpr int kRingRows = 9;
 
 // (static: each kernel file compiles these for its own instruction set, so no copy built with
 // AVX-512 may stand in for another at link time.)
