@@ -236,6 +236,48 @@ void BM_FixedStage(benchmark::State& st) {
   }
 }
 
+// A stage inside the production (banded) schedule, 1 thread: the hook brackets the stage's rows of
+// every band step, so its input comes from the rings (L2) as in a real frame rather than streamed from
+// whole planes in memory as in BM_FixedStage. x_bound against the same bound. Args: stage (1 stem,
+// 2 block 0).
+void BM_FixedStageInBand(benchmark::State& st) {
+  const int stage = static_cast<int>(st.range(0));
+  msvs::FixedEncoder q;
+  if (!q.load(weights()).ok()) {
+    st.SkipWithError("no calibrated weights");
+    return;
+  }
+  q.set_level(SimdLevel::kAvx512);
+  if (q.level() != SimdLevel::kAvx512) {
+    st.SkipWithError("the banded schedule's per-kernel x_bound is measured for the AVX-512 kernels");
+    return;
+  }
+  Timer t;
+  t.want = stage;
+  q.set_stage_hook({&Timer::fn, &t}, /*in_bands=*/true);
+  msvs::Image out;
+  (void)q.run(frame(), out);
+  const char* what = "";
+  std::vector<double> ratios;
+  for (auto _ : st) {
+    const double rate = dot_rate_now();
+    t.seconds = 0;
+    (void)q.run(frame(), out);
+    st.SetIterationTime(t.seconds);
+    const double bound = fixed_bound_seconds(stage, weights().blocks, &what, rate);
+    if (bound > 0) ratios.push_back(t.seconds / bound);
+  }
+  const double macs = stage_macs(stage, weights().blocks);
+  st.counters["GMAC/s"] =
+      benchmark::Counter(macs * 1e-9 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
+  if (!ratios.empty()) {
+    std::sort(ratios.begin(), ratios.end());
+    st.counters["x_bound"] = ratios[ratios.size() / 2];
+  }
+  st.SetLabel(std::string("avx512-vnni") + (stage == 1 ? " stem" : " block") +
+              " in the banded schedule, bound: " + what);
+}
+
 // The whole fixed-point encoder in the production (banded) schedule on one thread: every stage's
 // rows stay in the rings (L1/L2), so this is what the kernels cost together; x_bound against
 // the sum of the stages' bounds (stem + blocks + projection; the input quantisation has none).
@@ -307,6 +349,7 @@ BENCHMARK(BM_PeakDotInstructions)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_StreamBandwidth)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FloatStage)->Arg(1)->Arg(2)->Arg(6)->UseManualTime()->Iterations(5)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FixedBanded)->UseManualTime()->Iterations(7)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FixedStageInBand)->Arg(1)->Arg(2)->UseManualTime()->Iterations(7)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FixedStage)
     ->ArgsProduct({{1, 2, 6},
                    {static_cast<int>(SimdLevel::kScalar), static_cast<int>(SimdLevel::kAvx2),

@@ -317,7 +317,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   const int L = static_cast<int>(blocks_.size());
   // The planar kernels run every stage in one pass over row bands (one per worker, ring buffers)
   // unless a stage hook asks for the stages one by one (to time each kernel alone).
-  fixedk::BandFn band = planar && hook_.fn == nullptr ? band_fn : nullptr;
+  fixedk::BandFn band = planar && (hook_.fn == nullptr || hook_in_bands_) ? band_fn : nullptr;
   const int bands = band == nullptr ? 0 : std::clamp(pool_ != nullptr ? pool_->workers() : 1, 1, std::min(H, 16));
   const int CP = (C + 1) / 2;
   const std::size_t ring_in = static_cast<std::size_t>(CP) * fixedk::kRingRows * static_cast<std::size_t>(rs);
@@ -376,6 +376,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   c.rs = rs;
   c.zero_row = zero_row_.data();
   c.stem_pw = stem_pw_.data();
+  c.band_hook = hook_.fn != nullptr && hook_in_bands_ ? &hook_ : nullptr;
   if (bands > 0) {
     // Band k: rows [k H / n, (k+1) H / n) of the output, its own rings.
     std::array<fixedk::Ctx, 16> bc;

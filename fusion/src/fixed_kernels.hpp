@@ -41,6 +41,7 @@ struct Ctx {
   std::int32_t* in_pairs = nullptr;
   const std::int16_t* zero_row = nullptr;
   const std::int32_t* stem_pw = nullptr;  // [ky][kx][ceil(C/2)][Wd]: band pairs for vpdpwssd
+  const StageHook* band_hook = nullptr;   // the banded schedule brackets each stage call with it
 };
 
 // Planar rows: pixel x of a row at index kPlanarOff + x. The zero halo (3 px for the blocks, 1 px for
@@ -177,13 +178,19 @@ void planar_band(const Ctx& c, int blocks, int y0, int y1) {
     const int lo = std::max({a, 0, y0 - ext}), hi = std::min({a + S, c.H, y1 + ext});
     if (lo < hi) f(lo, hi);
   };
+  auto timed = [&](int stage, auto&& f) {
+    if (c.band_hook == nullptr) return f();
+    (*c.band_hook)(stage, true);
+    f();
+    (*c.band_hook)(stage, false);
+  };
   for (int i = y0 - 3 * L - 1; i < y1 + 3 * L + 1; i += S) {
-    run(i, 3 * L + 1, [&](int a, int e) { K::quantise(c, a, e); });
-    run(i - 1, 3 * L, [&](int a, int e) { K::stem(c, a, e); });
+    run(i, 3 * L + 1, [&](int a, int e) { timed(0, [&] { K::quantise(c, a, e); }); });
+    run(i - 1, 3 * L, [&](int a, int e) { timed(1, [&] { K::stem(c, a, e); }); });
     for (int b = 0; b < L; ++b)
       run(i - 4 - 3 * b, 3 * (L - 1 - b), [&](int a, int e) {
-        K::block(c, b, a, e);
-        if (b == L - 1) K::project(c, L, a, e);
+        timed(2 + b, [&] { K::block(c, b, a, e); });
+        if (b == L - 1) timed(2 + L, [&] { K::project(c, L, a, e); });
       });
   }
 }

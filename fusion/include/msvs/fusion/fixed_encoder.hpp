@@ -77,7 +77,15 @@ class FixedEncoder {
   [[nodiscard]] SimdLevel level() const { return level_; }
   // Dequantised stage outputs (single-threaded runs only).
   void set_probe(const Probe& p) { probe_ = p; }
-  void set_stage_hook(const StageHook& h) { hook_ = h; }
+  // A hook switches the planar kernels to the stage-by-stage order (whole planes, each stage once:
+  // a kernel alone, its input streamed from memory) unless in_bands: then the banded schedule stays
+  // and the hook brackets each stage's rows of every band step (a kernel in the production schedule,
+  // its input in the rings; ~170 calls per stage and frame at 512 rows). Single-threaded runs only
+  // for in_bands (the workers would call it concurrently).
+  void set_stage_hook(const StageHook& h, bool in_bands = false) {
+    hook_ = h;
+    hook_in_bands_ = in_bands;
+  }
   [[nodiscard]] const EncoderWeights& weights() const { return w_; }
 
   struct Block {
@@ -109,6 +117,7 @@ class FixedEncoder {
   SimdLevel level_ = SimdLevel::kScalar;
   Probe probe_{};
   StageHook hook_{};
+  bool hook_in_bands_ = false;
   float s_in_ = 1, s_a_ = 1;
   std::vector<std::int8_t> stem_;      // [9][C][Wd]
   std::vector<std::int32_t> stem_pw_;  // planar kernels: [ky][kx][ceil(C/2)][Wd] band pairs
