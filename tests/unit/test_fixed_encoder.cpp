@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <utility>
 #include <vector>
@@ -84,6 +85,35 @@ TEST(FixedEncoder, EveryKernelBuildIsBitExactToTheScalarReference) {
       q.set_stage_hook({});
       EXPECT_EQ(calls, 2 * (3 + q.weights().blocks));
       for (std::size_t i = 0; i < ref.size(); ++i) ASSERT_EQ(ref.data()[i], staged.data()[i]) << "staged, pixel " << i;
+    }
+    // A hook kept inside the banded schedule brackets each stage's rows of every band step,
+    // balanced, and changes nothing either (the x86 levels: planar kernels at every one; NEON's
+    // depend on the dot-product extension).
+    if (got == SimdLevel::kAvx2 || got == SimdLevel::kAvxVnni || got == SimdLevel::kAvx512) {
+      struct Count {
+        std::array<int, 16> begins{}, ends{};
+        int open = 0, worst = 0;
+      } n;
+      q.set_stage_hook({[](void* ctx, int stage, bool begin) {
+                          auto* c = static_cast<Count*>(ctx);
+                          (begin ? c->begins : c->ends)[static_cast<std::size_t>(stage)]++;
+                          c->open += begin ? 1 : -1;
+                          c->worst = std::max(c->worst, c->open);
+                        },
+                        &n},
+                       /*in_bands=*/true);
+      Image banded;
+      ASSERT_TRUE(q.run(in, banded).ok());
+      q.set_stage_hook({});
+      const int L = q.weights().blocks;
+      EXPECT_EQ(n.worst, 1);  // never nested
+      for (int st = 0; st < 3 + L; ++st) {
+        EXPECT_EQ(n.begins[static_cast<std::size_t>(st)], n.ends[static_cast<std::size_t>(st)]) << "stage " << st;
+        // In steps of three rows: at least ceil(H / 3) calls per stage.
+        EXPECT_GE(n.begins[static_cast<std::size_t>(st)], (in.height() + 2) / 3) << "stage " << st;
+      }
+      for (std::size_t i = 0; i < ref.size(); ++i)
+        ASSERT_EQ(ref.data()[i], banded.data()[i]) << "in bands, pixel " << i;
     }
     // Threads do not change the result either.
     // (Bands of rows per worker: 2, and 3 with bands shorter than their 13-row halo.)
