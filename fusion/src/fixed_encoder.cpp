@@ -316,9 +316,12 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   const int rs = fixedk::planar_row_stride(W);
   const int L = static_cast<int>(blocks_.size());
   // The planar kernels run every stage in one pass over row bands (one per worker, ring buffers)
-  // unless a stage hook asks for the stages one by one (to time each kernel alone).
-  fixedk::BandFn band = planar && (hook_.fn == nullptr || hook_in_bands_) ? band_fn : nullptr;
-  const int bands = band == nullptr ? 0 : std::clamp(pool_ != nullptr ? pool_->workers() : 1, 1, std::min(H, 16));
+  // unless a stage hook asks for the stages one by one (to time each kernel alone); a hook set
+  // in_bands keeps the bands but only one, so it is never called from two workers at once.
+  const bool band_hook = hook_.fn != nullptr && hook_in_bands_;
+  fixedk::BandFn band = planar && (hook_.fn == nullptr || band_hook) ? band_fn : nullptr;
+  const int workers = pool_ != nullptr && !band_hook ? pool_->workers() : 1;
+  const int bands = band == nullptr ? 0 : std::clamp(workers, 1, std::min(H, 16));
   const int CP = (C + 1) / 2;
   const std::size_t ring_in = static_cast<std::size_t>(CP) * fixedk::kRingRows * static_cast<std::size_t>(rs);
   const std::size_t ring_act = static_cast<std::size_t>(WD) * fixedk::kRingRows * static_cast<std::size_t>(rs);
@@ -376,7 +379,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   c.rs = rs;
   c.zero_row = zero_row_.data();
   c.stem_pw = stem_pw_.data();
-  c.band_hook = hook_.fn != nullptr && hook_in_bands_ ? &hook_ : nullptr;
+  c.band_hook = band_hook ? &hook_ : nullptr;
   if (bands > 0) {
     // Band k: rows [k H / n, (k+1) H / n) of the output, its own rings.
     std::array<fixedk::Ctx, 16> bc;

@@ -80,8 +80,8 @@ class FixedEncoder {
   // A hook switches the planar kernels to the stage-by-stage order (whole planes, each stage once:
   // a kernel alone, its input streamed from memory) unless in_bands: then the banded schedule stays
   // and the hook brackets each stage's rows of every band step (a kernel in the production schedule,
-  // its input in the rings; ~170 calls per stage and frame at 512 rows). Single-threaded runs only
-  // for in_bands (the workers would call it concurrently).
+  // its input in the rings; ~170 calls per stage and frame at 512 rows), in one band on the calling
+  // thread so the hook is never called concurrently.
   void set_stage_hook(const StageHook& h, bool in_bands = false) {
     hook_ = h;
     hook_in_bands_ = in_bands;
