@@ -182,7 +182,8 @@ void layer_norm(std::int64_t eps, const __m512i* const d[2], __m512i* const yq[2
 // (even and odd hidden quads apart, added at the end: wrapping int32 sums, so the order does not
 // change the result), and each output channel's residual add, pack and store follow its pw2 at
 // once instead of passing through 64 stack vectors. Together the tail takes 18 % less time than
-// in source order (the same bits; measured in a harness alternating both on fixed data).
+// in source order (the same bits; both versions timed alternately in one process on fixed data,
+// best of 60, so the VM's speed phases cancel).
 void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, const std::int16_t* const* rin,
          std::int16_t* const* out, int x0, __mmask32 msk) {
   constexpr int E = 64;
