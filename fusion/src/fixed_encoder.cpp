@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "fixed_kernels.hpp"
@@ -287,6 +288,18 @@ Status FixedEncoder::run(const float* in, int C, int W, int H, Image& out) {
   }
 }
 
+namespace {
+// The planar rows start on 64-byte boundaries (rows and planes are whole cache lines long): a
+// vector's own storage is only 16-byte aligned (glibc; large blocks sit 16 bytes past a page), which
+// put every 64-byte load and store of a row across two cache lines (aligned: the block 1-2 % faster,
+// in-process alternation). The vectors hold 64 bytes more.
+template <class T>
+T* aligned64(std::vector<T>& v) {
+  const auto a = reinterpret_cast<std::uintptr_t>(v.data());
+  return v.data() + ((64 - a % 64) % 64) / sizeof(T);
+}
+}  // namespace
+
 template <int WD>
 Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   const int C = w_.channels;
@@ -332,18 +345,19 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     act_a_.clear();
     act_b_.clear();
     if (bands > 0) {
-      in_pairs_.assign(ring_in * static_cast<std::size_t>(bands), 0);
-      act_a_.assign(ring_act * static_cast<std::size_t>(L + 1) * static_cast<std::size_t>(bands), 0);
+      in_pairs_.assign(ring_in * static_cast<std::size_t>(bands) + 16, 0);
+      act_a_.assign(ring_act * static_cast<std::size_t>(L + 1) * static_cast<std::size_t>(bands) + 32, 0);
     } else if (planar) {
-      in_pairs_.assign(static_cast<std::size_t>(CP) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs), 0);
-      act_a_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs), 0);
-      act_b_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs), 0);
+      in_pairs_.assign(static_cast<std::size_t>(CP) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs) + 16,
+                       0);
+      act_a_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs) + 32, 0);
+      act_b_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs) + 32, 0);
     } else {
       in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
       act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
       act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
     }
-    zero_row_.assign(static_cast<std::size_t>(2 * rs), 0);
+    zero_row_.assign(static_cast<std::size_t>(2 * rs) + 32, 0);
     alloc_w_ = W;
     alloc_h_ = H;
     alloc_planar_ = planar;
@@ -377,7 +391,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   }
   c.probe = probe_.on() ? &probe_ : nullptr;
   c.rs = rs;
-  c.zero_row = zero_row_.data();
+  c.zero_row = aligned64(zero_row_);
   c.stem_pw = stem_pw_.data();
   c.band_hook = band_hook ? &hook_ : nullptr;
   if (bands > 0) {
@@ -387,10 +401,10 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
       bc[static_cast<std::size_t>(k)] = c;
       fixedk::Ctx& b = bc[static_cast<std::size_t>(k)];
       b.ring_rows = fixedk::kRingRows;
-      b.in_pairs = in_pairs_.data() + ring_in * static_cast<std::size_t>(k);
+      b.in_pairs = aligned64(in_pairs_) + ring_in * static_cast<std::size_t>(k);
       for (int st = 0; st <= L; ++st)
-        b.buf[st] = act_a_.data() + ring_act * (static_cast<std::size_t>(k) * static_cast<std::size_t>(L + 1) +
-                                                static_cast<std::size_t>(st));
+        b.buf[st] = aligned64(act_a_) + ring_act * (static_cast<std::size_t>(k) * static_cast<std::size_t>(L + 1) +
+                                                    static_cast<std::size_t>(st));
     }
     parallel_for(pool_, bands, [&](int k0, int k1) {
       for (int k = k0; k < k1; ++k) band(bc[static_cast<std::size_t>(k)], L, k * H / bands, (k + 1) * H / bands);
@@ -400,8 +414,8 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   if (planar) {
     // Stage by stage: whole planes, ping-pong.
     c.ring_rows = H;
-    c.in_pairs = in_pairs_.data();
-    for (int st = 0; st <= L; ++st) c.buf[st] = st % 2 == 0 ? act_a_.data() : act_b_.data();
+    c.in_pairs = aligned64(in_pairs_);
+    for (int st = 0; st <= L; ++st) c.buf[st] = st % 2 == 0 ? aligned64(act_a_) : aligned64(act_b_);
   }
   ParallelFor* pool = probe_.on() ? nullptr : pool_;
   if (probe_.on()) {
