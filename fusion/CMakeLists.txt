@@ -13,7 +13,7 @@ set_source_files_properties(src/fixed_kernels_scalar.cpp src/fixed_kernels_base.
 set_property(SOURCE src/fixed_kernels_scalar.cpp APPEND PROPERTY COMPILE_OPTIONS -fno-tree-vectorize)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS
-               -mavx512f -mavx512bw -mavx512vl -mavx512dq -mavx512vnni -mavx512vbmi -mprefer-vector-width=512)
+               -mavx512f -mavx512bw -mavx512vl -mavx512dq -mavx512vnni -mavx512vbmi -mavx512vbmi2 -mprefer-vector-width=512)
   set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU)
   set_property(SOURCE src/fixed_kernels_avxvnni.cpp APPEND PROPERTY COMPILE_OPTIONS -mavxvnni)
   set_property(SOURCE src/fixed_kernels_avxvnni.cpp APPEND PROPERTY COMPILE_DEFINITIONS MSVS_HAVE_AVXVNNI_TU)

@@ -73,7 +73,8 @@ SimdLevel best_simd_level() {
 #if defined(__x86_64__)
   if (fixedk::row_fn_avx512(16) != nullptr && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
       __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni") &&
-      __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("avx512dq"))
+      __builtin_cpu_supports("avx512vbmi") && __builtin_cpu_supports("avx512vbmi2") &&
+      __builtin_cpu_supports("avx512dq"))
     return SimdLevel::kAvx512;
   if (avx_vnni_available()) return SimdLevel::kAvxVnni;
   return SimdLevel::kAvx2;

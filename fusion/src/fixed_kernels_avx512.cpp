@@ -1,6 +1,6 @@
 // Fixed-point row kernels, avx512 build (see fixed_kernels.hpp).
 #define MSVS_FIXEDK_NS avx512
-// AVX-512 (F, BW, VL, DQ, VNNI, VBMI), chosen at run time when the CPU has it. Empty elsewhere.
+// AVX-512 (F, BW, VL, DQ, VNNI, VBMI, VBMI2), chosen at run time when the CPU has it. Empty elsewhere.
 #if defined(__x86_64__) && defined(MSVS_HAVE_AVX512_TU)
 #define MSVS_FIXEDK_VNNI 1
 #include "fixed_kernels.inc"
@@ -265,12 +265,16 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
 }
 
 // The depthwise 7x7 of channel k for a strip of 32 pixels of R output rows y .. y + R - 1: rows[r]
-// is input row y - 3 + r at the strip start - 3; de[j] / dod[j] receive row y + j's even / odd
-// pixels. A 64-byte load at (x0 + j) crosses a cache line for j != 0, and a line-crossing load
-// takes a load port twice (measured: one per cycle, so a dot product with such an operand runs at
-// half rate; fusion/bench/pipe_probe.cpp). With R output rows every load feeds R rows' dot
-// products (input row r is tap row r - j of row y + j): R = 3 issues 72 loads (63 crossing a line)
-// for 168 vpdpwssd, which the load ports sustain at about the dot-product rate.
+// is input row y - 3 + r at the strip start - 3 (the strip start x0 is 64-byte aligned); de[j] /
+// dod[j] receive row y + j's even / odd pixels. Tap pair pr needs the row at x0 + 2pr - 3 (even
+// outputs) and x0 + 2pr - 2 (odd): a 64-byte load there crosses a cache line, and a line-crossing
+// load takes a load port twice (measured: one per cycle, so a dot product with such an operand runs
+// at half rate; fusion/bench/pipe_probe.cpp). So the operands are made from two aligned loads
+// (x0 - 32, x0 or x0, x0 + 32): valignd for the even int16 offsets, vpshrdd (VBMI2) joining two of
+// those for the odd ones, two or three shuffles per tap pair and row (8 % faster than the unaligned
+// loads on fixed data, 3-5 % of the block in the band). With R output rows every operand feeds R
+// rows' dot products (input row r is tap row r - j of row y + j): R = 3 issues 72 aligned loads for
+// 168 vpdpwssd.
 template <int R>
 __attribute__((noinline)) void dw_strip(const FixedEncoder::Block& B, int k, const std::int16_t* const* rows,
                                         __m512i (*de)[16], __m512i (*dod)[16]) {
@@ -292,9 +296,31 @@ __attribute__((noinline)) void dw_strip(const FixedEncoder::Block& B, int k, con
     for (int t = 0; t < 7; ++t) wv[t] = bcast(w[t * 4 + pr]);
 #pragma GCC unroll 9
     for (int r = 0; r < R + 6; ++r) {
-      __m512i le = _mm512_loadu_si512(rows[r] + 2 * pr), lo = _mm512_loadu_si512(rows[r] + 2 * pr + 1);
-      // Keep each load in a register for its uses: left alone, GCC folds it into every dot product.
-      if (R > 1) asm("" : "+v"(le), "+v"(lo));
+      // le / lo: int16 offsets 2pr - 3 / 2pr - 2 from x0, i.e. int32 pairs shifted by half a lane.
+      const std::int16_t* p = rows[r] + 3;
+      __m512i le, lo;
+      if (pr < 2) {
+        const __m512i a = _mm512_load_si512(p - 32), b = _mm512_load_si512(p);
+        const __m512i vm2 = _mm512_alignr_epi32(b, a, 15);
+        if (pr == 0) {
+          le = _mm512_shrdi_epi32(_mm512_alignr_epi32(b, a, 14), vm2, 16);
+          lo = vm2;
+        } else {
+          le = _mm512_shrdi_epi32(vm2, b, 16);
+          lo = b;
+        }
+      } else {
+        const __m512i b = _mm512_load_si512(p), cc = _mm512_load_si512(p + 32);
+        const __m512i v2 = _mm512_alignr_epi32(cc, b, 1);
+        if (pr == 2) {
+          le = _mm512_shrdi_epi32(b, v2, 16);
+          lo = v2;
+        } else {
+          const __m512i v4 = _mm512_alignr_epi32(cc, b, 2);
+          le = _mm512_shrdi_epi32(v2, v4, 16);
+          lo = v4;
+        }
+      }
 #pragma GCC unroll 3
       for (int j = 0; j < R; ++j) {
         const int t = r - j;
