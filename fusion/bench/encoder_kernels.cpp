@@ -196,21 +196,29 @@ void BM_StreamBandwidth(benchmark::State& st) {
   st.counters["GB/s"] = stream_peak() * 1e-9;
 }
 
-// Args: stage (1 stem, 2 block 0, 6 projection), level.
-void BM_FixedStage(benchmark::State& st) {
+// One fixed-point stage (st.range(0): 1 stem, 2 block 0, 6 projection) at `level`, 1 thread, timed
+// through the stage hook: alone (the stages one by one over whole planes, the input streamed from
+// memory) or, in_bands, inside the production (banded) schedule, the hook bracketing the stage's
+// rows of every band step so its input comes from the rings (L2) as in a real frame. x_bound (the
+// AVX-512 kernels) against the stage's bound either way.
+void fixed_stage(benchmark::State& st, SimdLevel level, bool in_bands) {
   const int stage = static_cast<int>(st.range(0));
   msvs::FixedEncoder q;
   if (!q.load(weights()).ok()) {
     st.SkipWithError("no calibrated weights");
     return;
   }
-  q.set_level(static_cast<SimdLevel>(st.range(1)));
+  q.set_level(level);
+  const bool avx512 = q.level() == SimdLevel::kAvx512;
+  if (in_bands && !avx512) {
+    st.SkipWithError("the banded schedule's per-kernel x_bound is measured for the AVX-512 kernels");
+    return;
+  }
   Timer t;
   t.want = stage;
-  q.set_stage_hook({&Timer::fn, &t});
+  q.set_stage_hook({&Timer::fn, &t}, in_bands);
   msvs::Image out;
   (void)q.run(frame(), out);
-  const bool avx512 = q.level() == SimdLevel::kAvx512;
   const char* what = "";
   std::vector<double> ratios;  // per run: its time / the time at the bound (the dot rate probed just before)
   for (auto _ : st) {
@@ -221,9 +229,11 @@ void BM_FixedStage(benchmark::State& st) {
     const double bound = fixed_bound_seconds(stage, weights().blocks, &what, rate);
     if (bound > 0) ratios.push_back(t.seconds / bound);
   }
-  const std::string label = std::string(to_string(q.level())) + (stage == 1   ? " stem"
-                                                                 : stage == 2 ? " block"
-                                                                              : " projection");
+  const std::string label = std::string(to_string(q.level())) +
+                            (stage == 1   ? " stem"
+                             : stage == 2 ? " block"
+                                          : " projection") +
+                            (in_bands ? " in the banded schedule" : "");
   st.SetLabel(label);
   const double macs = stage_macs(stage, weights().blocks);
   st.counters["GMAC/s"] =
@@ -236,47 +246,10 @@ void BM_FixedStage(benchmark::State& st) {
   }
 }
 
-// A stage inside the production (banded) schedule, 1 thread: the hook brackets the stage's rows of
-// every band step, so its input comes from the rings (L2) as in a real frame rather than streamed from
-// whole planes in memory as in BM_FixedStage. x_bound against the same bound. Args: stage (1 stem,
-// 2 block 0).
-void BM_FixedStageInBand(benchmark::State& st) {
-  const int stage = static_cast<int>(st.range(0));
-  msvs::FixedEncoder q;
-  if (!q.load(weights()).ok()) {
-    st.SkipWithError("no calibrated weights");
-    return;
-  }
-  q.set_level(SimdLevel::kAvx512);
-  if (q.level() != SimdLevel::kAvx512) {
-    st.SkipWithError("the banded schedule's per-kernel x_bound is measured for the AVX-512 kernels");
-    return;
-  }
-  Timer t;
-  t.want = stage;
-  q.set_stage_hook({&Timer::fn, &t}, /*in_bands=*/true);
-  msvs::Image out;
-  (void)q.run(frame(), out);
-  const char* what = "";
-  std::vector<double> ratios;
-  for (auto _ : st) {
-    const double rate = dot_rate_now();
-    t.seconds = 0;
-    (void)q.run(frame(), out);
-    st.SetIterationTime(t.seconds);
-    const double bound = fixed_bound_seconds(stage, weights().blocks, &what, rate);
-    if (bound > 0) ratios.push_back(t.seconds / bound);
-  }
-  const double macs = stage_macs(stage, weights().blocks);
-  st.counters["GMAC/s"] =
-      benchmark::Counter(macs * 1e-9 * static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
-  if (!ratios.empty()) {
-    std::sort(ratios.begin(), ratios.end());
-    st.counters["x_bound"] = ratios[ratios.size() / 2];
-  }
-  st.SetLabel(std::string("avx512-vnni") + (stage == 1 ? " stem" : " block") +
-              " in the banded schedule, bound: " + what);
-}
+// Args: stage, level.
+void BM_FixedStage(benchmark::State& st) { fixed_stage(st, static_cast<SimdLevel>(st.range(1)), false); }
+// Args: stage (1 stem, 2 block 0).
+void BM_FixedStageInBand(benchmark::State& st) { fixed_stage(st, SimdLevel::kAvx512, true); }
 
 // The whole fixed-point encoder in the production (banded) schedule on one thread: every stage's
 // rows stay in the rings (L1/L2), so this is what the kernels cost together; x_bound against
