@@ -293,7 +293,11 @@ namespace {
 // The planar rows start on 64-byte boundaries (rows and planes are whole cache lines long): a
 // vector's own storage is only 16-byte aligned (glibc; large blocks sit 16 bytes past a page), which
 // put every 64-byte load and store of a row across two cache lines (aligned: the block 1-2 % faster,
-// in-process alternation). The vectors hold 64 bytes more.
+// in-process alternation). assign_for_aligned64 sizes a vector for n elements from aligned64 on.
+template <class T>
+void assign_for_aligned64(std::vector<T>& v, std::size_t n) {
+  v.assign(n + 64 / sizeof(T), T{0});
+}
 template <class T>
 T* aligned64(std::vector<T>& v) {
   const auto a = reinterpret_cast<std::uintptr_t>(v.data());
@@ -346,19 +350,19 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     act_a_.clear();
     act_b_.clear();
     if (bands > 0) {
-      in_pairs_.assign(ring_in * static_cast<std::size_t>(bands) + 16, 0);
-      act_a_.assign(ring_act * static_cast<std::size_t>(L + 1) * static_cast<std::size_t>(bands) + 32, 0);
+      assign_for_aligned64(in_pairs_, ring_in * static_cast<std::size_t>(bands));
+      assign_for_aligned64(act_a_, ring_act * static_cast<std::size_t>(L + 1) * static_cast<std::size_t>(bands));
     } else if (planar) {
-      in_pairs_.assign(static_cast<std::size_t>(CP) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs) + 16,
-                       0);
-      act_a_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs) + 32, 0);
-      act_b_.assign(static_cast<std::size_t>(WD) * static_cast<std::size_t>(H) * static_cast<std::size_t>(rs) + 32, 0);
+      const std::size_t plane = static_cast<std::size_t>(H) * static_cast<std::size_t>(rs);
+      assign_for_aligned64(in_pairs_, static_cast<std::size_t>(CP) * plane);
+      assign_for_aligned64(act_a_, static_cast<std::size_t>(WD) * plane);
+      assign_for_aligned64(act_b_, static_cast<std::size_t>(WD) * plane);
     } else {
       in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
       act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
       act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
     }
-    zero_row_.assign(static_cast<std::size_t>(2 * rs) + 32, 0);
+    assign_for_aligned64(zero_row_, static_cast<std::size_t>(2 * rs));
     alloc_w_ = W;
     alloc_h_ = H;
     alloc_planar_ = planar;
