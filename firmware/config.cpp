@@ -1,6 +1,7 @@
 // Config schema and parser (see the header). toml++ is built without exceptions, as in drivers/toucan.
 #define TOML_EXCEPTIONS 0
 #include "config.hpp"
+#include "thread_class.hpp"
 
 #include <toml++/toml.h>
 
@@ -64,11 +65,16 @@ const std::vector<Binding>& bindings() {
       flag("loop.lock_memory", &C::loop_lock_memory, false, "mlockall when allowed"),
       integer("loop.rt_priority", &C::loop_rt_priority, "", 0, 99, false,
               "SCHED_FIFO priority of the loop thread when allowed (0: normal)"),
+      text("loop.cpus", &C::loop_cpus, {}, false, "CPUs of the loop thread, e.g. \"1\" or \"0-2\" (\"\": any)"),
       text("can.interface", &C::can_interface, {}, false, "SocketCAN interface (can0, vcan0) or sim"),
       integer("can.control_mode_dlc", &C::can_control_mode_dlc, "bytes", 1, 8, false,
               "DLC of the 0x421 control-mode frame (1 manual, 8 SDK)"),
       integer("can.stale_periods", &C::can_stale_periods, "periods", 1, 50, false,
               "feedback older than this many periods is stale"),
+      integer("can.rt_priority", &C::can_rt_priority, "", 0, 99, false,
+              "SCHED_FIFO priority of the CAN thread when allowed (0: one above loop.rt_priority; normal "
+              "scheduling when that is 0 too)"),
+      text("can.cpus", &C::can_cpus, {}, false, "CPUs of the CAN thread (\"\": any)"),
       text("camera.transport", &C::camera_transport, {"sim", "shm", "v4l2", "replay"}, false, "frame source"),
       text("camera.ring", &C::camera_ring, {}, false, "shared-memory ring name (shm transport)"),
       text("camera.device", &C::camera_device, {}, false, "V4L2 capture device (v4l2 transport)"),
@@ -107,7 +113,11 @@ const std::vector<Binding>& bindings() {
       text("fusion.method", &C::fusion_method, {"lb", "ps", "mean", "pca"}, false, "fusion method"),
       text("fusion.weights", &C::fusion_weights, {}, false, "lb weights file (\"\": the embedded model)"),
       text("fusion.engine", &C::fusion_engine, {"auto", "float", "fixed"}, false, "lb encoder engine"),
-      integer("fusion.threads", &C::fusion_threads, "", 1, 64, false, "fusion worker threads (created at start)"),
+      integer("fusion.threads", &C::fusion_threads, "", 0, 64, false,
+              "fusion worker threads, created at start (0: one fewer than the usable CPUs, at least 1)"),
+      integer("fusion.nice", &C::fusion_nice, "", 0, 19, false,
+              "nice level of the fusion workers (always SCHED_OTHER, below the loop and CAN threads)"),
+      text("fusion.cpus", &C::fusion_cpus, {}, false, "CPUs of the fusion workers (\"\": any)"),
       num("fusion.blur_sigma", &C::fusion_blur_sigma, "px", 0, 10, false, "Gaussian smoothing of the fused image"),
       integer("fusion.border", &C::fusion_border, "px", 0, 256, false, "pixels ignored at each side"),
       num("servo.plane_distance_m", &C::servo_plane_distance_m, "m", 0.05, 100, false,
@@ -145,6 +155,8 @@ const std::vector<Binding>& bindings() {
       integer("console.baud", &C::console_baud, "bit/s", 1200, 4000000, false, "tty speed"),
       text("log.level", &C::log_level, {"error", "warn", "info", "debug"}, true, "log level"),
       text("log.telemetry_csv", &C::log_telemetry_csv, {}, false, "per-cycle telemetry file (\"\": none)"),
+      text("log.candump", &C::log_candump, {}, false,
+           "every CAN frame sent and received, candump -l format, written by the log thread (\"\": none)"),
   };
   return b;
 }
@@ -337,6 +349,9 @@ Status validate_run_config(const RunConfig& c, const std::string& origin) {
                      "camera.transport = \"sim\" renders from the in-process base: it needs can.interface = \"sim\"");
   if (!c.console_pty_link.empty() && c.console_device != "pty")
     return bad_input(w + "console.pty_link needs console.device = \"pty\"");
+  for (const auto& [key, list] : {std::pair{"loop.cpus", &c.loop_cpus}, std::pair{"can.cpus", &c.can_cpus},
+                                  std::pair{"fusion.cpus", &c.fusion_cpus}})
+    if (auto r = parse_cpu_list(*list, key); !r) return bad_input(w + r.error().message);
   return ok_status();
 }
 

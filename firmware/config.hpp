@@ -31,10 +31,13 @@ struct RunConfig {
   double loop_stall_w_radps = 0.002;
   bool loop_lock_memory = true;
   int loop_rt_priority = 0;  // SCHED_FIFO priority of the loop thread (0: normal scheduling)
+  std::string loop_cpus;     // CPU list ("": any)
   // [can]
   std::string can_interface = "sim";  // "sim": the in-process emulated SCOUT MINI; else SocketCAN
   int can_control_mode_dlc = 1;
   int can_stale_periods = 3;
+  int can_rt_priority = 0;  // 0: loop_rt_priority + 1 (when that is set)
+  std::string can_cpus;
   // [camera]
   std::string camera_transport = "sim";  // sim | shm | v4l2 | replay
   std::string camera_ring = "msvs-camera";
@@ -70,7 +73,9 @@ struct RunConfig {
   std::string fusion_method = "lb";
   std::string fusion_weights;
   std::string fusion_engine = "auto";
-  int fusion_threads = 2;
+  int fusion_threads = 0;  // 0: usable CPUs - 1, at least 1
+  int fusion_nice = 10;
+  std::string fusion_cpus;
   double fusion_blur_sigma = 1.0;
   int fusion_border = 6;
   // [servo]
@@ -104,6 +109,7 @@ struct RunConfig {
   // [log]
   std::string log_level = "info";  // error | warn | info | debug
   std::string log_telemetry_csv;   // one row per cycle, written by the console/log thread
+  std::string log_candump;         // every CAN frame, candump -l format (the CAN thread's tap)
 };
 
 enum class ParamType { kDouble, kInt, kBool, kString, kStringList };

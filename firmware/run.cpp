@@ -38,6 +38,7 @@
 #include "msvs/drivers/wall_world.hpp"
 #include "msvs_version.hpp"
 #include "servo_loop.hpp"
+#include "thread_class.hpp"
 
 namespace msvs {
 
@@ -77,20 +78,21 @@ class CanWorker final : public BaseCommander {
     out_.reserve(16);
   }
   ~CanWorker() override { stop(); }
-  // rt_priority > 0: SCHED_FIFO one above the loop (the 50 Hz commands and the feedback freshness
-  // must not wait for a fusion stage).
-  void start(int rt_priority) {
+  // The thread runs in `cls` (thread_class.hpp): SCHED_FIFO above the loop where allowed, so the
+  // 50 Hz commands, the feedback freshness and the command-age cut-off never wait for a fusion stage.
+  void start(const ThreadClass& cls) {
     base_.start(clock_.now_ns());
-    t_ = std::thread([this, rt_priority] {
-      if (rt_priority > 0) {
-        sched_param sp{};
-        sp.sched_priority = std::min(rt_priority + 1, 99);
-        if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
-          std::fprintf(stderr, "msvs run: warning: SCHED_FIFO not allowed for the CAN thread\n");
-      }
+    t_ = std::thread([this, cls] {
+      if (const std::string w = apply_thread_class(cls); !w.empty())
+        std::fprintf(stderr, "msvs run: warning: %s\n", w.c_str());
+      sched_ = describe_current_thread();
+      started_ = true;
       run();
     });
+    while (!started_) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
+  // The thread's scheduling as granted (after start()).
+  [[nodiscard]] const std::string& sched() const { return sched_; }
   void stop() {
     stop_ = true;
     if (t_.joinable()) t_.join();
@@ -124,6 +126,9 @@ class CanWorker final : public BaseCommander {
     return history_.at(t);
   }
   [[nodiscard]] std::uint64_t heartbeat() const { return beat_.load(); }
+  // The bus tap (log.candump): every frame sent and received, for the log thread to drain.
+  void enable_tap() { tap_on_ = true; }
+  SpscRing<CanRx, 4096>& tap() { return tap_; }
   [[nodiscard]] const std::string& error() const { return err_; }
   std::string report() const {
     const CanStats s = bus_.stats();
@@ -156,6 +161,7 @@ class CanWorker final : public BaseCommander {
       for (const CanFrame& f : out_) {
         auto r = bus_.send(f, clock_.now_ns() + 5'000'000);
         if (!r) err_ = r.error().message;
+        if (tap_on_ && r && *r == SendOutcome::kSent) tap_.push(CanRx{f, realtime_ns(), clock_.now_ns()});
       }
       for (;;) {
         auto rx = bus_.receive(wake);
@@ -165,6 +171,7 @@ class CanWorker final : public BaseCommander {
           break;
         }
         if (!rx->has_value()) break;
+        if (tap_on_) tap_.push(**rx);
         std::lock_guard<std::mutex> l(m_);
         base_.on_frame(**rx);
         if ((*rx)->frame.id == agilex::kIdMotionState && !(*rx)->frame.error) integrate((*rx)->mono_time_ns);
@@ -206,6 +213,10 @@ class CanWorker final : public BaseCommander {
   std::atomic<bool> stop_{false};
   std::atomic<std::uint64_t> beat_{0};
   std::string err_;
+  std::string sched_;
+  std::atomic<bool> started_{false};
+  bool tap_on_ = false;
+  SpscRing<CanRx, 4096> tap_;
 };
 
 // Camera thread: grab -> health -> demosaic into a triple buffer; the loop takes the newest.
@@ -420,7 +431,33 @@ int cmd_run(const RunCli& cli) {
   // Fusion on a fixed pool created now.
   auto fusion = compose_fusion(cfg.fusion_method, cfg.fusion_weights, cfg.fusion_engine);
   if (!fusion) return fail(fusion.error());
-  ThreadPool pool(cfg.fusion_threads);
+  // Thread classes (thread_class.hpp): CAN above the loop, both above fusion, whose workers do all
+  // its work (the loop thread only waits for them) and by default leave one CPU to the others.
+  const int cpus = usable_cpus();
+  ThreadClass loop_cls{"loop", cfg.loop_rt_priority, 0, parse_cpu_list(cfg.loop_cpus, "loop.cpus").value()};
+  ThreadClass can_cls{"can",
+                      cfg.can_rt_priority > 0    ? cfg.can_rt_priority
+                      : cfg.loop_rt_priority > 0 ? std::min(cfg.loop_rt_priority + 1, 99)
+                                                 : 0,
+                      0, parse_cpu_list(cfg.can_cpus, "can.cpus").value()};
+  ThreadClass fusion_cls{"fusion", 0, cfg.fusion_nice, parse_cpu_list(cfg.fusion_cpus, "fusion.cpus").value()};
+  const int fusion_threads = fusion_pool_threads(cfg.fusion_threads, cpus);
+  if (cpus > 1 && fusion_threads >= cpus)
+    std::fprintf(stderr,
+                 "msvs run: note: fusion.threads = %d on %d CPUs: fusion may keep every core busy (it still "
+                 "runs below the loop and CAN threads)\n",
+                 fusion_threads, cpus);
+  std::mutex fusion_sched_m;
+  std::string fusion_sched;
+  ThreadPoolOptions popt;
+  popt.caller_works = false;
+  popt.on_start = [&](int worker) {
+    const std::string w = apply_thread_class(fusion_cls);
+    std::lock_guard<std::mutex> l(fusion_sched_m);
+    if (!w.empty()) std::fprintf(stderr, "msvs run: warning: %s\n", w.c_str());
+    if (worker == 0) fusion_sched = describe_current_thread();
+  };
+  ThreadPool pool(fusion_threads, popt);
   fusion.value()->set_parallel(&pool);
 
   CanWorker can(*bus, bcfg, clock);
@@ -444,6 +481,13 @@ int cmd_run(const RunCli& cli) {
     }
     if (!console.pty_path().empty()) std::fprintf(stderr, "msvs run: console on %s\n", console.pty_path().c_str());
   }
+  std::unique_ptr<CandumpWriter> candump;
+  if (!cfg.log_candump.empty()) {
+    auto w = CandumpWriter::open(cfg.log_candump, bus->name());
+    if (!w) return fail(bad_input("log.candump: " + w.error().message));
+    candump = std::move(w.value());
+    can.enable_tap();
+  }
   std::FILE* telemetry = nullptr;
   if (!cfg.log_telemetry_csv.empty()) {
     telemetry = std::fopen(cfg.log_telemetry_csv.c_str(), "w");
@@ -466,16 +510,18 @@ int cmd_run(const RunCli& cli) {
     }
   }
 
-  can.start(cfg.loop_rt_priority);
+  can.start(can_cls);
   cam.start();
   std::atomic<bool> stop{false}, loop_done{false};
   RateStats rate{};
   std::thread loop_thread([&] {
-    if (cfg.loop_rt_priority > 0) {
-      sched_param sp{};
-      sp.sched_priority = cfg.loop_rt_priority;
-      if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
-        std::fprintf(stderr, "msvs run: warning: SCHED_FIFO %d not allowed; normal scheduling\n", cfg.loop_rt_priority);
+    if (const std::string w = apply_thread_class(loop_cls); !w.empty())
+      std::fprintf(stderr, "msvs run: warning: %s\n", w.c_str());
+    {
+      const std::string d = describe_current_thread();
+      std::lock_guard<std::mutex> l(fusion_sched_m);
+      std::fprintf(stderr, "msvs run: threads: can %s; loop %s; fusion %d x %s\n", can.sched().c_str(), d.c_str(),
+                   fusion_threads, fusion_sched.c_str());
     }
     LinuxSleeper sleeper;
     rate = run_fixed_rate(loop, clock, sleeper, cfg.loop_rate_hz, cfg.loop_max_cycles, stop, [&] {
@@ -588,6 +634,10 @@ int cmd_run(const RunCli& cli) {
       LogLine l;
       while (loop.log_ring().pop(l))
         std::fprintf(stderr, "msvs: [%s] %.3f %s\n", level_name(l.level), static_cast<double>(l.t_ns) * 1e-9, l.text);
+      if (candump) {
+        CanRx f;
+        while (can.tap().pop(f)) candump->write(f);
+      }
       TelemetryRow t;
       while (loop.telemetry_ring().pop(t))
         if (telemetry != nullptr)

@@ -31,3 +31,11 @@ if(MSVS_HAVE_ARAVIS)
                                              $<TARGET_FILE:msvs-aravis-bridge> $<TARGET_FILE:shm_camera_check>)
   set_tests_properties(camera_aravis_bridge PROPERTIES LABELS camera TIMEOUT 120)
 endif()
+
+# The safety path under full load: fusion on every core and stress-ng on every CPU for 60 s
+# (tests/stress/run_stress.sh). Serial: it loads the whole machine on purpose.
+if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
+  add_test(NAME stress_safety_path COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/stress/run_stress.sh $<TARGET_FILE:msvs>
+                                           ${CMAKE_CURRENT_BINARY_DIR}/stress 60)
+  set_tests_properties(stress_safety_path PROPERTIES LABELS stress TIMEOUT 300 RUN_SERIAL TRUE)
+endif()

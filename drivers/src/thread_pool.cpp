@@ -1,9 +1,17 @@
 #include "msvs/drivers/thread_pool.hpp"
 
+#include <algorithm>
+
 namespace msvs {
 
-ThreadPool::ThreadPool(int threads) {
-  for (int i = 1; i < threads; ++i) threads_.emplace_back([this, i] { worker(i); });
+ThreadPool::ThreadPool(int threads, ThreadPoolOptions options) : caller_works_(options.caller_works || threads <= 0) {
+  // Chunk indices: the caller (when it works) is 0, the workers follow.
+  const int first = caller_works_ ? 1 : 0;
+  const int total = std::max(threads, 1);
+  for (int i = first; i < total; ++i) threads_.emplace_back([this, i, hook = options.on_start] { worker(i, hook); });
+  // Ready when constructed: every worker has run its start hook.
+  std::unique_lock<std::mutex> l(m_);
+  done_.wait(l, [this] { return started_ == static_cast<int>(threads_.size()); });
 }
 
 ThreadPool::~ThreadPool() {
@@ -15,6 +23,12 @@ ThreadPool::~ThreadPool() {
   for (auto& t : threads_) t.join();
 }
 
+std::vector<std::thread::native_handle_type> ThreadPool::native_handles() {
+  std::vector<std::thread::native_handle_type> h;
+  for (auto& t : threads_) h.push_back(t.native_handle());
+  return h;
+}
+
 void ThreadPool::run(int n, void (*fn)(void*, int, int), void* ctx) {
   const int w = workers();
   {
@@ -22,16 +36,22 @@ void ThreadPool::run(int n, void (*fn)(void*, int, int), void* ctx) {
     n_ = n;
     fn_ = fn;
     ctx_ = ctx;
-    pending_ = w - 1;
+    pending_ = static_cast<int>(threads_.size());
     ++generation_;
   }
   start_.notify_all();
-  fn(ctx, 0, n / w);  // chunk 0 on the caller
+  if (caller_works_) fn(ctx, 0, n / w);  // chunk 0 on the caller
   std::unique_lock<std::mutex> l(m_);
   done_.wait(l, [this] { return pending_ == 0; });
 }
 
-void ThreadPool::worker(int index) {
+void ThreadPool::worker(int index, const std::function<void(int)>& on_start) {
+  if (on_start) on_start(index);
+  {
+    std::lock_guard<std::mutex> l(m_);
+    ++started_;
+  }
+  done_.notify_all();
   std::uint64_t seen = 0;
   for (;;) {
     int n = 0;

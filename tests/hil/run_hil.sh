@@ -48,6 +48,9 @@ vm_modules net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko driv
 cp "$test_exe" "$work/root/bin/test_hil"
 cp "$emu_exe" "$work/root/bin/msvs-scout-emu"
 for e in "${extra[@]}"; do cp "$e" "$work/root/bin/"; done
+here=$(cd "$(dirname "$0")" && pwd)
+vm_dynamic stress-ng candump
+cp "$here/stress_vm.sh" "$here/hil-stress.toml" "$work/root/bin/"
 {
   vm_init_prologue
   cat <<'INIT'
@@ -60,6 +63,8 @@ rc=$?
 if [ -x /bin/test_hil_loop ]; then
   MSVS_HIL_LOG_DIR=/tmp/logs /bin/test_hil_loop --gtest_color=no || rc=1
   echo "HIL-FW-LOG-BEGIN"; tail -40 /tmp/logs/msvs-run.log; echo "HIL-FW-LOG-END"
+  echo "STRESS: begin (60 s of guest time)"
+  sh /bin/stress_vm.sh 60 || rc=1
 fi
 echo "HIL-LOG-BEGIN"
 gzip -c /tmp/logs/DriveOdometryAndStop.log | base64

@@ -36,6 +36,7 @@
 #include "msvs/drivers/toucan.hpp"
 #include "msvs/drivers/wall_world.hpp"
 #include "servo_loop.hpp"  // run_intrinsics
+#include "thread_class.hpp"
 
 #include "msvs/drivers/scout_emulator.hpp"
 #include "msvs/drivers/socketcan.hpp"
@@ -147,8 +148,11 @@ int main(int argc, char** argv) {
     const auto period = static_cast<std::int64_t>(1e9 / c.camera_frame_rate_hz);
     camera = std::thread([&stop_camera, &emu, &emu_m, period, cal, wd = std::move(world.value()),
                           rg = std::move(ring.value())]() mutable {
-      // The camera must not starve the base's 20 ms feedback: rendering runs niced.
-      (void)::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 10);
+      // The camera must not starve the base's 20 ms feedback: rendering runs at SCHED_OTHER, niced
+      // (a thread inherits its creator's policy, and the bus loop may be SCHED_FIFO: --rt-priority).
+      ThreadClass render{"render", 0, 10, {}};
+      if (const std::string why = apply_thread_class(render); !why.empty())
+        std::fprintf(stderr, "msvs-scout-emu: %s\n", why.c_str());
       Cube cube;
       Mask mask;
       RawFrame raw;

@@ -112,10 +112,15 @@ std::string field(const std::string& status, const std::string& key) {
   return std::regex_search(status, m, re) ? m[1].str() : "";
 }
 
-bool wait_for(ConsoleClient& c, const std::function<bool(const std::string&)>& pred, int timeout_s, std::string& last) {
+// Polls `status` every 0.5 s until pred holds; with `progress`, prints the state line every 30 s
+// (the VM's console is the only window into a long run).
+bool wait_for(ConsoleClient& c, const std::function<bool(const std::string&)>& pred, int timeout_s, std::string& last,
+              bool progress = false) {
   for (int i = 0; i < timeout_s * 2; ++i) {
     last = c.ask("status");
     if (pred(last)) return true;
+    if (progress && i % 60 == 59)
+      std::printf("HIL progress %d s: %s\n", (i + 1) / 2, last.substr(0, last.find('\n')).c_str());
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
   }
   return false;
@@ -157,7 +162,7 @@ TEST(HilLoop, ServoesTheEmulatedBaseThenFaultsWhenTheBaseDies) {
       [](const std::string& s) {
         return s.find("state CONVERGED") != std::string::npos || s.find("state FAULT") != std::string::npos;
       },
-      900, st);
+      900, st, true);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const EmuProcess::Pose p = emu.pose();
   const double t_err = std::hypot(p.x, p.y), r_err = std::abs(p.yaw) * 180 / M_PI;

@@ -30,6 +30,20 @@ vm_modules() {
   done
 }
 
+# vm_dynamic EXE...: a dynamically linked Debian program (stress-ng, candump) into /bin of the VM,
+# with the shared libraries ldd lists and the dynamic loader.
+vm_dynamic() {
+  local exe lib
+  for exe in "$@"; do
+    exe=$(command -v "$exe") || vm_fail "$1 missing (scripts/setup.sh installs it)"
+    cp "$exe" "$vm_work/root/bin/"
+    for lib in $(ldd "$exe" | awk '/=> \//{print $3} /^[[:space:]]*\/lib/{print $1}'); do
+      mkdir -p "$vm_work/root$(dirname "$lib")"
+      cp -L "$lib" "$vm_work/root$lib"
+    done
+  done
+}
+
 # vm_init_prologue: the first lines of every VM's /init (busybox, proc, sys, dev, shm, pts).
 vm_init_prologue() {
   cat <<'INIT'
@@ -46,11 +60,20 @@ INIT
 
 # vm_boot TIMEOUT_S: packs WORK/root (its /init written by the caller) and boots it; the console goes
 # to WORK/console.txt; sets vm_rc from the HIL-RC line.
+#
+# The VM runs on deterministic virtual time: one vCPU under qemu's instruction counting
+# (-icount shift=0: the guest clock advances 1 ns per guest instruction, a 1 GHz single-core
+# computer whatever the host does; sleep=off: an idle guest jumps to its next timer). How loaded or
+# slow the host is changes how long a test takes, not what the guest sees, so the closed loop
+# behaves the same on every run. (qemu 7.2 does not bring up a second vCPU under -icount.)
+# MSVS_VM_QEMU_ARGS replaces these options (e.g. "-smp 2" for qemu's multi-threaded TCG on
+# wall-clock time).
 vm_boot() {
   chmod +x "$vm_work/root/init"
   (cd "$vm_work/root" && find . | cpio -o -H newc --quiet | gzip -1 >"$vm_work/initrd.gz")
   echo "${0##*/}: booting $vm_kernel under qemu (TCG)"
-  timeout "$1" qemu-system-x86_64 -machine accel=tcg -cpu max -smp 2 -m 512 -nographic -no-reboot \
+  # shellcheck disable=SC2086
+  timeout "$1" qemu-system-x86_64 -machine accel=tcg -cpu max -m 512 -nographic -no-reboot ${MSVS_VM_QEMU_ARGS:--smp 1 -icount shift=0,sleep=off} \
     -kernel "$vm_kernel" -initrd "$vm_work/initrd.gz" -append "console=ttyS0 panic=-1 loglevel=3" \
     </dev/null >"$vm_work/console.log" 2>&1 || true
   tr -d '\r' <"$vm_work/console.log" >"$vm_work/console.txt"

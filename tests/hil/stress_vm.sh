@@ -1,0 +1,41 @@
+#!/bin/busybox sh
+# stress_vm.sh SECONDS (inside the HIL VM): the emulated SCOUT MINI on vcan0 (its bus loop SCHED_FIFO
+# above the firmware, as the base's own controller would be), msvs run on hil-stress.toml (fusion on
+# every CPU), stress-ng on every CPU, candump -L on vcan0. After the reference the base is carried
+# 0.3 m back so the loop servos under load. Passes when msvs ends without a fault and no gap between
+# its 0x111 commands in candump's time stamps exceeds 40 ms (two periods of the 50 Hz rate).
+secs=${1:-60}
+cd /tmp || exit 1
+mkfifo /tmp/emu.in
+/bin/msvs-scout-emu --iface vcan0 --world /bin/hil-stress.toml --rt-priority 20 </tmp/emu.in >/tmp/logs/emu.out 2>&1 &
+emu=$!
+exec 3>/tmp/emu.in
+n=0
+until grep -q ready /tmp/logs/emu.out 2>/dev/null; do sleep 1; n=$((n + 1)); [ $n -lt 120 ] || { echo "STRESS: emulator not ready"; exit 1; }; done
+candump -L vcan0 >/tmp/logs/stress-candump.log &
+dump=$!
+stress-ng --cpu "$(nproc)" --quiet &
+load=$!
+/bin/msvs run --config /bin/hil-stress.toml --json /tmp/stress.json 2>/tmp/logs/stress-msvs.log &
+fw=$!
+sleep 12
+echo "teleport -0.3 0 0" >&3
+sleep $((secs - 12))
+kill -TERM $fw
+wait $fw
+rc=$?
+kill $load $dump
+echo quit >&3
+wait $emu
+grep -E "threads:|warning|FAULT|->" /tmp/logs/stress-msvs.log | head -20
+tail -1 /tmp/logs/stress-msvs.log
+cat /tmp/stress.json
+[ "$rc" = 0 ] || { echo "STRESS: msvs exited $rc"; exit 1; }
+grep -q '"fault": "none"' /tmp/stress.json || { echo "STRESS: a fault was recorded"; exit 1; }
+grep -q '"state": "FAULT"' /tmp/stress.json && { echo "STRESS: FAULT"; exit 1; }
+awk -v limit_ms=40 '
+  / 111#/ { split($1, a, /[()]/); t = a[2] + 0; if (n > 0) { g = (t - p) * 1000; if (g > max) max = g; if (g > limit_ms) over++ } p = t; n++ }
+  END {
+    printf "STRESS: %d motion commands in candump, largest gap %.2f ms, %d gaps over %d ms\n", n, max, over, limit_ms
+    if (n < 100 || over > 0) exit 1
+  }' /tmp/logs/stress-candump.log
