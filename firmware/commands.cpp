@@ -231,6 +231,10 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
   }
   const SimProgress progress = [&](const SimIteration& it) {
     if (c.quiet) return;
+    if (it.switched)
+      std::printf("iter %4d  phase -> %s (%s)%s  |t| %.6f m  |r| %.5f deg\n", it.iteration, it.phase, it.why,
+                  it.zncc > -1 ? (" zncc " + std::to_string(it.zncc).substr(0, 5)).c_str() : "", it.translation_error_m,
+                  it.rotation_error_deg);
     if (it.iteration % c.progress_every == 0)
       std::printf("iter %4d  sse %.4g  rmse %.5f  |t| %.6f m  |r| %.5f deg  fuse %.2f ms  ctrl %.2f ms\n", it.iteration,
                   it.sse_255, it.rmse, it.translation_error_m, it.rotation_error_deg, it.fusion_ms, it.control_ms);
@@ -296,6 +300,22 @@ void add_sim_command(CLI::App& app, SimCli& c) {
       ->check(CLI::Range(1, 8));
   sim->add_option("--threads", c.options.threads, "Fusion worker threads")->check(CLI::Range(1, 64));
   sim->add_option("--mu-final", c.options.mu_final, "LM damping after the switch iteration");
+  sim->add_option(
+         "--phases", c.options.phases,
+         "auto (register globally, track, then DVS inside its basin) | dvs (the photometric law alone); default: auto, "
+         "dvs with --law visp")
+      ->check(CLI::IsMember({"auto", "dvs"}));
+  sim->add_option("--handover-t", c.options.handover_t_m, "Hand-over to DVS below this tracked translation error (m)")
+      ->check(CLI::NonNegativeNumber);
+  sim->add_option("--handover-r", c.options.handover_r_deg, "... and below this tracked rotation error (deg)")
+      ->check(CLI::NonNegativeNumber);
+  sim->add_option("--track-zncc", c.options.track_min_zncc, "Register again when the tracked ZNCC falls below this")
+      ->check(CLI::Range(-1.0, 1.0));
+  sim->add_option("--max-image-motion", c.options.max_image_motion_px,
+                  "Bound on the image motion per frame while tracking (pixels)")
+      ->check(CLI::PositiveNumber);
+  sim->add_option("--pbvs-gain", c.options.pbvs_gain, "Fraction of the tracked pose error commanded per iteration")
+      ->check(CLI::Range(0.001, 1.0));
   sim->add_option("--json", c.json, "Write the result as JSON");
   sim->add_option("--csv", c.csv, "Write one row per iteration");
   sim->add_option("--plot", c.plot, "Convergence figure (msvs-lab only)");

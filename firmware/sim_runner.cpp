@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "fusion_factory.hpp"
+#include "msvs/control/servo_phases.hpp"
 #include "msvs/drivers/camera_sources.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/scene.hpp"
@@ -289,8 +290,30 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     gradients(ci, gu, gv);
   }
   if (auto st = dvs.set_reference(ci, gu.view(), gv.view(), &law_valid); !st) return st.error();
+  Image ref_ctrl(ci.width, ci.height);
+  for (int y = 0; y < ci.height; ++y) std::copy(ci.row(y), ci.row(y) + ci.width, ref_ctrl.data() + y * ci.width);
+  const Mask ref_law_valid = law_valid;
+  int dvs_k = 0;  // DVS iterations (its damping schedule counts from the hand-over)
   const Image ref_fused = fused;
   const Mask ref_valid = valid;
+  // Phases: the registration and the tracker see the same control image as the law.
+  std::unique_ptr<PhaseController> phases;
+  const std::string phase_mode = !o.phases.empty() ? o.phases : o.law == "visp" ? "dvs" : "auto";
+  if (phase_mode == "auto") {
+    PhaseConfig pc;
+    pc.cam = s.cam;
+    pc.plane = s.dvs.plane;
+    if (o.handover_t_m >= 0) pc.handover_t_m = o.handover_t_m;
+    if (o.handover_r_deg >= 0) pc.handover_r_deg = o.handover_r_deg;
+    if (o.track_min_zncc >= 0) pc.min_track_zncc = o.track_min_zncc;
+    if (o.max_image_motion_px > 0) pc.max_image_motion_px = o.max_image_motion_px;
+    if (o.pbvs_gain > 0) pc.gain = o.pbvs_gain;
+    phases = std::make_unique<PhaseController>();
+    if (auto st = phases->configure(pc); !st) return st.error();
+    if (auto st = phases->set_reference(ci, &ref_valid); !st) return st.error();
+  } else if (phase_mode != "dvs") {
+    return bad_input("sim: --phases must be auto or dvs");
+  }
 
   SimResult r;
   r.scenario = o.scenario;
@@ -346,7 +369,26 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     DvsStep step;
     law_valid = valid;
     erode_mask(law_valid, support, erode_tmp);
-    const Status st = dvs.step(ci, gu.view(), gv.view(), &law_valid, k, s.dt, step);
+    PhaseStep ps;
+    if (phases) {
+      if (auto pst = phases->step(ci, &valid, s.dt, ps); !pst) return pst.error();
+      it.phase = to_string(ps.phase);
+      it.switched = ps.switched;
+      it.why = ps.why;
+      it.zncc = ps.zncc;
+    }
+    Status st = ok_status();
+    if (ps.has_twist) {
+      // REGISTER / TRACK: the phase controller's twist; the photometric error is still reported.
+      step.velocity = ps.twist;
+      step.pixels = law_valid.count();
+      step.sse_255 = photometric_sse_255(ci, ref_ctrl.view(), &law_valid, &ref_law_valid, s.dvs.border);
+      step.rmse = std::sqrt(step.sse_255 / std::max<double>(1.0, static_cast<double>(step.pixels))) / 255.0;
+    } else {
+      st = dvs.step(ci, gu.view(), gv.view(), &law_valid, dvs_k, s.dt, step);
+      ++dvs_k;
+      if (phases && st.ok()) phases->dvs_done(step.rmse, step.velocity, s.dt);
+    }
     it.control_ms = ms_since(t0);
     // The stopping rule looks at the fused image itself, not at its smoothed copy.
     it.sse_255 =
@@ -365,23 +407,33 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
       fusion_sum += it.fusion_ms;
       control_sum += it.control_ms;
     }
+    if (ps.lost) {
+      r.stop_reason = "the reference was not found (registration refused " +
+                      std::to_string(phases->config().max_register_failures) + " times)";
+      r.iterations = k;
+      break;
+    }
     // The camera has left the plane (diverged far enough that under a tenth of the first view's
-    // pixels remain): the photometric error of what is left says nothing, so no stopping rule on it.
-    if (k == 0) first_pixels = step.pixels;
+    // pixels remain; with phases, of the reference's, as a far start may see less of the plane
+    // than it will): the photometric error of what is left says nothing, so no stopping rule on it.
+    if (k == 0) first_pixels = phases ? ref_law_valid.count() : step.pixels;
     if (step.pixels * 10 < first_pixels) {
       r.stop_reason = "the plane left the view (" + std::to_string(step.pixels) + " of " +
                       std::to_string(first_pixels) + " pixels)";
       r.iterations = k;
       break;
     }
-    if (!replay && it.sse_255 <= s.sse_threshold) {
+    // The stopping rules are the photometric law's: they apply in its phase only.
+    const bool in_dvs = !phases || ps.phase == ServoPhase::kDvs;
+    if (ps.switched) steps.clear();
+    if (!replay && in_dvs && it.sse_255 <= s.sse_threshold) {
       r.converged = true;
       r.stop_reason = "photometric error below threshold";
       r.iterations = k;
       break;
     }
-    steps.push_back(step.velocity * s.dt);
-    if (!replay && s.drift_t_threshold > 0 && static_cast<int>(steps.size()) >= s.drift_window) {
+    if (in_dvs) steps.push_back(step.velocity * s.dt);
+    if (!replay && in_dvs && s.drift_t_threshold > 0 && static_cast<int>(steps.size()) >= s.drift_window) {
       Vec6 mean = Vec6::Zero();
       for (auto it2 = steps.end() - s.drift_window; it2 != steps.end(); ++it2) mean += *it2;
       mean /= s.drift_window;
@@ -453,13 +505,14 @@ std::string sim_csv(const SimResult& r) {
   std::ostringstream o;
   o.precision(9);
   o << "iteration,tx_m,ty_m,tz_m,rx_deg,ry_deg,rz_deg,translation_error_m,rotation_error_deg,sse_255,rmse,"
-       "vx,vy,vz,wx,wy,wz,pixels,fusion_ms,control_ms,render_ms\n";
+       "vx,vy,vz,wx,wy,wz,pixels,fusion_ms,control_ms,render_ms,phase,zncc\n";
   for (const auto& it : r.history) {
     o << it.iteration << ',' << it.t_err.x() << ',' << it.t_err.y() << ',' << it.t_err.z() << ',' << it.tu_err.x()
       << ',' << it.tu_err.y() << ',' << it.tu_err.z() << ',' << it.translation_error_m << ',' << it.rotation_error_deg
       << ',' << it.sse_255 << ',' << it.rmse;
     for (int a = 0; a < 6; ++a) o << ',' << it.velocity(a);
-    o << ',' << it.pixels << ',' << it.fusion_ms << ',' << it.control_ms << ',' << it.render_ms << '\n';
+    o << ',' << it.pixels << ',' << it.fusion_ms << ',' << it.control_ms << ',' << it.render_ms << ',' << it.phase
+      << ',' << it.zncc << '\n';
   }
   return o.str();
 }

@@ -41,6 +41,16 @@ struct SimOptions {
   int supersampling = 0;   // 0: the scenario's
   double mu_final = -1;    // < 0: the law's                  // < 0: the scenario's
   int threads = 2;         // fusion workers (a fixed pool created at start)
+  // Large-displacement phases (control/servo_phases.hpp): "auto" registers the reference globally,
+  // tracks it under position-based servoing, and hands over to DVS inside its basin; "dvs" runs the
+  // photometric law alone from the first iteration; "" takes the law's: dvs for `visp` (ViSP's servo
+  // reproduced as it is, to compare with ViSP), auto otherwise.
+  std::string phases;
+  double handover_t_m = -1;  // < 0: the phase controller's default
+  double handover_r_deg = -1;
+  double track_min_zncc = -1;
+  double max_image_motion_px = -1;
+  double pbvs_gain = -1;
 };
 
 struct SimIteration {
@@ -56,6 +66,10 @@ struct SimIteration {
   double control_ms = 0;
   double render_ms = 0;
   std::size_t pixels = 0;
+  const char* phase = "dvs";  // register | track | dvs (servo_phases.hpp)
+  bool switched = false;      // the phase was entered this iteration
+  const char* why = "";       // ... because
+  double zncc = -1;           // registration or tracking score (REGISTER, TRACK)
 };
 
 struct SimResult {
