@@ -316,6 +316,9 @@ void add_sim_command(CLI::App& app, SimCli& c) {
       ->check(CLI::PositiveNumber);
   sim->add_option("--pbvs-gain", c.options.pbvs_gain, "Fraction of the tracked pose error commanded per iteration")
       ->check(CLI::Range(0.001, 1.0));
+  sim->add_option("--plane-extent", c.options.plane_extent,
+                  "default scenario: the plane (0.8 m) and its scene enlarged by this factor around the same centre")
+      ->check(CLI::Range(1.0, 8.0));
   sim->add_option("--json", c.json, "Write the result as JSON");
   sim->add_option("--csv", c.csv, "Write one row per iteration");
   sim->add_option("--plot", c.plot, "Convergence figure (msvs-lab only)");

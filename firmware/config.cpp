@@ -132,6 +132,18 @@ const std::vector<Binding>& bindings() {
       num("servo.boost_max", &C::servo_boost_max, "", 1, 100, true, "bound of the adaptive boost"),
       flag("servo.dock", &C::servo_dock, true,
            "after the DVS law's fixed point, take out the lateral offset on the tracked pose (docking)"),
+      flag("servo.register", &C::servo_register, true,
+           "register the first frame of a run against the reference globally (rotation, scale, shift); a "
+           "start far from the goal then docks on the registered pose at once"),
+      num("servo.register_dock_m", &C::servo_register_dock_m, "m", 0, 10, true,
+          "registered farther than this from the goal: dock at once (closer: the DVS law first)"),
+      num("servo.register_dock_deg", &C::servo_register_dock_deg, "deg", 0, 180, true, "... or turned more than this"),
+      num("servo.register_min_zncc", &C::servo_register_min_zncc, "", -1, 1, false,
+          "a registration whose ZNCC is below this is refused"),
+      num("servo.search_deg", &C::servo_search_deg, "deg", 0, 180, true,
+          "the start not registered: turn in place up to this far left, then right, registering every frame "
+          "(0: no search; the DVS law starts)"),
+      num("servo.search_w_radps", &C::servo_search_w_radps, "rad/s", 0.01, 2, true, "turn rate of that search"),
       num("servo.dock_v_max", &C::servo_dock_v_max, "m/s", 0.001, 1, true, "speed limit while docking"),
       num("servo.dock_back_off_max_m", &C::servo_dock_back_off_max_m, "m", 0.05, 2, true,
           "farthest the docking manoeuvre backs off"),

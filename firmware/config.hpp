@@ -88,7 +88,15 @@ struct RunConfig {
   double servo_adaptive_gain_at_infinity = 1.0;
   double servo_adaptive_slope_at_zero = 30.0;
   double servo_boost_max = 4.0;
-  bool servo_dock = true;  // after the DVS law's fixed point: align on the tracked planar pose
+  bool servo_dock = true;      // after the DVS law's fixed point: align on the tracked planar pose
+  bool servo_register = true;  // register the first frame of a run globally
+  // Registered farther than this (or turned more): dock at once. Closer, the 2-DoF DVS law first (it
+  // converges from the HIL start, 0.51 m and 10 degrees off: test_servo_loop).
+  double servo_register_dock_m = 0.6;
+  double servo_register_dock_deg = 15;
+  double servo_register_min_zncc = 0.5;  // a registration scoring below is refused
+  double servo_search_deg = 45;          // refused at the start: turn in place up to this each way
+  double servo_search_w_radps = 0.15;
   double servo_dock_v_max = 0.12;
   double servo_dock_back_off_max_m = 0.45;
   double servo_track_filter_gain = 0.3;

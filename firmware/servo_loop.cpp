@@ -109,6 +109,10 @@ Status ServoLoop::init() {
   tc.bMc = camera_on_base(cfg_.mount_forward_m, cfg_.mount_lateral_m, cfg_.mount_height_m);
   tc.border = d.border;
   if (auto st = tracker_.configure(tc); !st) return st;
+  RegistrationConfig rc;
+  rc.min_zncc = cfg_.servo_register_min_zncc;
+  if (auto st = registrar_.configure(rc, AlignConfig{}); !st) return st;
+  registrar_.set_plane(d.cam, d.plane);
   apply_config();
   if (auto st = servo_.configure(servo_.config()); !st) return st;
   goals_.assign(10000, Eigen::Vector3d::Zero());
@@ -138,6 +142,8 @@ void ServoLoop::enter(LoopState s, std::int64_t now, const char* why) {
   if (s == LoopState::kReference) ref_count_ = 0;
   if (s == LoopState::kServoing) {
     docking_ = false;
+    registered_ = false;
+    searching_ = false;
     base_seen_ready_ = false;
     safety_.reset();
     servo_.reset(cmd_);
@@ -284,6 +290,7 @@ Status ServoLoop::add_reference_frame(const Cube& cube, std::int64_t now, bool& 
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
   if (auto st = dvs_.set_reference(ci, gu_.view(), gv_.view(), &valid_); !st) return st;
   if (auto st = tracker_.set_reference(ci); !st) return st;
+  if (auto st = registrar_.set_reference(ci, &valid_); !st) return st;
   ref_ready_ = true;
   done = true;
   log(2, now, "reference captured (%dx%d, %s, mean of %d fused frames)", cube.width(), cube.height(),
@@ -323,6 +330,7 @@ bool ServoLoop::converged_now() {
     est_ = r.pose;
     dock_.reset(est_);
     docking_ = true;
+    dock_start_m_ = 0;
     track_fail_ = 0;
     stalled_ = 0;
     final_cycles_ = 0;
@@ -358,6 +366,35 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   dt = std::max(dt, 0.5 * period);
   prev_stamp_ = stamp;
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
+  if (!registered_ || searching_) {
+    const bool first = !registered_;
+    const bool found = register_start(ci);
+    if (first && !found && cfg_.servo_search_deg > 0 && cfg_.servo_dock && cfg_.servo_register &&
+        odom_now_.odom_valid) {
+      searching_ = true;
+      search_dir_ = 1;
+      search_yaw0_ = odom_now_.odom_yaw;
+      log(2, prev_stamp_, "searching: turning in place up to %.0f deg each way", cfg_.servo_search_deg);
+    }
+    if (found) searching_ = false;
+    if (searching_) {
+      // Left to +search_deg from where the run began, then right to -search_deg; then give up.
+      const double turned = (odom_now_.odom_yaw - search_yaw0_) * 57.29577951308232;
+      if (search_dir_ > 0 && turned >= cfg_.servo_search_deg) search_dir_ = -1;
+      if (search_dir_ < 0 && turned <= -cfg_.servo_search_deg) {
+        searching_ = false;
+        log(1, prev_stamp_, "the reference was not found within %.0f deg each way: the DVS law starts",
+            cfg_.servo_search_deg);
+      } else {
+        BaseCommand c{0, search_dir_ * cfg_.servo_search_w_radps};
+        limit_command(c, cmd_, servo_.config().limits, dt);
+        out = c;
+        ++iteration_;
+        pub_dt_ = dt;
+        return ok_status();
+      }
+    }
+  }
   if (auto st = dvs_.step(ci, gu_.view(), gv_.view(), &valid_, iteration_, dt, step_); !st) return st;
   if (docking_) {
     // est_ is the pose at the last frame's exposure. Predict it to this frame's exposure with the
@@ -396,6 +433,17 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
     }
     // Backing off, the reference view shrinks and drifts in the image: dead reckoning only.
     const bool near = std::abs(pred.x) < cfg_.servo_track_near_m && dock_.phase() != DockPhase::kBackOff;
+    // Approaching from farther (a registered far start), the homography tracker follows the small
+    // reference view warm-started from the prediction; its pose corrects the dead reckoning.
+    if (!near && dock_.phase() == DockPhase::kApproach && cfg_.servo_register) {
+      PlanarPose m;
+      if (track_far(ci, pred, m)) {
+        const double k = cfg_.servo_track_filter_gain;
+        pred.x += k * (m.x - pred.x);
+        pred.y += k * (m.y - pred.y);
+        pred.yaw += k * (m.yaw - pred.yaw);
+      }
+    }
     const Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_);
     track_fail_ = !ts && near ? track_fail_ + 1 : 0;
     if (track_fail_ >= 4) {
@@ -466,6 +514,67 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   }
   pub_dt_ = dt;
   return ok_status();
+}
+
+namespace {
+// The camera's relative pose cMcd of a planar base pose in the goal frame, and back.
+Pose camera_pose(const PlanarPose& p, const Pose& bMc) {
+  Pose bdMb = Pose::Identity();
+  bdMb.linear() = Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  bdMb.translation() = Eigen::Vector3d(p.x, p.y, 0);
+  return (bMc.inverse() * bdMb * bMc).inverse();
+}
+PlanarPose planar_pose(const Pose& cMcd, const Pose& bMc) {
+  const Pose bdMb = bMc * cMcd.inverse() * bMc.inverse();  // b*Mb = bMc c*Mc cMb
+  return {bdMb.translation().x(), bdMb.translation().y(), std::atan2(bdMb.linear()(1, 0), bdMb.linear()(0, 0))};
+}
+}  // namespace
+
+bool ServoLoop::track_far(ConstImageView ci, const PlanarPose& pred, PlanarPose& meas) {
+  const Intrinsics& cam = dvs_.config().cam;
+  const PlaneDepth& plane = dvs_.config().plane;
+  const Pose& bMc = tracker_.config().bMc;
+  HomographyAligner& al = registrar_.aligner();
+  if (!al.set_current(ci, &valid_).ok()) return false;
+  AlignResult r;
+  if (!al.align(homography_from_pose(camera_pose(pred, bMc), cam, plane), al.levels() - 1, r).ok() || !r.ok ||
+      r.zncc < cfg_.servo_register_min_zncc || plane_inconsistency(r.H, cam, plane) > 0.05)
+    return false;
+  auto p = pose_from_homography(r.H, cam, plane);
+  if (!p) return false;
+  meas = planar_pose(p.value(), bMc);
+  return true;
+}
+
+bool ServoLoop::register_start(ConstImageView ci) {
+  const bool first = !registered_;
+  registered_ = true;
+  if (!cfg_.servo_register || !cfg_.servo_dock) return true;
+  if (auto st = registrar_.register_image(ci, &valid_, reg_res_); !st || !reg_res_.accepted) {
+    if (first)
+      log(1, prev_stamp_, "registration refused (best ZNCC %.3f of %d hypotheses)", reg_res_.best.zncc,
+          reg_res_.hypotheses);
+    return false;
+  }
+  auto cMcd = pose_from_homography(reg_res_.best.H, dvs_.config().cam, dvs_.config().plane);
+  if (!cMcd) return false;
+  // The base in the goal's base frame (the same mount at both poses).
+  const PlanarPose p = planar_pose(cMcd.value(), tracker_.config().bMc);
+  // After a search the base has turned away from its start: dock on the registered pose whatever it is.
+  const bool far = searching_ || std::hypot(p.x, p.y) > cfg_.servo_register_dock_m ||
+                   std::abs(p.yaw) * 57.29577951308232 > cfg_.servo_register_dock_deg;
+  log(2, prev_stamp_, "registered the start: x %.1f mm y %.1f mm yaw %.2f deg (ZNCC %.3f)%s", 1000 * p.x, 1000 * p.y,
+      p.yaw * 57.29577951308232, reg_res_.best.zncc, far ? ": docking at once" : "");
+  if (!far) return true;
+  est_ = p;
+  dock_.reset(est_);
+  docking_ = true;
+  dock_start_m_ = std::hypot(p.x, p.y);
+  track_fail_ = 0;
+  stalled_ = 0;
+  final_cycles_ = 0;
+  goals_n_ = 0;
+  return true;
 }
 
 void ServoLoop::time_stage(int s, double ms) {
@@ -560,7 +669,9 @@ void ServoLoop::cycle(const Clock& clock) {
   in.rmse_valid = have_image && !docking_;
   in.estop = estop_;
   std::uint32_t causes = safety_.check(in);
-  if (docking_ && std::hypot(est_.x, est_.y) > 1.5 * cfg_.servo_dock_back_off_max_m + 0.1) causes |= kSafetyDivergence;
+  // While docking: farther than the manoeuvre ever goes (its back-off, or where a registered start began).
+  if (docking_ && std::hypot(est_.x, est_.y) > 1.5 * std::max(cfg_.servo_dock_back_off_max_m, dock_start_m_) + 0.1)
+    causes |= kSafetyDivergence;
   if (state_ == LoopState::kReference) causes &= kSafetyFrameStale;  // the base need not be ready
   if (waiting_now) causes &= ~static_cast<std::uint32_t>(kSafetyBaseNotReady);
   if ((state_ == LoopState::kServoing || state_ == LoopState::kReference) && (causes & ~kSafetyEstop) != 0) {

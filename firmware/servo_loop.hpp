@@ -26,6 +26,7 @@
 #include "msvs/control/docking.hpp"
 #include "msvs/control/dvs.hpp"
 #include "msvs/control/planar_tracker.hpp"
+#include "msvs/control/registration.hpp"
 #include "msvs/control/safety.hpp"
 #include "msvs/drivers/wall_world.hpp"
 #include "msvs/fusion/fusion.hpp"
@@ -177,6 +178,11 @@ class ServoLoop {
   void finish_image();  // blur and gradients of fused_
   Status add_reference_frame(const Cube& cube, std::int64_t now, bool& done);
   Status servo_step(std::int64_t stamp, BaseCommand& out);
+  // The first servoing frame (and each frame of a search): registers it and, when the base is far
+  // from the goal, starts docking. False when the registration was refused.
+  bool register_start(ConstImageView ci);
+  // Far from the goal while approaching: the homography tracker from the predicted pose.
+  bool track_far(ConstImageView ci, const PlanarPose& pred, PlanarPose& meas);
   bool converged_now();
   void apply_config();
   void log(int level, std::int64_t now, const char* fmt, ...) __attribute__((format(printf, 4, 5)));
@@ -191,6 +197,16 @@ class ServoLoop {
   SafetyMonitor safety_;
   PlanarTracker tracker_;
   DockingLaw dock_;
+  // Global registration of the first servoing frame (control/registration.hpp): a start far from
+  // the goal goes straight to docking on the registered pose (servo.register).
+  GlobalRegistrar registrar_;
+  RegistrationResult reg_res_;
+  bool registered_ = false;  // tried in this run
+  // Searching: the start was not registered; the base turns in place (left up to servo.search_deg,
+  // then right), registering every frame.
+  bool searching_ = false;
+  double dock_start_m_ = 0;  // distance of a registered start (the divergence guard allows it)
+  double search_dir_ = 1, search_yaw0_ = 0;
   bool docking_ = false;
   PlanarPose est_{};
   double base_v_ = 0, base_w_ = 0;  // measured by the base (the docking prediction without odometry)

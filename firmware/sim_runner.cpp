@@ -6,7 +6,10 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
+#include <mutex>
 #include <sstream>
+#include <tuple>
 
 #include "fusion_factory.hpp"
 #include "msvs/control/servo_phases.hpp"
@@ -92,9 +95,27 @@ void set_law(DvsConfig& d, double& blur, const std::string& law) {
 
 bool valid_law(const std::string& law) { return law.empty() || law == "visp" || law == "paper" || law == "esm"; }
 
-Result<Cube> load_scene(const std::string& scene, int default_size) {
+// Generated scenes are kept for the process (an evaluation runs hundreds of simulations on a few).
+Result<Cube> generated_scene(const SceneSpec& spec) {
+  static std::mutex m;
+  static std::map<std::tuple<std::string, std::uint64_t, int, double>, Cube> cache;
+  const auto key = std::make_tuple(spec.family, spec.seed, spec.size, spec.extent);
+  {
+    std::lock_guard<std::mutex> l(m);
+    if (auto it = cache.find(key); it != cache.end()) return it->second;
+  }
+  auto c = generate_scene(spec);
+  if (!c) return c;
+  std::lock_guard<std::mutex> l(m);
+  if (cache.size() >= 8) cache.clear();
+  return cache.emplace(key, std::move(c.value())).first->second;
+}
+
+Result<Cube> load_scene(const std::string& scene, int default_size, double extent = 1) {
   for (const auto f : kSceneFamilies)
-    if (scene == f) return generate_scene({scene, 1, default_size});
+    if (scene == f)
+      return generated_scene({scene, 1, std::min(4096, static_cast<int>(std::lround(default_size * extent))), extent});
+  if (extent != 1) return bad_input("sim: --plane-extent needs a generated scene (a family name), not a file");
   return read_cube(scene);
 }
 
@@ -122,9 +143,10 @@ Result<Scenario> make_scenario(const SimOptions& o) {
     // px = py = 700 at 0.8 m in front of it, started 5 cm / 3 cm / 10 cm and (4, -3, 6) deg off.
     s.cam = {700, 700, 256, 256, 512, 512};
     const SceneSpec def = default_scene();
-    auto cube = o.scene.empty() ? generate_scene(def) : load_scene(o.scene, 512);
+    if (!(o.plane_extent >= 1 && o.plane_extent <= 8)) return bad_input("sim: --plane-extent must be in [1, 8]");
+    auto cube = load_scene(o.scene.empty() ? def.family : o.scene, 512, o.plane_extent);
     if (!cube) return cube.error();
-    s.target = {std::move(cube.value()), 0.8, 0.8};
+    s.target = {std::move(cube.value()), 0.8 * o.plane_extent, 0.8 * o.plane_extent};
     s.scene_name = o.scene.empty() ? def.family + "-" + std::to_string(def.seed) : o.scene;
     s.cdMo = make_pose({0, 0, 0.8}, {0, 0, 0});
     const Pose cdMc = make_pose({0.05, 0.03, 0.10}, {deg2rad(4), deg2rad(-3), deg2rad(6)});
@@ -144,9 +166,14 @@ Result<Scenario> make_scenario(const SimOptions& o) {
   if (o.width > 0 && o.height > 0) {
     // Same field of view at another resolution.
     const double k = static_cast<double>(o.width) / s.cam.width;
-    s.cam = {s.cam.px * k, s.cam.py * k, o.width / 2.0, o.height / 2.0, o.width, o.height};
+    // The same RMS over the new pixel count (the ratio is taken before the intrinsics change).
     s.sse_threshold *= static_cast<double>((o.width - 2 * s.dvs.border) * (o.height - 2 * s.dvs.border)) /
                        ((s.cam.width - 2 * s.dvs.border) * (s.cam.height - 2 * s.dvs.border));
+    s.cam = {s.cam.px * k, s.cam.py * k, o.width / 2.0, o.height / 2.0, o.width, o.height};
+    // The default scenario's RMS threshold (0.1 grey level at 512 px) also scales with the
+    // resolution: a coarser image of the same view is smoother, so the same RMS is a larger pose
+    // error (at 128 px, 0.1 grey level stopped forest 5 mm off; 0.025 ends within 0.1 mm).
+    if (o.scenario == "default") s.sse_threshold *= k * k;
   }
   if (o.init) {
     const auto& a = *o.init;
@@ -423,8 +450,12 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
       r.iterations = k;
       break;
     }
-    // The stopping rules are the photometric law's: they apply in its phase only.
-    const bool in_dvs = !phases || ps.phase == ServoPhase::kDvs;
+    // The stopping rules are the photometric law's: they apply in its phase only, and after a hand-over
+    // once its damping schedule has switched and kSettle iterations at the low damping have run (from
+    // inside the basin the photometric floor is reached within a few iterations, before the weakly
+    // observable modes have settled).
+    constexpr int kSettle = 5;
+    const bool in_dvs = !phases || (ps.phase == ServoPhase::kDvs && dvs_k > s.dvs.mu_switch_iteration + kSettle);
     if (ps.switched) steps.clear();
     if (!replay && in_dvs && it.sse_255 <= s.sse_threshold) {
       r.converged = true;

@@ -46,6 +46,9 @@ struct SimOptions {
   // photometric law alone from the first iteration; "" takes the law's: dvs for `visp` (ViSP's servo
   // reproduced as it is, to compare with ViSP), auto otherwise.
   std::string phases;
+  // The default scenario's plane (0.8 m) and scene texture enlarged by this factor around the same
+  // scene (drivers/scene.hpp extent), so that a far start does not see the plane's edge.
+  double plane_extent = 1;
   double handover_t_m = -1;  // < 0: the phase controller's default
   double handover_r_deg = -1;
   double track_min_zncc = -1;

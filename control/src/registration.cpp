@@ -730,7 +730,13 @@ Status GlobalRegistrar::refine(std::size_t first, int verify_level) {
 }
 
 Status GlobalRegistrar::register_image(ConstImageView cur, const Mask* valid, RegistrationResult& out) {
-  out = RegistrationResult{};
+  out.tried.clear();  // keeps its capacity: no allocation once warmed up
+  {
+    std::vector<RegistrationResult::Tried> keep_capacity;
+    keep_capacity.swap(out.tried);
+    out = RegistrationResult{};
+    out.tried.swap(keep_capacity);
+  }
   if (auto st = aligner_.set_current(cur, valid); !st) return st;
   Impl& m = *impl_;
   const int n = m.fm.ref.n;
@@ -797,7 +803,8 @@ Status GlobalRegistrar::register_image(ConstImageView cur, const Mask* valid, Re
   }
   for (std::size_t k = 0; k < m.hyps.size(); ++k)
     out.tried.push_back({rad2deg(m.hyps[k].rot), m.hyps[k].scale, m.hyps[k].res.ok ? m.hyps[k].res.zncc : -2,
-                         k < static_cast<std::size_t>(cfg_.keep), m.hyps[k].res.failure});
+                         k < static_cast<std::size_t>(cfg_.keep), m.hyps[k].res.failure,
+                         has_plane_ ? plane_inconsistency(m.hyps[k].res.H, cam_, plane_) : 0.0});
   if (m.hyps.empty()) return ok_status();
   const Impl::Hyp& best = m.hyps.front();
   out.best = best.res;

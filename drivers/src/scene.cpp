@@ -411,6 +411,7 @@ Result<Cube> generate_scene(const SceneSpec& spec, const std::vector<BandInfo>& 
     return bad_input("scene: unknown family '" + spec.family + "' (vehicle, forest, rocks, field)");
   if (spec.size < 16 || spec.size > 4096)
     return bad_input("scene: size " + std::to_string(spec.size) + " out of range [16, 4096]");
+  if (!(spec.extent >= 1 && spec.extent <= 16)) return bad_input("scene: extent must be in [1, 16]");
   if (bands.empty() || bands.size() > static_cast<std::size_t>(kMaxBands)) return bad_input("scene: bad band count");
   for (const auto& b : bands)
     if (!b.has_wavelength() || !b.has_fwhm()) return bad_input("scene: every band needs a wavelength and FWHM");
@@ -436,8 +437,9 @@ Result<Cube> generate_scene(const SceneSpec& spec, const std::vector<BandInfo>& 
   const double exposure = 0.9 + 0.2 * Rng{seed + 9}.uniform();
   for (int y = 0; y < n; ++y)
     for (int x = 0; x < n; ++x) {
-      const double u = (x + 0.5) / n;
-      const double v = (y + 0.5) / n;
+      // The unit square of the layout, continued around it when extent > 1 (centred).
+      const double u = (x + 0.5) / n * spec.extent - 0.5 * (spec.extent - 1);
+      const double v = (y + 0.5) / n * spec.extent - 0.5 * (spec.extent - 1);
       Px p;
       fn(p, pal, u, v, seed, layout);
       for (int c = 0; c < pal.bands; ++c)

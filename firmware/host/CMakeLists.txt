@@ -24,7 +24,7 @@ if(VISP_FOUND)
 endif()
 
 if(OpenCV_FOUND)
-  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp eval.cpp)
+  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp eval.cpp basin.cpp)
   target_include_directories(msvs-lab SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(msvs-lab PRIVATE msvs_app msvs_vendor msvs_warnings ${OpenCV_LIBS})
   if(VISP_FOUND)

@@ -5,6 +5,7 @@
 
 #include "msvs/drivers/silios_xml.hpp"
 
+#include "basin.hpp"
 #include "commands.hpp"
 #include "eval.hpp"
 #include "fusion_eval.hpp"
@@ -24,6 +25,8 @@ int main(int argc, char** argv) {
   CLI::App* qr_cmd = nullptr;
   msvs::lab::EvalOptions eo;
   CLI::App* eval_cmd = nullptr;
+  msvs::lab::BasinOptions bo;
+  CLI::App* basin_cmd = nullptr;
   std::string imp_xml, imp_layout, imp_out;
   CLI::App* imp_cmd = nullptr;
   ext.add_commands = [&](CLI::App& app) {
@@ -44,6 +47,15 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(64, 1024));
     eval_cmd->add_option("--sweep-size", eo.sweep_size, "Image size of the domain and noise sweeps (default 128)")
         ->check(CLI::Range(64, 1024));
+    basin_cmd = app.add_subcommand("basin", "The DVS law's basin of convergence on a grid of start displacements");
+    basin_cmd->add_option("--out", bo.out, "Output folder")->required();
+    basin_cmd->add_option("--scenes", bo.scenes, "Scene families on the default scenario, or visp");
+    basin_cmd->add_option("--size", bo.size, "Image size of the default scenario")->check(CLI::Range(64, 1024));
+    basin_cmd->add_option("--per-cell", bo.per_cell, "Random directions per cell")->check(CLI::Range(1, 1000));
+    basin_cmd->add_option("--max-iters", bo.max_iters, "Iterations per run")->check(CLI::Range(10, 100000));
+    basin_cmd->add_option("--seed", bo.seed, "Direction seed");
+    basin_cmd->add_option("--translations", bo.t_cm, "Translation magnitudes (cm)");
+    basin_cmd->add_option("--rotations", bo.r_deg, "Rotation magnitudes (deg)");
     fe_cmd =
         app.add_subcommand("fusion-eval", "Noise kept by each fusion on the test split; gradient encoders vs computed");
     fe_cmd->add_option("--out", fe.out, "Output folder");
@@ -63,6 +75,7 @@ int main(int argc, char** argv) {
   };
   ext.run_commands = [&](CLI::App& /*app*/) -> int {
     if (eval_cmd != nullptr && *eval_cmd) return msvs::lab::run_eval(eo);
+    if (basin_cmd != nullptr && *basin_cmd) return msvs::lab::run_basin(bo);
     if (imp_cmd != nullptr && *imp_cmd) {
       auto unit = msvs::load_silios_characteristics(imp_xml);
       if (!unit) {

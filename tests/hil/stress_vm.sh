@@ -1,8 +1,8 @@
 #!/bin/busybox sh
 # stress_vm.sh SECONDS (inside the HIL VM): the emulated SCOUT MINI on vcan0 (its bus loop SCHED_FIFO
 # above the firmware, as the base's own controller would be), msvs run on hil-stress.toml (fusion on
-# every CPU), stress-ng on every CPU, candump -L on vcan0. After the reference the base is carried
-# 0.3 m back so the loop servos under load. Passes when msvs ends without a fault and no gap between
+# every CPU), candump -L on vcan0. Once the reference is captured the base is carried 0.3 m back and
+# stress-ng loads every CPU for SECONDS while the loop servos. Passes when msvs ends without a fault and no gap between
 # its 0x111 commands in candump's time stamps exceeds 40 ms (two periods of the 50 Hz rate).
 secs=${1:-60}
 cd /tmp || exit 1
@@ -14,13 +14,19 @@ n=0
 until grep -q ready /tmp/logs/emu.out 2>/dev/null; do sleep 1; n=$((n + 1)); [ $n -lt 120 ] || { echo "STRESS: emulator not ready"; exit 1; }; done
 candump -L vcan0 >/tmp/logs/stress-candump.log &
 dump=$!
-stress-ng --cpu "$(nproc)" --quiet &
-load=$!
 /bin/msvs run --config /bin/hil-stress.toml --json /tmp/stress.json 2>/tmp/logs/stress-msvs.log &
 fw=$!
-sleep 12
+# The reference first (autostart), at the goal; then the base is carried back and the load starts.
+n=0
+until grep -q "reference ready" /tmp/logs/stress-msvs.log 2>/dev/null; do
+  sleep 1
+  n=$((n + 1))
+  [ $n -lt 120 ] || { echo "STRESS: no reference after 120 s"; kill -TERM $fw; exit 1; }
+done
 echo "teleport -0.3 0 0" >&3
-sleep $((secs - 12))
+stress-ng --cpu "$(nproc)" --quiet &
+load=$!
+sleep "$secs"
 kill -TERM $fw
 wait $fw
 rc=$?

@@ -143,6 +143,9 @@ struct Rig {
   }
   void step() {
     loop->cycle(clock);
+    LogLine l;
+    while (loop->log_ring().pop(l))
+      if (std::getenv("MSVS_TRACE") != nullptr || std::getenv("MSVS_LOG") != nullptr) std::printf("log: %s\n", l.text);
     if (std::getenv("MSVS_TRACE") != nullptr) {
       LoopStatus s;
       LoopPerf p;
@@ -213,6 +216,27 @@ TEST(ServoLoop, FromTheHilStartDockingTakesOutTheLateralOffset) {
   EXPECT_LT(r.r_err_deg(), 0.5);
   std::printf("HIL start, lb, noise 0.05/0.02, docking: converged in %d cycles, %.2f mm, %.3f deg\n", n,
               1000 * r.t_err(), r.r_err_deg());
+}
+
+// From far away (1.5 m back, 0.4 m aside, turned 30 degrees towards the goal's side: the
+// reference view is off-centre, small and seen at an angle, but in view): the first frame is
+// registered globally (control/registration.hpp) and docking starts at once on that pose. Without
+// the registration the DVS law diverges from here. Learned fusion, the paper's noise.
+TEST(ServoLoop, FromFarAwayTheRegisteredStartDocks) {
+  for (const double yaw_deg : {-30.0, 30.0}) {
+    Rig r("lb", 128, 0.02, 0.05);
+    r.cfg.loop_reference_frames = 30;
+    r.cfg.world_start_x_m = -1.5;
+    r.cfg.world_start_y_m = yaw_deg < 0 ? 0.4 : -0.4;
+    r.cfg.world_start_yaw_deg = yaw_deg;
+    r.build();
+    const int n = r.run_until(LoopState::kConverged, 3000);
+    ASSERT_GT(n, 0) << "did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " " << r.base.pose.yaw;
+    EXPECT_LT(r.t_err(), 0.005);
+    EXPECT_LT(r.r_err_deg(), 0.3);
+    std::printf("1.5 m back, %.1f m aside, %.0f deg: converged in %d cycles, %.2f mm, %.3f deg\n",
+                r.cfg.world_start_y_m, yaw_deg, n, 1000 * r.t_err(), r.r_err_deg());
+  }
 }
 
 // The HIL VM's settings (tests/hil/hil.toml): 1.25 Hz, the reference of 20 captures, the loop's

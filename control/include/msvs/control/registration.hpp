@@ -123,6 +123,7 @@ struct RegistrationResult {
     double rotation_deg, scale, zncc;
     bool refined;  // taken down to the finest level
     const char* failure;
+    double inconsistency;  // plane_inconsistency of its homography (with set_plane; else 0)
   };
   std::vector<Tried> tried;
 };

@@ -37,8 +37,10 @@ struct PhaseConfig {
   double min_track_zncc = 0.5;      // a tracked frame below this is a loss: register again
   double gain = 0.3;                // PBVS: fraction of the pose error commanded per iteration (k dt)
   double max_image_motion_px = 12;  // per frame, at full resolution (the tracker's basin)
-  double handover_t_m = 0.05;       // DVS takes over inside these
-  double handover_r_deg = 5;
+  // DVS takes over inside these: where the photometric law alone converged from every start of the
+  // basin grid on the textures measured (docs/servoing.md: msvs-lab basin; Klimt's is the smallest).
+  double handover_t_m = 0.01;
+  double handover_r_deg = 1;
   // Fall-back: the DVS error above rise_ratio x its minimum for rise_iterations in a row.
   double rise_ratio = 1.5;
   int rise_iterations = 8;

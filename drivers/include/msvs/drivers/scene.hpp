@@ -45,6 +45,10 @@ struct SceneSpec {
   std::string family = "vehicle";
   std::uint64_t seed = 1;
   int size = 512;
+  // The texture covers `extent` times the scene's unit square, centred on it (the same scene in the
+  // middle, its fields continued around): a larger plane at the same texel density needs
+  // size x extent pixels.
+  double extent = 1;
 };
 
 Result<Cube> generate_scene(const SceneSpec& spec);
