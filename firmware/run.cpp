@@ -26,6 +26,7 @@
 
 #include "config.hpp"
 #include "console.hpp"
+#include "console_verbs.hpp"
 #include "fusion_factory.hpp"
 #include "msvs/drivers/agilex_base.hpp"
 #include "msvs/drivers/camera_sources.hpp"
@@ -310,32 +311,6 @@ const char* level_name(int l) {
   return l >= 0 && l < 4 ? n[l] : "?";
 }
 
-std::string fmt(const char* f, ...) __attribute__((format(printf, 1, 2)));
-std::string fmt(const char* f, ...) {
-  char b[512];
-  va_list ap;
-  va_start(ap, f);
-  std::vsnprintf(b, sizeof b, f, ap);
-  va_end(ap);
-  return b;
-}
-
-const std::vector<std::string> kCommands = {"help",  "status", "perf", "param",  "start", "stop",   "estop",
-                                            "clear", "ref",    "can",  "camera", "log",   "version"};
-
-const char* kHelp =
-    "help                     this text\n"
-    "status                   state, errors, command, base, camera\n"
-    "perf                     per-stage timings (last/mean/max ms, budget, overruns), slips\n"
-    "param get KEY            a config value (param list: every key)\n"
-    "param set KEY VALUE      change a live parameter (applied between cycles)\n"
-    "start | stop | estop     servo / stop (zero command) / latched stop\n"
-    "clear                    clear FAULT or e-stop, clear base errors\n"
-    "ref capture              capture the reference view\n"
-    "can stats | camera stats counters\n"
-    "log level [LEVEL]        error | warn | info | debug\n"
-    "version";
-
 }  // namespace
 
 int cmd_run(const RunCli& cli) {
@@ -531,89 +506,26 @@ int cmd_run(const RunCli& cli) {
   });
 
   // Operator thread: console, log and telemetry drain, sd_notify.
-  auto handle = [&](const std::string& line) -> std::string {
-    std::istringstream in(line);
-    std::string w, a, b;
-    in >> w >> a;
-    std::getline(in >> std::ws, b);
-    if (w.empty()) return "";
-    LoopStatus s;
-    LoopPerf p;
-    loop.read_status(s, p);
-    if (w == "help") return kHelp;
-    if (w == "version") return std::string("msvs ") + MSVS_VERSION;
-    if (w == "status") {
-      std::string r = fmt("state %s%s reference %s iteration %d cycle %llu\n", to_string(s.state),
-                          s.estop ? " (e-stop latched)" : "", s.reference_ready ? "ready" : "none", s.iteration,
-                          static_cast<unsigned long long>(s.cycle));
-      r += fmt("rmse %.5f estimate x %+.4f m y %+.4f m yaw %+.3f deg boost %.2f dt %.3f s\n", s.rmse, s.goal(0),
-               s.goal(1), s.goal(2) * 180 / M_PI, s.boost, s.dt);
-      r +=
-          fmt("command v %+.4f m/s w %+.4f rad/s; base %s sent v %+.4f w %+.4f measured v %+.4f w %+.4f\n", s.command.v,
-              s.command.w, s.base.state, s.base.v_sent, s.base.w_sent, s.base.v_measured, s.base.w_measured);
-      r += fmt("safety [%s] fault [%s] %s\n", safety_cause_names(s.safety).c_str(), safety_cause_names(s.fault).c_str(),
-               s.fault_text);
-      r += fmt("frame %llu age %.1f ms", static_cast<unsigned long long>(s.frame_sequence),
-               s.frame_age_ns < 0 ? -1.0 : static_cast<double>(s.frame_age_ns) * 1e-6);
-      if (simbus) {
-        const agilex::GroundTruth t = simbus->truth();
-        r += fmt("\ntruth x %+.4f m y %+.4f m yaw %+.3f deg", t.x_m, t.y_m, t.yaw_rad * 180 / M_PI);
-      }
-      return r;
+  struct Target final : ConsoleTarget {
+    ServoLoop& loop;
+    CanWorker& can;
+    CameraWorker& cam;
+    SimulatedCanBus* sim;
+    Target(ServoLoop& l, CanWorker& c, CameraWorker& m, SimulatedCanBus* s) : loop(l), can(c), cam(m), sim(s) {}
+    void read_status(LoopStatus& st, LoopPerf& p) const override { loop.read_status(st, p); }
+    [[nodiscard]] RunConfig config() const override { return loop.config_copy(); }
+    void post(Request r) override { loop.post(r); }
+    Status post_param(const std::string& k, const std::string& v) override { return loop.post_param(k, v); }
+    [[nodiscard]] std::string can_report() const override { return can.report(); }
+    [[nodiscard]] std::string camera_report() const override { return cam.report(); }
+    [[nodiscard]] std::string truth() const override {
+      if (sim == nullptr) return "";
+      const agilex::GroundTruth t = sim->truth();
+      return fmt("truth x %+.4f m y %+.4f m yaw %+.3f deg", t.x_m, t.y_m, t.yaw_rad * 180 / M_PI);
     }
-    if (w == "perf") {
-      std::string r = fmt("%-8s %8s %8s %8s %8s %9s\n", "stage", "last", "mean", "max", "budget", "overruns");
-      for (int k = 0; k < kStageCount; ++k) {
-        const StagePerf& sp = p.stage[static_cast<std::size_t>(k)];
-        r += fmt("%-8s %8.2f %8.2f %8.2f %8.2f %9llu\n", stage_name(k), sp.last_ms,
-                 sp.count ? sp.sum_ms / static_cast<double>(sp.count) : 0.0, sp.max_ms, sp.budget_ms,
-                 static_cast<unsigned long long>(sp.overruns));
-      }
-      r += fmt("cycles %llu slips %llu no_frame %llu frames_used %llu rate %.1f Hz",
-               static_cast<unsigned long long>(p.cycles), static_cast<unsigned long long>(p.slips),
-               static_cast<unsigned long long>(p.no_frame), static_cast<unsigned long long>(p.frames_used),
-               cfg.loop_rate_hz);
-      return r;
-    }
-    if (w == "param") {
-      if (a == "list") {
-        std::string r;
-        for (const ParamInfo& pi : config_schema())
-          r += pi.key + " = " + get_param(loop.config_copy(), pi.key).value() + (pi.live ? "  (live)" : "") + "\n";
-        return r;
-      }
-      if (a == "get") {
-        auto v = get_param(loop.config_copy(), b);
-        return v ? b + " = " + v.value() : "error: " + v.error().message;
-      }
-      if (a == "set") {
-        const auto sp = b.find(' ');
-        if (sp == std::string::npos) return "error: usage: param set KEY VALUE";
-        const std::string key = b.substr(0, sp), val = b.substr(sp + 1);
-        auto st = loop.post_param(key, val);
-        return st ? "ok: " + key + " = " + val + " (applied at the next cycle)" : "error: " + st.error().message;
-      }
-      return "error: usage: param get KEY | param set KEY VALUE | param list";
-    }
-    if (w == "start") return loop.post(Request::kStart), "ok: start requested";
-    if (w == "stop") return loop.post(Request::kStop), "ok: stop requested";
-    if (w == "estop") return loop.post(Request::kEstop), "ok: e-stop (latched until clear)";
-    if (w == "clear") return loop.post(Request::kClear), "ok: clear requested";
-    if (w == "ref") {
-      if (a != "capture") return "error: usage: ref capture";
-      return loop.post(Request::kRefCapture), "ok: reference capture requested";
-    }
-    if (w == "can") return a == "stats" ? can.report() : "error: usage: can stats";
-    if (w == "camera") return a == "stats" ? cam.report() : "error: usage: camera stats";
-    if (w == "log") {
-      if (a != "level") return "error: usage: log level [error|warn|info|debug]";
-      if (b.empty()) return "log.level = " + loop.config_copy().log_level;
-      auto st = loop.post_param("log.level", b);
-      return st ? "ok: log level " + b : "error: " + st.error().message;
-    }
-    const std::string sug = suggest_command(w, kCommands);
-    return "error: unknown command '" + w + "'" + (sug.empty() ? "" : " (did you mean '" + sug + "'?)") + "; type help";
-  };
+    [[nodiscard]] std::string version() const override { return std::string("msvs ") + MSVS_VERSION; }
+  } target(loop, can, cam, simbus.get());
+  auto handle = [&](const std::string& line) { return console_dispatch(target, line); };
 
   std::atomic<bool> op_stop{false};
   std::thread op_thread([&] {

@@ -33,6 +33,13 @@ const char* const kFamilies[] = {"vehicle", "forest", "rocks", "field"};
 const char* const kMethods[] = {"lb", "ps", "mean", "pca"};
 constexpr double kPaperNoiseMean = 0.05, kPaperNoiseVar = 0.020;  // paper-hl-msvs.md, noisy experiments
 constexpr double kSuccessT = 0.01, kSuccessR = 1.0;               // m, deg (ground truth)
+// The plane and its scene enlarged 3x around the same centre (2.4 m): from 0.4 m farther and rotated
+// (and from the domain sweep's starts) a 0.8 m plane's edge enters the view, which would be another
+// experiment (the reference view itself is the same).
+constexpr double kPlaneExtent = 3;
+// The paper's iterations to converge with noise from 0.4 m + 150 degrees (quoted): about 400 for
+// learned fusion, about 500 for Pixel Selection.
+constexpr int kPaperItersLb = 400, kPaperItersPs = 500;
 // The paper's Table I (paper-hl-msvs.md): fused-image generation 60-70 ms, whole cycle 150-160 ms, on
 // a 14-core workstation; quoted, not measured here.
 constexpr const char* kPaperFusionMs = "60-70";
@@ -78,6 +85,7 @@ struct Runner {
     s.max_iters = max_iters;
     s.width = s.height = size;
     s.threads = o.threads;
+    s.plane_extent = kPlaneExtent;
     auto r = run_sim(s);
     if (!r) return r.error();
     const SimResult& res = r.value();
@@ -211,6 +219,31 @@ Eigen::Vector3d unit(GaussianRng& g) {
   return v / v.norm();
 }
 
+// A start of the convergence-domain sweep, from wherever the reference is in view (the issue's
+// definition of the large-displacement domain): the camera displaced by `tm` in a random direction
+// (at least 0.45 m from the plane), aimed at the reference view's centre, rolled about its optical
+// axis by `rd` degrees (random sign) and tilted by a random min(rd / 4, 5) degrees.
+std::array<double, 6> domain_start(GaussianRng& g, double tm, double rd) {
+  constexpr double kDepth = 0.8;  // the default scenario's plane distance
+  Eigen::Vector3d t;
+  do {
+    t = unit(g) * tm;
+  } while (kDepth - t.z() < 0.45);
+  const Eigen::Vector3d z = (Eigen::Vector3d(0, 0, kDepth) - t).normalized();
+  const Eigen::Vector3d x = (Eigen::Vector3d::UnitX() - z.x() * z).normalized();
+  Eigen::Matrix3d R;
+  R.col(0) = x;
+  R.col(1) = z.cross(x);
+  R.col(2) = z;
+  const double roll = deg2rad(rd) * (g.uniform() < 0.5 ? -1 : 1);
+  R = R * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const double a = 2 * std::numbers::pi * g.uniform();
+  const Eigen::Vector3d tilt_axis(std::cos(a), std::sin(a), 0);
+  R = R * Eigen::AngleAxisd(deg2rad(std::min(rd / 4, 5.0)), tilt_axis).toRotationMatrix();
+  const Eigen::Vector3d tu = theta_u(R) * (180.0 / std::numbers::pi);
+  return {t.x(), t.y(), t.z(), tu.x(), tu.y(), tu.z()};
+}
+
 }  // namespace
 
 int run_eval(const EvalOptions& o) {
@@ -317,23 +350,19 @@ int run_eval(const EvalOptions& o) {
   R.size = sweep_size;
   const std::vector<std::pair<double, double>> levels =
       o.quick ? std::vector<std::pair<double, double>>{{0.05, 5}, {0.2, 20}}
-              : std::vector<std::pair<double, double>>{{0.05, 5}, {0.1, 10}, {0.2, 20}, {0.3, 30}, {0.4, 40}};
+              : std::vector<std::pair<double, double>>{{0.05, 5}, {0.1, 10}, {0.2, 20}, {0.3, 30},
+                                                       {0.4, 40}, {0.6, 90}, {0.0, 180}};
   const int per_level = o.quick ? 2 : 10;
   const std::vector<std::string> dom_methods =
       o.quick ? std::vector<std::string>{"lb", "ps"} : std::vector<std::string>{"lb", "ps", "mean", "pca"};
   J["domain"] = nlohmann::json::array();
-  // Vehicle (where every method converges from the paper's disturbance) and, in the full run,
-  // forest (where none does): is forest's basin small, or is it lost altogether?
   const std::vector<std::string> dom_families =
       o.quick ? std::vector<std::string>{"vehicle"} : std::vector<std::string>{"vehicle", "forest"};
   std::map<std::string, std::map<std::string, std::vector<double>>> dom_rate;  // family -> method -> per level
   GaussianRng g(o.seed * 7919 + 11);
   std::vector<std::array<double, 6>> poses;
   for (const auto& [tm, rd] : levels)
-    for (int k = 0; k < per_level; ++k) {
-      const Eigen::Vector3d t = unit(g) * tm, w = unit(g) * rd;
-      poses.push_back({t.x(), t.y(), t.z(), w.x(), w.y(), w.z()});
-    }
+    for (int k = 0; k < per_level; ++k) poses.push_back(domain_start(g, tm, rd));
   for (const std::string& fam : dom_families)
     for (const std::string& m : dom_methods) {
       std::size_t p = 0;
@@ -472,7 +501,10 @@ int run_eval(const EvalOptions& o) {
      << "` in " << static_cast<int>(J["elapsed_s"].get<double>()) << " s. Every number below comes from that run ("
      << "`results.json`); the paper's are quoted as the paper's.\n\n"
      << "Setup: the simulated camera (" << R.size << "x" << R.size << ", 40-degree field of view) over a planar "
-     << "multispectral scene 0.8 m away; msvs' DVS law (ESM-style interaction, Levenberg-Marquardt); start 0.4 m "
+     << "multispectral scene 0.8 m away (the plane and its scene enlarged " << kPlaneExtent << "x around the same "
+     << "centre, so that no start sees its edge); msvs' servo in phases: global registration of the fused image "
+     << "against the reference, tracking under position-based servoing, then msvs' DVS law (ESM-style interaction, "
+     << "Levenberg-Marquardt) for the last centimetre; start 0.4 m "
      << "further along the optical axis and rotated about it; noise: N(0.05, 0.020) added independently to every "
      << "band of every frame (the paper's). Stop: photometric error at its floor, or " << R.max_iters
      << " iterations. Success: the final ground-truth error is within 1 cm and 1°; \"it\" is the iterations to "
@@ -501,6 +533,25 @@ int run_eval(const EvalOptions& o) {
     md << "| " << (n ? "noisy" : "clean") << " |";
     for (int mi = 0; mi < 4; ++mi) md << " " << conv_total[n][mi] << " |";
     md << "\n";
+  }
+  {
+    // The paper's headline: iterations to converge with noise from 0.4 m + its largest rotation.
+    const double rot = rotations.back();
+    md << "\nWith the paper's noise from 0.4 m + " << rot
+       << "°: iterations to settle within 1 cm / 1°, per family, beside the paper's (quoted; its own scene).\n\n"
+       << "| method | vehicle | forest | rocks | field | the paper |\n|---|---|---|---|---|---|\n";
+    for (const char* m : kMethods) {
+      md << "| " << m << " |";
+      for (const char* fam : kFamilies)
+        for (const Row& r : repro)
+          if (r.family == fam && r.method == m && r.noise_var > 0 && std::abs(r.rot_deg - rot) < 1e-9)
+            md << " " << (r.converged ? std::to_string(r.iterations) : std::string("no")) << " |";
+      md << " "
+         << (std::string(m) == "lb"   ? "about " + std::to_string(kPaperItersLb)
+             : std::string(m) == "ps" ? "about " + std::to_string(kPaperItersPs)
+                                      : std::string("-"))
+         << " |\n";
+    }
   }
   md << "\nOscillation (total variation of the error curves over their range; 1 = monotonic), mean over the noisy "
         "runs that converged:";
@@ -541,8 +592,11 @@ int run_eval(const EvalOptions& o) {
     }
     md << "\n";
   }
-  md << per_level << " random initial poses per size (random translation direction and rotation axis, seed " << o.seed
-     << ").\n\n## Noise sweep (vehicle, 0.4 m + " << rotations.front() << "°)\n\n"
+  md << per_level << " random initial poses per level (seed " << o.seed << "): the camera displaced by the level's "
+     << "distance in a random direction (at least 0.45 m from the plane), aimed at the reference view's centre, "
+     << "rolled about its optical axis by the level's angle (random sign) and tilted by min(angle / 4, 5°) about a "
+     << "random axis; the last level is a rotation alone.\n\n## Noise sweep (vehicle, 0.4 m + " << rotations.front()
+     << "°)\n\n"
      << noise_seeds << " runs per level with independent noise seeds (noise mean 0.05): success rate, and the mean "
      << "final error of the runs that converged.\n\n| method |";
   for (const double v : vars) md << " var " << v << " |";
@@ -662,8 +716,20 @@ int run_eval(const EvalOptions& o) {
                           : "Forest's failures from the paper's disturbance are then its size, not a lost basin. ")
        << "\n";
   }
-  md << "  The photometric cost's basin, not the fusion alone, bounds it: large displacements move most pixels "
-        "beyond the linear range of the image gradient.\n";
+  {
+    double worst = 1;
+    for (const auto& [fam, rates] : dom_rate)
+      if (rates.count("lb") != 0)
+        for (const double v : rates.at("lb")) worst = std::min(worst, v);
+    if (worst >= 0.95)
+      md << "  Learned fusion succeeds in at least " << static_cast<int>(std::lround(100 * worst))
+         << "% of the runs at every level: the global registration and the tracking phase carry the camera into "
+            "the photometric law's basin from every start where the reference is in view.\n";
+    else
+      md << "  Learned fusion's worst level: " << static_cast<int>(std::lround(100 * worst))
+         << "% (the per-run results in results.json say where the registration or the tracking lost the "
+            "reference).\n";
+  }
   // Noise: which method holds up as the variance grows?
   md << "- Noise sweep (vehicle, " << noise_seeds << " noise seeds per level), success at variance " << vars.front()
      << " and " << vars.back() << ":";
