@@ -30,6 +30,11 @@ else()
 endif()
 option(MSVS_HIL "Build the vcan hardware-in-the-loop tests (label hil)" ${_hil_default})
 option(MSVS_HOST_TOOLS "Build msvs-lab / msvs-bench / msvs-train when their libraries exist" ON)
+# libFuzzer targets (tests/fuzz; preset fuzz): every library built with coverage instrumentation.
+option(MSVS_FUZZ "Build the libFuzzer targets (clang)" OFF)
+if(MSVS_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(Warnings)

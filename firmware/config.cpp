@@ -1,6 +1,7 @@
 // Config schema and parser (see the header). toml++ is built without exceptions, as in drivers/toucan.
 #define TOML_EXCEPTIONS 0
 #include "config.hpp"
+#include "msvs/drivers/ascii_text.hpp"
 #include "thread_class.hpp"
 
 #include <toml++/toml.h>
@@ -321,6 +322,7 @@ std::string closest_key(const std::string& key) {
 }
 
 Result<RunConfig> parse_run_config(const std::string& text, const std::string& origin) {
+  if (auto st = check_ascii(text, origin); !st) return st.error();
   toml::parse_result pr = toml::parse(text, origin);
   if (!pr) {
     std::ostringstream m;
@@ -406,6 +408,7 @@ Status set_param(RunConfig& c, const std::string& key, const std::string& value,
   // accept the same spellings; a bare word is taken as a string.
   std::string v = value;
   if (b->info.type == ParamType::kString && (v.empty() || v.front() != '"')) v = "\"" + v + "\"";
+  if (auto st = check_ascii(v, "'" + key + "'"); !st) return st;
   toml::parse_result pr = toml::parse("x = " + v);
   if (!pr) return bad_input("'" + key + "': cannot read value '" + value + "'");
   RunConfig n = c;

@@ -1,21 +1,33 @@
 #!/usr/bin/env bash
-# scripts/fuzz.sh [SECONDS]: builds the AgileX decoder fuzz target with clang's libFuzzer (+ASan,
-# UBSan) and runs it for SECONDS (default 60) from a seed corpus of valid frames.
+# scripts/fuzz.sh [SECONDS]: builds every libFuzzer target (CMake preset fuzz: clang, ASan + UBSan)
+# and runs each for SECONDS (default 20) from its committed seed corpus (tests/fuzz/corpus/<name>),
+# printing one line per target: "fuzz TARGET: N runs, 0 crashes". New inputs go to a scratch copy
+# of the corpus, never into the repository. A crash stops with its reproducer: fix it, add the input
+# to the corpus as a regression case.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-secs=${1:-60}
-out=build/fuzz
-mkdir -p "$out/corpus"
-clang++ -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined \
-  -Idrivers/include -Ihal/include \
-  tests/fuzz/fuzz_agilex_decode.cpp drivers/src/agilex_v2.cpp drivers/src/agilex_base.cpp \
-  -o "$out/fuzz_agilex_decode"
-# Seeds: one valid frame of each kind (id_hi id_lo flags dlc data...).
-seed() { printf "$2" >"$out/corpus/$1"; }
-seed motion '\x01\x11\x00\x08\x00\x96\x00\x32\x00\x00\x00\x00'
-seed system '\x02\x11\x00\x08\x00\x01\x00\xfc\x00\x00\x00\x07'
-seed mstate '\x02\x21\x00\x08\x01\xf4\xfe\x0c\x00\x00\x00\x00'
-seed odom   '\x03\x11\x00\x08\x00\x01\x86\xa0\xff\xff\xfc\x18'
-seed mode   '\x04\x21\x00\x01\x01\x00\x00\x00\x00\x00\x00\x00'
-seed text   '\x04\xa1\x00\x08SCOUT V2'
-"$out/fuzz_agilex_decode" -max_total_time="$secs" -max_len=240 -print_final_stats=1 "$out/corpus" 2>&1 | tail -15
+secs=${1:-20}
+cmake --preset fuzz >/dev/null
+cmake --build --preset fuzz -j "$(nproc)" >/dev/null
+bin=build/fuzz/tests/fuzz
+work=build/fuzz/work
+status=0
+for corpus in tests/fuzz/corpus/*/; do
+  name=$(basename "$corpus")
+  exe="$bin/fuzz_$name"
+  [ -x "$exe" ] || { echo "fuzz $name: target not built"; status=1; continue; }
+  rm -rf "$work/$name" && mkdir -p "$work/$name/corpus" "$work/$name/artifacts"
+  cp "$corpus"/* "$work/$name/corpus/"
+  log="$work/$name/log.txt"
+  rc=0
+  "$exe" -max_total_time="$secs" -max_len=65536 -rss_limit_mb=2048 -print_final_stats=1 \
+    -artifact_prefix="$work/$name/artifacts/" "$work/$name/corpus" >"$log" 2>&1 || rc=$?
+  runs=$(sed -n 's/^stat::number_of_executed_units: *\([0-9]*\).*/\1/p' "$log" | tail -1)
+  crashes=$(find "$work/$name/artifacts" -type f | wc -l)
+  echo "fuzz $name: ${runs:-0} runs, $crashes crashes"
+  if [ "$rc" != 0 ] || [ "$crashes" != 0 ]; then
+    status=1
+    grep -E "ERROR|SUMMARY|runtime error|Test unit written" "$log" | head -8 >&2
+  fi
+done
+exit $status

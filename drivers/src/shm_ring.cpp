@@ -22,7 +22,15 @@ std::size_t total_size(std::uint32_t slots, std::uint32_t slot_bytes) {
 }  // namespace
 
 ShmRing::ShmRing(void* base, std::size_t size, std::string name, bool owner)
-    : base_(base), size_(size), name_(std::move(name)), owner_(owner), hdr_(static_cast<ShmRingHeader*>(base)) {}
+    : base_(base), size_(size), name_(std::move(name)), owner_(owner), hdr_(static_cast<ShmRingHeader*>(base)) {
+  // The geometry is read once, here (validated by open/create): the writer is another process and
+  // may rewrite the header later; the reader never takes a size or a count from it again.
+  slots_ = hdr_->slots;
+  slot_bytes_ = hdr_->slot_bytes;
+  width_ = hdr_->width;
+  height_ = hdr_->height;
+  bits_ = hdr_->bits;
+}
 
 ShmRing::~ShmRing() {
   ::munmap(base_, size_);
@@ -30,7 +38,7 @@ ShmRing::~ShmRing() {
 }
 
 ShmSlotHeader* ShmRing::slot(std::uint32_t i) const {
-  const std::size_t stride = sizeof(ShmSlotHeader) + ((hdr_->slot_bytes + 63u) & ~63u);
+  const std::size_t stride = sizeof(ShmSlotHeader) + ((slot_bytes_ + 63u) & ~63u);
   return reinterpret_cast<ShmSlotHeader*>(static_cast<char*>(base_) + kHeaderBytes + i * stride);
 }
 
@@ -77,8 +85,9 @@ Result<std::unique_ptr<ShmRing>> ShmRing::open(const std::string& name) {
   ::close(fd);
   if (p == MAP_FAILED) return runtime_error("shm ring '" + name + "': mmap: " + std::strerror(errno));
   auto* h = static_cast<ShmRingHeader*>(p);
-  if (std::memcmp(h->magic, kMagic, 8) != 0 || h->version != 1 || h->slots < 2 ||
-      total_size(h->slots, h->slot_bytes) > size) {
+  if (std::memcmp(h->magic, kMagic, 8) != 0 || h->version != 1 || h->slots < 2 || h->slots > 1024 ||
+      h->slot_bytes > (1u << 30) || total_size(h->slots, h->slot_bytes) > size || h->width == 0 || h->height == 0 ||
+      h->bits == 0 || h->bits > 16 || static_cast<std::uint64_t>(h->width) * h->height * 2 > h->slot_bytes) {
     ::munmap(p, size);
     return runtime_error("shm ring '" + name + "': not an msvs frame ring (bad magic, version or size)");
   }
@@ -88,10 +97,10 @@ Result<std::unique_ptr<ShmRing>> ShmRing::open(const std::string& name) {
 void ShmRing::publish(const std::uint16_t* pixels, std::size_t count, std::uint64_t sequence,
                       std::int64_t timestamp_ns) {
   const std::uint64_t n = hdr_->written.load(std::memory_order_relaxed) + 1;
-  ShmSlotHeader* s = slot(static_cast<std::uint32_t>((n - 1) % hdr_->slots));
+  ShmSlotHeader* s = slot(static_cast<std::uint32_t>((n - 1) % slots_));
   s->begin.store(n, std::memory_order_relaxed);
   std::atomic_thread_fence(std::memory_order_release);
-  const std::size_t bytes = std::min<std::size_t>(count * 2, hdr_->slot_bytes);
+  const std::size_t bytes = std::min<std::size_t>(count * 2, slot_bytes_);
   std::memcpy(reinterpret_cast<char*>(s) + sizeof(ShmSlotHeader), pixels, bytes);
   s->frame_sequence = sequence;
   s->timestamp_ns = timestamp_ns;
@@ -103,16 +112,22 @@ void ShmRing::publish(const std::uint16_t* pixels, std::size_t count, std::uint6
 bool ShmRing::take_newest(RawFrame& out, std::uint64_t& after, std::uint64_t* torn) {
   const std::uint64_t n = hdr_->written.load(std::memory_order_acquire);
   if (n == 0 || n <= after) return false;
-  ShmSlotHeader* s = slot(static_cast<std::uint32_t>((n - 1) % hdr_->slots));
+  ShmSlotHeader* s = slot(static_cast<std::uint32_t>((n - 1) % slots_));
   const std::uint64_t e = s->end.load(std::memory_order_acquire);
   if (e != n) {
     if (torn != nullptr) ++*torn;
     return false;
   }
+  // A byte count other than the frame's (a broken or hostile writer) is a torn frame, never a read
+  // past the slot.
   const std::uint32_t bytes = s->bytes;
-  out.width = static_cast<int>(hdr_->width);
-  out.height = static_cast<int>(hdr_->height);
-  out.bits = static_cast<int>(hdr_->bits);
+  if (bytes != width_ * height_ * 2u) {
+    if (torn != nullptr) ++*torn;
+    return false;
+  }
+  out.width = static_cast<int>(width_);
+  out.height = static_cast<int>(height_);
+  out.bits = static_cast<int>(bits_);
   out.pixels.resize(bytes / 2);
   std::memcpy(out.pixels.data(), reinterpret_cast<char*>(s) + sizeof(ShmSlotHeader), bytes);
   out.sequence = s->frame_sequence;

@@ -5,6 +5,8 @@
 
 #include <toml++/toml.h>
 
+#include "msvs/drivers/ascii_text.hpp"
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -65,6 +67,7 @@ void finish(ToucanCalibration& cal) {
 
 Result<ToucanCalibration> parse_toucan_calibration(const std::string& text, const std::string& origin,
                                                    const std::string& base_dir) {
+  if (auto st = check_ascii(text, origin); !st) return st.error();
   toml::parse_result pr = toml::parse(text, origin);
   if (!pr) {
     std::ostringstream m;

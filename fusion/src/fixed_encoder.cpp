@@ -4,6 +4,10 @@
 // a 256-entry LUT as TFLite's int8 GELU).
 #include "msvs/fusion/fixed_encoder.hpp"
 
+#if defined(__x86_64__)
+#include <cpuid.h>
+#endif
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -62,7 +66,11 @@ const char* to_string(SimdLevel s) {
 namespace {
 bool avx_vnni_available() {
 #if defined(__x86_64__)
-  return fixedk::row_fn_avxvnni(16) != nullptr && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avxvnni");
+  // CPUID leaf 7, sub-leaf 1, EAX bit 4 (Intel SDM, vol. 2A, CPUID): read directly because clang 14's
+  // __builtin_cpu_supports does not know "avxvnni" (the fuzz build uses clang).
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  const bool vnni = __get_cpuid_count(7, 1, &a, &b, &c, &d) != 0 && (a & (1u << 4)) != 0;
+  return fixedk::row_fn_avxvnni(16) != nullptr && __builtin_cpu_supports("avx2") && vnni;
 #else
   return false;
 #endif

@@ -41,6 +41,24 @@ TEST(RunConfig, ErrorsNameFileLineAndKey) {
   EXPECT_NE(c.error().message.find("needs camera.replay_files"), std::string::npos);
 }
 
+// Configuration text is ASCII (drivers/ascii_text.hpp: toml++ 3.3 has undefined behaviour on some
+// non-ASCII code points; the fuzzer found one): a non-ASCII byte is named with its line.
+TEST(RunConfig, NonAsciiBytesAreRefusedWithTheirLine) {
+  auto c = parse_run_config(
+      "[servo]\ngain_v = 0.2\n[ca\xef\xba\xbf"
+      "an_v = 1\n",
+      "robot.toml");
+  ASSERT_FALSE(c.ok());
+  EXPECT_EQ(c.error().message, "robot.toml:3: byte 0xEF is not printable ASCII (msvs reads ASCII text only)");
+  RunConfig r;
+  auto st = set_param(r, "log.telemetry_csv",
+                      "/tmp/t\xc3\xa9"
+                      "l.csv",
+                      false);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.error().message.find("byte 0xC3 is not printable ASCII"), std::string::npos);
+}
+
 TEST(RunConfig, DumpReadsBackIdentically) {
   RunConfig a;
   a.servo_gain_v = 0.75;

@@ -54,6 +54,7 @@ class ShmRing {
   std::string name_;
   bool owner_;
   ShmRingHeader* hdr_;
+  std::uint32_t slots_ = 0, slot_bytes_ = 0, width_ = 0, height_ = 0, bits_ = 0;  // fixed at open
 };
 
 // The firmware side: frames from the ring as a RawCamera (settings are the bridge's business: it
