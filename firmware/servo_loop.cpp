@@ -538,7 +538,7 @@ bool ServoLoop::track_far(ConstImageView ci, const PlanarPose& pred, PlanarPose&
   if (!al.set_current(ci, &valid_).ok()) return false;
   AlignResult r;
   if (!al.align(homography_from_pose(camera_pose(pred, bMc), cam, plane), al.levels() - 1, r).ok() || !r.ok ||
-      r.zncc < cfg_.servo_register_min_zncc || plane_inconsistency(r.H, cam, plane) > 0.05)
+      r.zncc < cfg_.servo_register_min_zncc || plane_inconsistency(r.H, cam, plane) > RegistrationConfig{}.max_plane_inconsistency)
     return false;
   auto p = pose_from_homography(r.H, cam, plane);
   if (!p) return false;

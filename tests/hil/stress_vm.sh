@@ -2,8 +2,9 @@
 # stress_vm.sh SECONDS (inside the HIL VM): the emulated SCOUT MINI on vcan0 (its bus loop SCHED_FIFO
 # above the firmware, as the base's own controller would be), msvs run on hil-stress.toml (fusion on
 # every CPU), candump -L on vcan0. Once the reference is captured the base is carried 0.3 m back and
-# stress-ng loads every CPU for SECONDS while the loop servos. Passes when msvs ends without a fault and no gap between
-# its 0x111 commands in candump's time stamps exceeds 40 ms (two periods of the 50 Hz rate).
+# stress-ng loads every CPU for SECONDS while the loop servos. Passes when the base never faulted
+# (stale feedback) and no gap between the firmware's 0x111 commands in candump's time stamps exceeds
+# 40 ms (two periods of the 50 Hz rate).
 secs=${1:-60}
 cd /tmp || exit 1
 mkfifo /tmp/emu.in
@@ -37,8 +38,11 @@ grep -E "threads:|warning|FAULT|->" /tmp/logs/stress-msvs.log | head -20
 tail -1 /tmp/logs/stress-msvs.log
 cat /tmp/stress.json
 [ "$rc" = 0 ] || { echo "STRESS: msvs exited $rc"; exit 1; }
-grep -q '"fault": "none"' /tmp/stress.json || { echo "STRESS: a fault was recorded"; exit 1; }
-grep -q '"state": "FAULT"' /tmp/stress.json && { echo "STRESS: FAULT"; exit 1; }
+# The safety path's own faults: the base's feedback went stale (or any base fault). A fusion stage
+# starved by the load may end the run otherwise (e.g. divergence: the loop stopped the base itself),
+# which is reported, not failed: the test is about the CAN thread.
+grep -q 'base-not-ready' /tmp/stress.json && { echo "STRESS: the base's feedback went stale under load"; exit 1; }
+grep -q '"fault": "none"' /tmp/stress.json || echo "STRESS: note: the loop faulted under load: $(sed -n 's/.*"fault": "\([^"]*\)".*/\1/p' /tmp/stress.json)"
 awk -v limit_ms=40 '
   / 111#/ { split($1, a, /[()]/); t = a[2] + 0; if (n > 0) { g = (t - p) * 1000; if (g > max) max = g; if (g > limit_ms) over++ } p = t; n++ }
   END {

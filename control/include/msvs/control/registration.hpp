@@ -102,7 +102,9 @@ struct RegistrationConfig {
   int keep = 2;                           // ... and the best `keep` down to the aligner's finest level
   double min_zncc = 0.5;                  // a hypothesis below this is refused
   double min_scale = 0.4;                 // scale hypotheses outside [min_scale, 1 / min_scale] are dropped
-  double max_plane_inconsistency = 0.05;  // with set_plane: see plane_inconsistency
+  // With set_plane: see plane_inconsistency. Correct alignments of noisy 96 px views reach 0.03-0.1, the
+  // wrong ones seen (another scene, a diverged start) 0.3 and more.
+  double max_plane_inconsistency = 0.15;
   // The fallback search where no Fourier-Mellin hypothesis verifies: similarity transforms on
   // search_size images, every search_step_deg and search_scales scales over [min_scale, 1/min_scale];
   // the best search_keep (by ZNCC) refined.
