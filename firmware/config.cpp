@@ -137,8 +137,7 @@ const std::vector<Binding>& bindings() {
            "register the first frame of a run against the reference globally (rotation, scale, shift); a "
            "start far from the goal then docks on the registered pose at once"),
       num("servo.register_dock_m", &C::servo_register_dock_m, "m", 0, 10, true,
-          "registered farther than this from the goal: dock at once (closer: the DVS law first)"),
-      num("servo.register_dock_deg", &C::servo_register_dock_deg, "deg", 0, 180, true, "... or turned more than this"),
+          "registered farther than this along the goal's axis: dock at once (closer: the DVS law first)"),
       num("servo.register_min_zncc", &C::servo_register_min_zncc, "", -1, 1, false,
           "a registration whose ZNCC is below this is refused"),
       num("servo.search_deg", &C::servo_search_deg, "deg", 0, 180, true,

@@ -90,10 +90,9 @@ struct RunConfig {
   double servo_boost_max = 4.0;
   bool servo_dock = true;      // after the DVS law's fixed point: align on the tracked planar pose
   bool servo_register = true;  // register the first frame of a run globally
-  // Registered farther than this (or turned more): dock at once. Closer, the 2-DoF DVS law first (it
-  // converges from the HIL start, 0.51 m and 10 degrees off: test_servo_loop).
+  // Registered farther than this along the goal's axis: dock at once. Closer, the 2-DoF DVS law
+  // first (it converges from the HIL start, 0.5 m behind, 0.1 m aside, 10 degrees: test_servo_loop).
   double servo_register_dock_m = 0.6;
-  double servo_register_dock_deg = 15;
   double servo_register_min_zncc = 0.5;  // a registration scoring below is refused
   double servo_search_deg = 45;          // refused at the start: turn in place up to this each way
   double servo_search_w_radps = 0.15;

@@ -538,7 +538,8 @@ bool ServoLoop::track_far(ConstImageView ci, const PlanarPose& pred, PlanarPose&
   if (!al.set_current(ci, &valid_).ok()) return false;
   AlignResult r;
   if (!al.align(homography_from_pose(camera_pose(pred, bMc), cam, plane), al.levels() - 1, r).ok() || !r.ok ||
-      r.zncc < cfg_.servo_register_min_zncc || plane_inconsistency(r.H, cam, plane) > RegistrationConfig{}.max_plane_inconsistency)
+      r.zncc < cfg_.servo_register_min_zncc ||
+      plane_inconsistency(r.H, cam, plane) > RegistrationConfig{}.max_plane_inconsistency)
     return false;
   auto p = pose_from_homography(r.H, cam, plane);
   if (!p) return false;
@@ -561,8 +562,10 @@ bool ServoLoop::register_start(ConstImageView ci) {
   // The base in the goal's base frame (the same mount at both poses).
   const PlanarPose p = planar_pose(cMcd.value(), tracker_.config().bMc);
   // After a search the base has turned away from its start: dock on the registered pose whatever it is.
-  const bool far = searching_ || std::hypot(p.x, p.y) > cfg_.servo_register_dock_m ||
-                   std::abs(p.yaw) * 57.29577951308232 > cfg_.servo_register_dock_deg;
+  // Far is judged on the distance along the goal's axis, which the registration's scale measures
+  // well; the split of an image offset into lateral offset and yaw is weakly observable from afar
+  // (at 1.5 m a 0.3 m offset and 12 degrees of yaw look alike), so it is not trusted for the choice.
+  const bool far = searching_ || std::abs(p.x) > cfg_.servo_register_dock_m;
   log(2, prev_stamp_, "registered the start: x %.1f mm y %.1f mm yaw %.2f deg (ZNCC %.3f)%s", 1000 * p.x, 1000 * p.y,
       p.yaw * 57.29577951308232, reg_res_.best.zncc, far ? ": docking at once" : "");
   if (!far) return true;
