@@ -162,6 +162,9 @@ const std::vector<Binding>& bindings() {
       integer("safety.divergence_cycles", &C::safety_divergence_cycles, "cycles", 1, 100000, true,
               "error above ratio x its minimum this long: FAULT"),
       num("safety.divergence_ratio", &C::safety_divergence_ratio, "", 1, 1000, true, "divergence threshold"),
+      text("reference.path", &C::reference_path, {}, false,
+           "the captured reference is kept in this file (replaced atomically) and loaded at start (\"\": in "
+           "memory only)"),
       text("console.device", &C::console_device, {}, false, "\"\" (none), stdio, pty, or a tty path"),
       text("console.pty_link", &C::console_pty_link, {}, false, "with pty: symlink to the pty created"),
       integer("console.baud", &C::console_baud, "bit/s", 1200, 4000000, false, "tty speed"),

@@ -109,6 +109,8 @@ struct RunConfig {
   double safety_base_ready_timeout_ms = 3000;
   int safety_divergence_cycles = 20;
   double safety_divergence_ratio = 1.5;
+  // [reference]
+  std::string reference_path;  // "": the reference lives in memory only
   // [console]
   std::string console_device;    // "": none; stdio; pty; or a tty path (e.g. /dev/ttyS1)
   std::string console_pty_link;  // with pty: a symlink to the pty's path

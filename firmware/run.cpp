@@ -38,6 +38,7 @@
 #include "msvs/drivers/v4l2_camera.hpp"
 #include "msvs/drivers/wall_world.hpp"
 #include "msvs_version.hpp"
+#include "reference_store.hpp"
 #include "servo_loop.hpp"
 #include "thread_class.hpp"
 
@@ -440,6 +441,32 @@ int cmd_run(const RunCli& cli) {
                    cfg.camera_max_saturated, clock, cfg.camera_transport == "sim");
   ServoLoop loop(cfg, cam, can, *fusion.value());
   if (auto st = loop.init(); !st) return fail(st.error());
+  if (simbus) {
+    SimulatedCanBus* sb = simbus.get();
+    loop.capture_pose = [sb](double& x, double& y, double& yaw) {
+      const agilex::GroundTruth t = sb->truth();
+      x = t.x_m;
+      y = t.y_m;
+      yaw = t.yaw_rad;
+      return true;
+    };
+  }
+  // The reference kept across restarts: loaded now; a damaged or mismatched one is refused by name
+  // and the service stays IDLE without a reference (the operator captures a new one).
+  if (!cfg.reference_path.empty() && ::access(cfg.reference_path.c_str(), F_OK) == 0) {
+    auto ref = load_reference(cfg.reference_path);
+    const Status st = ref ? loop.install_reference(ref.value()) : Status(ref.error());
+    if (st) {
+      std::fprintf(stderr, "msvs run: reference loaded from %s (%s, %dx%d)\n", cfg.reference_path.c_str(),
+                   ref->method.c_str(), ref->fused.width(), ref->fused.height());
+      // Simulated hardware: a restarted robot is not where it captured the reference.
+      if (simbus && cfg.world_displace_after_reference)
+        simbus->teleport(cfg.world_start_x_m, cfg.world_start_y_m, cfg.world_start_yaw_deg * M_PI / 180.0);
+    } else {
+      std::fprintf(stderr, "msvs run: %s%s%s; no reference until 'ref capture'\n", ref ? "reference " : "",
+                   ref ? (cfg.reference_path + " refused: ").c_str() : "", st.error().message.c_str());
+    }
+  }
   if (simbus && cfg.world_displace_after_reference) {
     SimulatedCanBus* sb = simbus.get();
     loop.on_reference_captured = [sb, &cfg] {
@@ -528,6 +555,7 @@ int cmd_run(const RunCli& cli) {
   auto handle = [&](const std::string& line) { return console_dispatch(target, line); };
 
   std::atomic<bool> op_stop{false};
+  StoredReference captured;
   std::thread op_thread([&] {
     std::int64_t watchdog_ns = 0;
     if (const char* wd = std::getenv("WATCHDOG_USEC")) watchdog_ns = std::atoll(wd) * 1000 / 2;
@@ -549,6 +577,13 @@ int cmd_run(const RunCli& cli) {
       if (candump) {
         CanRx f;
         while (can.tap().pop(f)) candump->write(f);
+      }
+      if (!cfg.reference_path.empty() && loop.take_captured_reference(captured)) {
+        const Status st = save_reference(cfg.reference_path, captured);
+        if (st)
+          std::fprintf(stderr, "msvs run: reference saved to %s\n", cfg.reference_path.c_str());
+        else
+          std::fprintf(stderr, "msvs run: error: %s (the reference stays in memory)\n", st.error().message.c_str());
       }
       TelemetryRow t;
       while (loop.telemetry_ring().pop(t))

@@ -1,5 +1,7 @@
 #include "servo_loop.hpp"
 
+#include <ctime>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdarg>
@@ -9,6 +11,14 @@
 #include "msvs/fusion/gradient.hpp"
 
 namespace msvs {
+
+namespace {
+std::int64_t now_unix_ns() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+}  // namespace
 
 const char* to_string(LoopState s) {
   switch (s) {
@@ -274,8 +284,10 @@ Status ServoLoop::add_reference_frame(const Cube& cube, std::int64_t now, bool& 
   // not the fusion of the mean cube: a fusion is not linear (the encoder), and a current frame is a
   // fusion of one noisy cube, whose expectation is the former. A difference between the two is a
   // systematic residual that the alignment turns into a pose bias along its weak (lateral/yaw) mode.
-  if (ref_count_ == 0)
+  if (ref_count_ == 0) {
     if (auto st = fusion_.fit_reference(cube, nullptr); !st) return st;
+    ref_fit_cube_ = cube;
+  }
   if (auto st = prepare_image(cube); !st) return st;
   if (ref_count_ == 0 || ref_acc_.width() != fused_.width() || ref_acc_.height() != fused_.height()) {
     ref_acc_ = fused_;
@@ -287,15 +299,53 @@ Status ServoLoop::add_reference_frame(const Cube& cube, std::int64_t now, bool& 
   for (std::size_t i = 0; i < ref_acc_.size(); ++i) fused_.data()[i] = ref_acc_.data()[i] * k;
   ref_count_ = 0;
   finish_image();
+  if (auto st = use_reference(); !st) return st;
+  {
+    std::lock_guard<std::mutex> l(captured_m_);
+    captured_.method = std::string(fusion_.name());
+    captured_.fused = fused_;
+    captured_.valid = valid_;
+    captured_.fit_cube = ref_fit_cube_;
+    captured_.pose_known = capture_pose && capture_pose(captured_.x_m, captured_.y_m, captured_.yaw_rad);
+    captured_.captured_unix_ns = now_unix_ns();
+    captured_pending_ = true;
+  }
+  done = true;
+  log(2, now, "reference captured (%dx%d, %s, mean of %d fused frames)", cube.width(), cube.height(),
+      std::string(fusion_.name()).c_str(), cfg_.loop_reference_frames);
+  return ok_status();
+}
+
+Status ServoLoop::use_reference() {
   const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
   if (auto st = dvs_.set_reference(ci, gu_.view(), gv_.view(), &valid_); !st) return st;
   if (auto st = tracker_.set_reference(ci); !st) return st;
   if (auto st = registrar_.set_reference(ci, &valid_); !st) return st;
   ref_ready_ = true;
-  done = true;
-  log(2, now, "reference captured (%dx%d, %s, mean of %d fused frames)", cube.width(), cube.height(),
-      std::string(fusion_.name()).c_str(), cfg_.loop_reference_frames);
   return ok_status();
+}
+
+bool ServoLoop::take_captured_reference(StoredReference& out) {
+  std::lock_guard<std::mutex> l(captured_m_);
+  if (!captured_pending_) return false;
+  out = captured_;
+  captured_pending_ = false;
+  return true;
+}
+
+Status ServoLoop::install_reference(const StoredReference& r) {
+  if (r.method != fusion_.name())
+    return bad_input("it was made with fusion '" + r.method + "', the configuration's is '" +
+                     std::string(fusion_.name()) + "'");
+  if (r.fused.width() != cfg_.camera_size || r.fused.height() != cfg_.camera_size)
+    return bad_input("it is " + std::to_string(r.fused.width()) + "x" + std::to_string(r.fused.height()) +
+                     ", camera.size is " + std::to_string(cfg_.camera_size));
+  if (!r.fit_cube.empty())
+    if (auto st = fusion_.fit_reference(r.fit_cube, nullptr); !st) return st;
+  fused_ = r.fused;
+  valid_ = r.valid;
+  finish_image();
+  return use_reference();
 }
 
 bool ServoLoop::converged_now() {

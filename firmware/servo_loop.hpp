@@ -34,6 +34,7 @@
 #include "msvs/hal/can.hpp"
 #include "msvs/hal/cube.hpp"
 #include "odom_history.hpp"
+#include "reference_store.hpp"
 #include "spsc_ring.hpp"
 
 namespace msvs {
@@ -166,6 +167,15 @@ class ServoLoop {
   [[nodiscard]] RunConfig config_copy() const;
   // Called (loop thread) right after the reference was captured; the simulation moves the base.
   std::function<void()> on_reference_captured;
+  // The reference as captured, for the operator thread to persist (reference.path): true once per
+  // capture (the loop never writes files itself: an fsync must not stall a cycle).
+  bool take_captured_reference(StoredReference& out);
+  // Installs a reference loaded at start-up (before the loop runs): the fusion is fitted on its
+  // capture, the law, tracker and registration get its image. Refused when the method or the size
+  // differs from the configuration's.
+  Status install_reference(const StoredReference& r);
+  // Where the base stood at the capture (simulation and robots with odometry fill it; optional).
+  std::function<bool(double& x, double& y, double& yaw)> capture_pose;
 
   SpscRing<LogLine, 256>& log_ring() { return log_; }
   SpscRing<TelemetryRow, 1024>& telemetry_ring() { return telemetry_; }
@@ -177,6 +187,7 @@ class ServoLoop {
   Status prepare_image(const Cube& cube);
   void finish_image();  // blur and gradients of fused_
   Status add_reference_frame(const Cube& cube, std::int64_t now, bool& done);
+  Status use_reference();  // fused_ and valid_ hold the reference: set it in the law, tracker, registration
   Status servo_step(std::int64_t stamp, BaseCommand& out);
   // The first servoing frame (and each frame of a search): registers it and, when the base is far
   // from the goal, starts docking. False when the registration was refused.
@@ -214,7 +225,11 @@ class ServoLoop {
   int final_cycles_ = 0;
   bool base_seen_ready_ = false;  // measured by the base (odometry for the docking prediction)
   TrackResult tres_{};
-  Image ref_acc_;  // sum of the fused reference captures
+  Image ref_acc_;      // sum of the fused reference captures
+  Cube ref_fit_cube_;  // the capture the fusion was fitted on
+  std::mutex captured_m_;
+  StoredReference captured_;
+  bool captured_pending_ = false;
   int ref_count_ = 0;
   DvsStep step_{};
   BaseServoStep bstep_{};

@@ -134,3 +134,9 @@ if(QEMU_X86 AND NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "" AND CMAKE
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/run_expect.cmake)
   set_tests_properties(fixed_encoder_on_avx2_cpu cli_bench_encoder_on_avx2_cpu PROPERTIES LABELS cli)
 endif()
+
+# The reference kept across restarts, end to end (capture, restart elsewhere, servo; a damaged file refused).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME cli_run_restart COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_restart.sh $<TARGET_FILE:msvs> ${_tmp}/restart)
+  set_tests_properties(cli_run_restart PROPERTIES LABELS cli TIMEOUT 300)
+endif()

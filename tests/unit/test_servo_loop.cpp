@@ -239,6 +239,44 @@ TEST(ServoLoop, FromFarAwayTheRegisteredStartDocks) {
   }
 }
 
+// After a restart: the reference captured by one process (saved as the operator thread does,
+// reference.path) is loaded by the next, which servos to the same goal from elsewhere without a
+// new capture. PCA fusion: its fit travels with the reference.
+TEST(ServoLoop, AfterARestartTheSavedReferenceServosToTheSameGoal) {
+  const std::string path = ::testing::TempDir() + "/msvs-ref-" + std::to_string(::getpid());
+  {
+    Rig a("pca", 96);
+    a.build();
+    ASSERT_GT(a.run_until(LoopState::kServoing, 20), 0);
+    StoredReference ref;
+    ASSERT_TRUE(a.loop->take_captured_reference(ref));
+    EXPECT_FALSE(a.loop->take_captured_reference(ref)) << "once per capture";
+    EXPECT_TRUE(ref.pose_known == false);
+    ASSERT_TRUE(save_reference(path, ref).ok());
+  }
+  Rig b("pca", 96);
+  b.cfg.loop_autostart = false;
+  b.build();
+  auto ref = load_reference(path);
+  ASSERT_TRUE(ref.ok()) << ref.error().message;
+  ASSERT_TRUE(b.loop->install_reference(ref.value()).ok());
+  b.base.pose = {-0.3, 0.05, 5 * M_PI / 180};
+  b.loop->post(Request::kStart);
+  const int n = b.run_until(LoopState::kConverged, 2000);
+  ASSERT_GT(n, 0) << "did not converge: at " << b.base.pose.x << " " << b.base.pose.y << " " << b.base.pose.yaw;
+  EXPECT_LT(b.t_err(), 0.01);
+  EXPECT_LT(b.r_err_deg(), 0.5);
+  std::printf("restarted with the saved reference: converged in %d cycles, %.2f mm, %.3f deg\n", n, 1000 * b.t_err(),
+              b.r_err_deg());
+  // A reference made with another fusion or size is refused, by what differs.
+  Rig c("mean", 96);
+  c.build();
+  auto st = c.loop->install_reference(ref.value());
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.error().message, "it was made with fusion 'pca', the configuration's is 'mean'");
+  std::remove(path.c_str());
+}
+
 // The HIL VM's settings (tests/hil/hil.toml): 1.25 Hz, the reference of 20 captures, the loop's
 // convergence test inside the acceptance.
 void vm_rate(RunConfig& c) {
