@@ -134,6 +134,8 @@ const std::vector<ConsoleVerb>& console_verbs() {
        }},
       {"log", "log level [LEVEL]        error | warn | info | debug", log_level},
       {"version", "version", [](ConsoleTarget& t, const std::string&, const std::string&) { return t.version(); }},
+      {"sim", "sim busoff | sim teleport X Y YAW_DEG   simulated hardware: inject a bus-off, carry the base",
+       [](ConsoleTarget& t, const std::string& a, const std::string& b) { return t.sim(a, b); }},
   };
   return v;
 }

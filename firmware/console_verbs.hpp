@@ -23,6 +23,12 @@ class ConsoleTarget {
   // The simulated world's true pose ("" on real hardware).
   [[nodiscard]] virtual std::string truth() const { return ""; }
   [[nodiscard]] virtual std::string version() const = 0;
+  // Simulated hardware only (the desk's soak and fault tests): "busoff", "teleport X Y YAW_DEG".
+  virtual std::string sim(const std::string& what, const std::string& rest) {
+    (void)what;
+    (void)rest;
+    return "error: no simulated hardware in this configuration";
+  }
 };
 
 struct ConsoleVerb {

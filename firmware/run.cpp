@@ -537,8 +537,8 @@ int cmd_run(const RunCli& cli) {
     ServoLoop& loop;
     CanWorker& can;
     CameraWorker& cam;
-    SimulatedCanBus* sim;
-    Target(ServoLoop& l, CanWorker& c, CameraWorker& m, SimulatedCanBus* s) : loop(l), can(c), cam(m), sim(s) {}
+    SimulatedCanBus* sim_bus;
+    Target(ServoLoop& l, CanWorker& c, CameraWorker& m, SimulatedCanBus* s) : loop(l), can(c), cam(m), sim_bus(s) {}
     void read_status(LoopStatus& st, LoopPerf& p) const override { loop.read_status(st, p); }
     [[nodiscard]] RunConfig config() const override { return loop.config_copy(); }
     void post(Request r) override { loop.post(r); }
@@ -546,11 +546,26 @@ int cmd_run(const RunCli& cli) {
     [[nodiscard]] std::string can_report() const override { return can.report(); }
     [[nodiscard]] std::string camera_report() const override { return cam.report(); }
     [[nodiscard]] std::string truth() const override {
-      if (sim == nullptr) return "";
-      const agilex::GroundTruth t = sim->truth();
+      if (sim_bus == nullptr) return "";
+      const agilex::GroundTruth t = sim_bus->truth();
       return fmt("truth x %+.4f m y %+.4f m yaw %+.3f deg", t.x_m, t.y_m, t.yaw_rad * 180 / M_PI);
     }
     [[nodiscard]] std::string version() const override { return std::string("msvs ") + MSVS_VERSION; }
+    std::string sim(const std::string& what, const std::string& rest) override {
+      if (this->sim_bus == nullptr) return ConsoleTarget::sim(what, rest);
+      if (what == "busoff") {
+        this->sim_bus->inject_bus_off();
+        return "ok: bus-off injected";
+      }
+      if (what == "teleport") {
+        double x = 0, y = 0, yaw = 0;
+        if (std::sscanf(rest.c_str(), "%lf %lf %lf", &x, &y, &yaw) != 3)
+          return "error: usage: sim teleport X Y YAW_DEG";
+        this->sim_bus->teleport(x, y, yaw * M_PI / 180);
+        return "ok: base carried";
+      }
+      return "error: usage: sim busoff | sim teleport X Y YAW_DEG";
+    }
   } target(loop, can, cam, simbus.get());
   auto handle = [&](const std::string& line) { return console_dispatch(target, line); };
 

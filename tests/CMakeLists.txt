@@ -35,6 +35,10 @@ if(MSVS_HAVE_ARAVIS)
   set_tests_properties(camera_aravis_bridge PROPERTIES LABELS camera TIMEOUT 120)
 endif()
 
+if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
+  add_subdirectory(soak)
+endif()
+
 # The safety path under full load: fusion on every core and stress-ng on every CPU for 60 s
 # (tests/stress/run_stress.sh). Serial: it loads the whole machine on purpose.
 if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")

@@ -1,5 +1,7 @@
 #include "msvs/drivers/sim_can_bus.hpp"
 
+#include <linux/can/error.h>
+
 #include <algorithm>
 #include <thread>
 
@@ -74,6 +76,16 @@ void SimulatedCanBus::teleport(double x, double y, double yaw) {
 void SimulatedCanBus::set_faults(const agilex::EmulatorFaults& f) {
   std::lock_guard<std::mutex> l(m_);
   emu_.faults() = f;
+}
+
+void SimulatedCanBus::inject_bus_off() {
+  std::lock_guard<std::mutex> l(m_);
+  CanFrame e;
+  e.error = true;
+  e.id = CAN_ERR_BUSOFF;
+  e.dlc = 8;
+  to_host_.push_back(e);
+  ++stats_.bus_off;
 }
 
 }  // namespace msvs

@@ -2,14 +2,18 @@
 // stdin/stdout as a command channel.
 #pragma once
 
+#include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
+#include <termios.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace msvs::agilex {
@@ -122,6 +126,94 @@ class EmuProcess {
   pid_t pid_ = -1;
   int to_ = -1, from_ = -1;
   std::string buf_;
+};
+
+// The firmware as a child process (stderr to a log file).
+class Firmware {
+ public:
+  bool start(const std::string& exe, const std::string& config, const std::string& log,
+             const std::string& json = "/tmp/hil-run.json") {
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      ::dup2(fd, STDERR_FILENO);
+      ::dup2(fd, STDOUT_FILENO);
+      ::execl(exe.c_str(), exe.c_str(), "run", "--config", config.c_str(), "--json", json.c_str(),
+              static_cast<char*>(nullptr));
+      std::_Exit(127);
+    }
+    return pid_ > 0;
+  }
+  [[nodiscard]] pid_t pid() const { return pid_; }
+  int stop() {
+    if (pid_ <= 0) return -1;
+    ::kill(pid_, SIGTERM);
+    int st = 0;
+    ::waitpid(pid_, &st, 0);
+    pid_ = -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  }
+  ~Firmware() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+// The serial console seen from the operator's side of the pty (as picocom would).
+class ConsoleClient {
+ public:
+  bool open(const std::string& path, int timeout_ms) {
+    for (int t = 0; t < timeout_ms; t += 100) {
+      fd_ = ::open(path.c_str(), O_RDWR | O_NOCTTY);
+      if (fd_ >= 0) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    if (fd_ < 0) return false;
+    termios t{};
+    tcgetattr(fd_, &t);
+    cfmakeraw(&t);
+    tcsetattr(fd_, TCSANOW, &t);
+    (void)read_until_prompt(3000);  // banner
+    return true;
+  }
+  ~ConsoleClient() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  // Sends a line; returns the reply (echo removed).
+  std::string ask(const std::string& cmd) {
+    const std::string l = cmd + "\r";
+    if (::write(fd_, l.data(), l.size()) != static_cast<ssize_t>(l.size())) return "";
+    std::string r = read_until_prompt(5000);
+    std::string out;
+    for (char c : r)
+      if (c != '\r') out += c;
+    const auto nl = out.find('\n');  // the first line is the echo of the command
+    return nl == std::string::npos ? out : out.substr(nl + 1);
+  }
+
+ private:
+  std::string read_until_prompt(int timeout_ms) {
+    std::string s;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+    while (std::chrono::steady_clock::now() < end) {
+      if (s.size() >= 6 && s.compare(s.size() - 6, 6, "msvs> ") == 0) {
+        s.resize(s.size() - 6);
+        return s;
+      }
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) continue;
+      char b[1024];
+      const ssize_t n = ::read(fd_, b, sizeof b);
+      if (n > 0) s.append(b, static_cast<std::size_t>(n));
+    }
+    return s;
+  }
+  int fd_ = -1;
 };
 
 }  // namespace msvs::agilex

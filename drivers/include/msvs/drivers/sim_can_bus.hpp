@@ -26,6 +26,9 @@ class SimulatedCanBus final : public CanBus {
   void teleport(double x_m, double y_m, double yaw_rad);
   // Fault injection (tests): the base goes silent / e-stop.
   void set_faults(const agilex::EmulatorFaults& f);
+  // The controller reports bus-off (an error frame, as SocketCAN delivers it); the bus is up again
+  // with the next frame that gets through, as after the controller's automatic restart.
+  void inject_bus_off();
 
  private:
   void step_locked(std::int64_t now);

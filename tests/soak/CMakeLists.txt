@@ -1,0 +1,10 @@
+# The soak (soak_main.cpp): a 2-minute run in the default tests, 100 000 cycles under label `soak`.
+add_executable(msvs-soak soak_main.cpp)
+target_link_libraries(msvs-soak PRIVATE msvs_app msvs_drivers msvs_warnings)
+target_compile_definitions(msvs-soak PRIVATE MSVS_SOAK_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+set(_soak_work ${CMAKE_CURRENT_BINARY_DIR}/work)
+file(MAKE_DIRECTORY ${_soak_work}/quick ${_soak_work}/long)
+add_test(NAME soak_quick COMMAND msvs-soak $<TARGET_FILE:msvs> ${_soak_work}/quick 12000)
+set_tests_properties(soak_quick PROPERTIES LABELS soak_quick TIMEOUT 600 RUN_SERIAL TRUE)
+add_test(NAME soak_long COMMAND msvs-soak $<TARGET_FILE:msvs> ${_soak_work}/long 100000)
+set_tests_properties(soak_long PROPERTIES LABELS "soak;long" TIMEOUT 7200 RUN_SERIAL TRUE)
