@@ -138,6 +138,7 @@ Status HomographyAligner::set_reference(ConstImageView ref, const Mask* valid) {
   const Image& r0 = ref_.image(0);
   warped_.resize(r0.width(), r0.height());
   warped_valid_.resize(r0.width(), r0.height());
+  block_.resize(kBlockRows, 11);
   return ok_status();
 }
 
@@ -181,46 +182,57 @@ bool HomographyAligner::align_level(int l, Eigen::Matrix3d& G, double& a, double
         Iw(y, x) = s;
         Mw(y, x) = ok ? 1 : 0;
       }
-    Eigen::Matrix<double, 10, 10> JtJ = Eigen::Matrix<double, 10, 10>::Zero();
-    Eigen::Matrix<double, 10, 1> Jte = Eigen::Matrix<double, 10, 1>::Zero();
-    double sse = 0;
+    // Normal equations from blocks of pixels: each pixel's row [J (10) | e] goes into a float block,
+    // whose Gram matrix (one vectorised product per block) is added in double.
+    Eigen::Matrix<double, 11, 11> G11 = Eigen::Matrix<double, 11, 11>::Zero();
     std::size_t used = 0;
-    Eigen::Matrix<double, 10, 1> J;
-    for (int y = bd; y < Hh - bd; ++y)
+    int nb = 0;
+    auto flush = [&] {
+      if (nb == 0) return;
+      const auto B = block_.topRows(nb);
+      G11.noalias() += (B.transpose() * B).cast<double>();
+      nb = 0;
+    };
+    for (int y = bd; y < Hh - bd; ++y) {
+      const float v = static_cast<float>((y - cy) / r);
       for (int x = bd; x < W - bd; ++x) {
         if (!(Mw(y, x) && Mw(y, x - 1) && Mw(y, x + 1) && Mw(y - 1, x) && Mw(y + 1, x))) continue;
-        const double iw = Iw(y, x);
-        const double e = a * iw + b - static_cast<double>(R(y, x));
+        const float iw = Iw(y, x);
+        const auto af = static_cast<float>(a), rf = static_cast<float>(r);
+        const float e = af * iw + static_cast<float>(b) - R(y, x);
         // ESM: the mean of the two images' gradients (current warped, illumination-corrected),
         // in centred normalised units.
-        const double wu =
-            0.5 * (a * 0.5 * static_cast<double>(Iw(y, x + 1) - Iw(y, x - 1)) + static_cast<double>(gu(y, x))) * r;
-        const double wv =
-            0.5 * (a * 0.5 * static_cast<double>(Iw(y + 1, x) - Iw(y - 1, x)) + static_cast<double>(gv(y, x))) * r;
-        const double u = (x - cx) / r, v = (y - cy) / r;
+        const float wu = 0.5F * (af * 0.5F * (Iw(y, x + 1) - Iw(y, x - 1)) + gu(y, x)) * rf;
+        const float wv = 0.5F * (af * 0.5F * (Iw(y + 1, x) - Iw(y - 1, x)) + gv(y, x)) * rf;
+        const float u = static_cast<float>((x - cx) / r);
         // d(warped point)/d(generator) for the sl(3) basis (see the header's reference).
-        J(0) = wu;
-        J(1) = wv;
-        J(2) = wu * v;
-        J(3) = wv * u;
-        J(4) = wu * u - wv * v;
-        J(5) = -wu * u - 2 * wv * v;
-        J(6) = -(wu * u * u + wv * u * v);
-        J(7) = -(wu * u * v + wv * v * v);
-        J(8) = iw;
-        J(9) = 1;
-        JtJ.selfadjointView<Eigen::Lower>().rankUpdate(J);
-        Jte += J * e;
-        sse += e * e;
+        float* J = block_.row(nb).data();
+        J[0] = wu;
+        J[1] = wv;
+        J[2] = wu * v;
+        J[3] = wv * u;
+        J[4] = wu * u - wv * v;
+        J[5] = -wu * u - 2 * wv * v;
+        J[6] = -(wu * u * u + wv * u * v);
+        J[7] = -(wu * u * v + wv * v * v);
+        J[8] = iw;
+        J[9] = 1;
+        J[10] = e;
         ++used;
+        if (++nb == kBlockRows) flush();
       }
+    }
+    flush();
+    const Eigen::Matrix<double, 10, 10> JtJ = G11.topLeftCorner<10, 10>();
+    Eigen::Matrix<double, 10, 1> Jte = G11.block<10, 1>(0, 10);
+    const double sse = G11(10, 10);
     out.overlap = static_cast<double>(used) / static_cast<double>(ref_valid);
     if (out.overlap < cfg_.min_overlap || used < 20) {
       out.failure = "overlap";
       return false;
     }
     out.rmse = std::sqrt(sse / static_cast<double>(used));
-    Eigen::Matrix<double, 10, 10> A = JtJ.selfadjointView<Eigen::Lower>();
+    Eigen::Matrix<double, 10, 10> A = JtJ;
     if (!cfg_.illumination) {
       A.row(8).setZero();
       A.col(8).setZero();
@@ -251,7 +263,9 @@ bool HomographyAligner::align_level(int l, Eigen::Matrix3d& G, double& a, double
       return false;
     }
     ++out.iterations;
-    if (d.head<8>().cwiseAbs().maxCoeff() < cfg_.step_tolerance) break;
+    // The generators act on centred coordinates scaled by r (|u|, |v| <= 1): a component times r
+    // bounds the motion it causes, in pixels of this level.
+    if (d.head<8>().cwiseAbs().maxCoeff() * r < cfg_.step_tolerance_px) break;
   }
   return true;
 }
@@ -424,7 +438,7 @@ struct Working {
   Eigen::Matrix3d A = Eigen::Matrix3d::Identity();  // working pixel -> level-0 pixel
   std::vector<float> plain;
   std::vector<std::uint8_t> mask;
-  double mean = 0, sd = 0;
+  double mean = 0;
 
   void place(const ImagePyramid& p, int side) {
     n = side;
@@ -442,7 +456,7 @@ struct Working {
     const Image& im = p.image(level);
     const Mask& mk = p.mask(level);
     const Eigen::Matrix3d W = level_transform(level) * A;
-    double s1 = 0, s2 = 0;
+    double s1 = 0;
     std::size_t cnt = 0;
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j) {
@@ -453,12 +467,10 @@ struct Working {
         mask[q] = ok ? 1 : 0;
         if (ok) {
           s1 += static_cast<double>(v);
-          s2 += static_cast<double>(v) * static_cast<double>(v);
           ++cnt;
         }
       }
     mean = cnt ? s1 / static_cast<double>(cnt) : 0;
-    sd = cnt ? std::sqrt(std::max(s2 / static_cast<double>(cnt) - mean * mean, 0.0)) : 0;
     for (std::size_t q = 0; q < plain.size(); ++q)
       if (!mask[q]) plain[q] = static_cast<float>(mean);
   }
@@ -564,13 +576,7 @@ struct Stage {
     const int n = ref.n;
     const double wm = warp_reference(S);
     spectrum(warped, wm, warped_m, buf);
-    for (std::size_t q = 0; q < buf.size(); ++q) {  // the current against the warped reference
-      const Cplx c = cur_f[q] * std::conj(buf[q]);
-      const float m = std::abs(c);
-      buf[q] = m > 1e-20F ? c / m : Cplx(0, 0);
-    }
-    fft.inverse(buf);
-    for (std::size_t q = 0; q < buf.size(); ++q) corr[q] = buf[q].real();
+    phase_correlate(cur_f, buf);  // the current against the warped reference (element-wise: buf may be both)
     top_peaks(corr, n, 1, peaks);
     Eigen::Matrix3d T = Eigen::Matrix3d::Identity();
     if (peaks.empty()) return T;
@@ -705,12 +711,18 @@ Status GlobalRegistrar::set_reference(ConstImageView ref, const Mask* valid) {
 Status GlobalRegistrar::refine(std::size_t first, int verify_level) {
   Impl& m = *impl_;
   auto score = [](const Impl::Hyp& h) { return h.res.ok ? h.res.zncc : -2.0; };
+  // In the order given (Fourier-Mellin peaks strongest first); a hypothesis that already matches
+  // almost perfectly at the verification level ends the coarse round (the rest stay unrefined).
   for (std::size_t k = first; k < m.hyps.size(); ++k) {
     Impl::Hyp& h = m.hyps[k];
     if (auto st = aligner_.align(h.H, aligner_.levels() - 1, h.res, verify_level); !st) return st;
     if (h.res.ok && !plausible(h.res.H)) {
       h.res.ok = false;
       h.res.failure = "plane";
+    }
+    if (h.res.ok && h.res.zncc >= cfg_.good_enough_zncc) {
+      for (std::size_t j = k + 1; j < m.hyps.size(); ++j) m.hyps[j].res.failure = "not tried";
+      break;
     }
   }
   auto by_score = [&](const Impl::Hyp& a, const Impl::Hyp& b) { return score(a) > score(b); };

@@ -1,5 +1,5 @@
 # Host-only desk tools (dynamic; may link OpenCV, LibTorch, ViSP). Never part of the firmware.
-add_executable(msvs-bench bench_main.cpp ${CMAKE_SOURCE_DIR}/control/bench/dvs_bench.cpp)
+add_executable(msvs-bench bench_main.cpp registration_bench.cpp ${CMAKE_SOURCE_DIR}/control/bench/dvs_bench.cpp)
 target_include_directories(msvs-bench PRIVATE ${CMAKE_SOURCE_DIR}/control/bench)
 target_link_libraries(msvs-bench PRIVATE msvs_app msvs_drivers msvs_control msvs_fusion msvs_cli11 msvs_warnings)
 target_include_directories(msvs-bench PRIVATE ${CMAKE_SOURCE_DIR}/firmware)

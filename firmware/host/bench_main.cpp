@@ -3,6 +3,7 @@
 
 #include "dvs_bench.hpp"
 #include "encoder_bench.hpp"
+#include "registration_bench.hpp"
 #if defined(MSVS_HAVE_TORCH)
 #include "torch_encoder.hpp"
 #endif
@@ -21,7 +22,13 @@ int main(int argc, char** argv) {
   enc->add_option("--threads", eo.threads, "Threads for every engine");
   enc->add_option("--reps", eo.reps, "Repetitions (median)");
   enc->add_option("--json", eo.json, "Write the numbers as JSON (contract format)");
+  msvs::bench::RegistrationBenchOptions ro;
+  auto* reg = app.add_subcommand("registration", "Global registration (Fourier-Mellin + ESM) from large starts");
+  reg->add_option("--size", ro.size, "Image size S (S x S)");
+  reg->add_option("--reps", ro.reps, "Repetitions (median)");
+  reg->add_option("--json", ro.json, "Write the numbers as JSON");
   CLI11_PARSE(app, argc, argv);
+  if (*reg) return msvs::bench::run_registration_bench(ro);
   if (*dvs) return msvs::bench::run_dvs_bench(d);
   if (*enc) {
 #if defined(MSVS_HAVE_TORCH)

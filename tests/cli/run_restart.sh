@@ -14,7 +14,7 @@ cfg() {  # cfg AUTOSTART [MAX_CYCLES] -> config text
 rate_hz = 20
 autostart = $1
 exit_on_converged = true
-max_cycles = ${2:-900}
+max_cycles = ${2:-2000}
 reference_frames = 1
 [camera]
 size = 96

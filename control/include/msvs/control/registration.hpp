@@ -49,13 +49,14 @@ class ImagePyramid {
 };
 
 struct AlignConfig {
-  int max_iterations = 30;       // per level
-  double step_tolerance = 1e-4;  // stop a level when the update's largest component is below
-  int finest_level = 0;          // align down to this pyramid level (0: full resolution)
-  int min_side = 24;             // coarsest level's shorter side
-  int border = 2;                // pixels ignored at each side of a level
-  double min_overlap = 0.2;      // of the reference's valid pixels, else the alignment fails
-  bool illumination = true;      // estimate gain and bias
+  int max_iterations = 30;  // per level
+  double step_tolerance_px =
+      0.02;                  // stop a level when the update moves no point more than about this (pixels of the level)
+  int finest_level = 0;      // align down to this pyramid level (0: full resolution)
+  int min_side = 24;         // coarsest level's shorter side
+  int border = 2;            // pixels ignored at each side of a level
+  double min_overlap = 0.2;  // of the reference's valid pixels, else the alignment fails
+  bool illumination = true;  // estimate gain and bias
 };
 
 struct AlignResult {
@@ -93,15 +94,18 @@ class HomographyAligner {
   Image warped_;
   Mask warped_valid_;
   double a0_ = 1;  // the gain the alignment started from
+  static constexpr int kBlockRows = 256;
+  Eigen::Matrix<float, Eigen::Dynamic, 11, Eigen::RowMajor> block_;  // [J | e] of a block of pixels
 };
 
 struct RegistrationConfig {
-  int size = 128;                         // Fourier-Mellin working image (square, power of two)
-  int peaks = 3;                          // rotation-scale peaks taken from the log-polar correlation
-  int verify_level_side = 48;             // hypotheses are first refined down to the level of about this side
-  int keep = 2;                           // ... and the best `keep` down to the aligner's finest level
-  double min_zncc = 0.5;                  // a hypothesis below this is refused
-  double min_scale = 0.4;                 // scale hypotheses outside [min_scale, 1 / min_scale] are dropped
+  int size = 128;                  // Fourier-Mellin working image (square, power of two)
+  int peaks = 3;                   // rotation-scale peaks taken from the log-polar correlation
+  int verify_level_side = 48;      // hypotheses are first refined down to the level of about this side
+  int keep = 2;                    // ... and the best `keep` down to the aligner's finest level
+  double min_zncc = 0.5;           // a hypothesis below this is refused
+  double good_enough_zncc = 0.97;  // one this good at the verification level ends the coarse round
+  double min_scale = 0.4;          // scale hypotheses outside [min_scale, 1 / min_scale] are dropped
   // With set_plane: see plane_inconsistency. Correct alignments of noisy 96 px views reach 0.03-0.1, the
   // wrong ones seen (another scene, a diverged start) 0.3 and more.
   double max_plane_inconsistency = 0.15;
