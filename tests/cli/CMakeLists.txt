@@ -140,3 +140,9 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME cli_run_restart COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_restart.sh $<TARGET_FILE:msvs> ${_tmp}/restart)
   set_tests_properties(cli_run_restart PROPERTIES LABELS cli TIMEOUT 300)
 endif()
+# The committed configuration reference is the schema's (scripts/gen-config-doc.sh regenerates it).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME config_reference_current
+           COMMAND bash -c "bash ${CMAKE_SOURCE_DIR}/scripts/gen-config-doc.sh $<TARGET_FILE:msvs> ${_tmp}/config-reference.md && diff -u ${CMAKE_SOURCE_DIR}/docs/config-reference.md ${_tmp}/config-reference.md || { echo 'docs/config-reference.md is stale: run bash scripts/gen-config-doc.sh'; exit 1; }")
+  set_tests_properties(config_reference_current PROPERTIES LABELS cli)
+endif()
