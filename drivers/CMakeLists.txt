@@ -7,7 +7,6 @@ add_library(msvs_drivers STATIC
   src/scene.cpp
   src/sim_camera.cpp
   src/pnm_io.cpp
-  src/weights_file.cpp
   src/thread_pool.cpp
   src/agilex_v2.cpp
   src/agilex_base.cpp
@@ -20,7 +19,7 @@ add_library(msvs_drivers STATIC
   src/wall_world.cpp
   src/sim_can_bus.cpp)
 target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(msvs_drivers PUBLIC msvs_hal msvs_fusion Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png msvs_toml msvs_eigen)
+target_link_libraries(msvs_drivers PUBLIC msvs_hal Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png msvs_toml msvs_eigen)
 
 # The Aravis bridge (host, dynamic: Aravis and GLib are shared libraries; the firmware reads its ring).
 if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")

@@ -1,11 +1,21 @@
 #include "fusion_factory.hpp"
 
+#include <fstream>
+#include <iterator>
+#include <vector>
+
 #include <filesystem>
 
-#include "msvs/drivers/weights_file.hpp"
 #include "msvs/fusion/embedded_models.hpp"
 
 namespace msvs {
+
+Result<EncoderWeights> load_weights_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return bad_input(path + ": cannot open weights file");
+  const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  return parse_weights(bytes, path);
+}
 
 Result<EncoderWeights> embedded_weights(EncoderKind kind) {
   const auto bytes = kind == EncoderKind::kImage   ? embedded_encoder_image()

@@ -18,5 +18,8 @@ Result<std::unique_ptr<GradientEncoders>> compose_gradient_encoders(const std::s
                                                                     const std::string& engine = "auto");
 Result<EncoderEngine> parse_engine(const std::string& engine);
 Result<EncoderWeights> embedded_weights(EncoderKind kind);
+// An encoder weights file from disk (the format and its checks are fusion/weights'; the composition
+// reads the bytes: drivers do not link fusion).
+Result<EncoderWeights> load_weights_file(const std::string& path);
 
 }  // namespace msvs

@@ -11,7 +11,7 @@
 
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/sim_camera.hpp"
-#include "msvs/drivers/weights_file.hpp"
+#include "fusion_factory.hpp"
 #include "msvs/fusion/encoder.hpp"
 #include "msvs/fusion/fixed_encoder.hpp"
 #include "msvs/fusion/gradient.hpp"
