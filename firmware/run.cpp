@@ -151,6 +151,11 @@ class CanWorker final : public BaseCommander {
  private:
   void run() {
     while (!stop_) {
+      // What is already queued first (up to a bound, so a flood cannot hold the commands back): a
+      // thread the OS delayed past a feedback deadline must not judge the feedback stale while the
+      // frames wait in its socket.
+      for (int k = 0; k < 256 && take(clock_.now_ns()); ++k) {
+      }
       std::int64_t wake = 0;
       {
         std::lock_guard<std::mutex> l(m_);
@@ -165,19 +170,7 @@ class CanWorker final : public BaseCommander {
         if (!r) err_ = r.error().message;
         if (tap_on_ && r && *r == SendOutcome::kSent) tap_.push(CanRx{f, realtime_ns(), clock_.now_ns()});
       }
-      for (;;) {
-        auto rx = bus_.receive(wake);
-        if (!rx) {
-          err_ = rx.error().message;
-          std::this_thread::sleep_for(std::chrono::milliseconds(10));
-          break;
-        }
-        if (!rx->has_value()) break;
-        if (tap_on_) tap_.push(**rx);
-        std::lock_guard<std::mutex> l(m_);
-        base_.on_frame(**rx);
-        if ((*rx)->frame.id == agilex::kIdMotionState && !(*rx)->frame.error) integrate((*rx)->mono_time_ns);
-        if (clock_.now_ns() >= base_.next_deadline()) break;
+      while (clock_.now_ns() < wake && take(wake)) {
       }
       beat_.fetch_add(1);
     }
@@ -187,6 +180,22 @@ class CanWorker final : public BaseCommander {
     out_.clear();
     base_.poll(clock_.now_ns() + base_.config().command_period_ns, out_);
     for (const CanFrame& f : out_) (void)bus_.send(f, clock_.now_ns() + 5'000'000);
+  }
+
+  // One received frame (waiting until `deadline` at most) into the driver; false when none came.
+  bool take(std::int64_t deadline) {
+    auto rx = bus_.receive(deadline);
+    if (!rx) {
+      err_ = rx.error().message;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      return false;
+    }
+    if (!rx->has_value()) return false;
+    if (tap_on_) tap_.push(**rx);
+    std::lock_guard<std::mutex> l(m_);
+    base_.on_frame(**rx);
+    if ((*rx)->frame.id == agilex::kIdMotionState && !(*rx)->frame.error) integrate((*rx)->mono_time_ns);
+    return true;
   }
 
   // Dead reckoning on the base's motion-state feedback (midpoint heading), under m_.
