@@ -1,8 +1,8 @@
 cmake_minimum_required(VERSION 3.25)
 project(msvs VERSION 0.1.0 LANGUAGES C CXX)
 
-# Folders are the architecture (DEVELOPERS.md): hal <- {control, fusion} <- drivers <- firmware.
-# control/ and fusion/ never link drivers/; only firmware/ (and the host tools) link everything.
+# Folders are the architecture (docs/architecture.md): hal <- {control, fusion} <- drivers <- firmware,
+# and tools/ (every host program) on top. control/ and fusion/ never link drivers/.
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -49,11 +49,13 @@ add_subdirectory(control)
 add_subdirectory(fusion)
 add_subdirectory(drivers)
 add_subdirectory(firmware)
+add_subdirectory(tools)
 
 include(LayerCheck)
 msvs_check_pure_folder(control)
 msvs_check_pure_folder(fusion)
-foreach(t msvs msvs_app msvs_control msvs_fusion msvs_drivers msvs_hal)
+msvs_check_no_foreign_sources()
+foreach(t msvs msvs_app msvs_control msvs_fusion msvs_drivers msvs_hal msvs-scout-emu)
   if(TARGET ${t})
     msvs_check_no_host_libs(${t})
   endif()

@@ -21,17 +21,6 @@ add_library(msvs_drivers STATIC
 target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_drivers PUBLIC msvs_hal Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png msvs_toml msvs_eigen)
 
-# The Aravis bridge (host, dynamic: Aravis and GLib are shared libraries; the firmware reads its ring).
-if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
-  pkg_check_modules(ARAVIS QUIET aravis-0.8)
-  if(ARAVIS_FOUND)
-    add_executable(msvs-aravis-bridge aravis/aravis_bridge.cpp)
-    target_include_directories(msvs-aravis-bridge SYSTEM PRIVATE ${ARAVIS_INCLUDE_DIRS})
-    target_link_libraries(msvs-aravis-bridge PRIVATE msvs_drivers ${ARAVIS_LINK_LIBRARIES} rt)
-    set(MSVS_HAVE_ARAVIS ON PARENT_SCOPE)
-  endif()
-endif()
-
 # The vendor characteristics import (host tools only: libxml2 is a shared library).
 if(NOT CMAKE_CROSSCOMPILING)
   find_package(LibXml2 REQUIRED)

@@ -29,17 +29,10 @@ configure_file(service/msvs.service.in ${CMAKE_CURRENT_BINARY_DIR}/msvs.service 
 configure_file(service/msvs-camera.service.in ${CMAKE_CURRENT_BINARY_DIR}/msvs-camera.service @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/msvs.service DESTINATION lib/systemd/system)
 install(FILES config/msvs.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/msvs)
-if(MSVS_HAVE_ARAVIS)
-  install(TARGETS msvs-aravis-bridge RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/msvs-camera.service DESTINATION lib/systemd/system)
-endif()
+# (msvs-aravis-bridge and its msvs-camera.service are installed by tools/aravis_bridge.)
 # The same unit pointing into the build tree, for `systemd-analyze verify` in the tests.
 set(MSVS_BIN "$<TARGET_FILE:msvs>")
 file(READ service/msvs.service.in MSVS_UNIT_TEMPLATE)
 string(REPLACE "@MSVS_CONFIG@" "${CMAKE_CURRENT_SOURCE_DIR}/config/msvs.toml" MSVS_UNIT_TEST "${MSVS_UNIT_TEMPLATE}")
 string(REPLACE "@MSVS_BIN@" "$<TARGET_FILE:msvs>" MSVS_UNIT_TEST "${MSVS_UNIT_TEST}")
 file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/test-unit/msvs.service CONTENT "${MSVS_UNIT_TEST}")
-
-if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
-  add_subdirectory(host)
-endif()

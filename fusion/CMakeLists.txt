@@ -30,18 +30,4 @@ endif()
 target_include_directories(msvs_fusion PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(msvs_fusion PUBLIC msvs_hal PRIVATE msvs_warnings)
 
-if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
-  add_subdirectory(train)
-endif()
 add_subdirectory(models)
-
-# Kernel benchmarks (host, Google Benchmark from Debian).
-if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING AND benchmark_FOUND)
-  add_executable(bench_encoder_kernels bench/encoder_kernels.cpp)
-  target_link_libraries(bench_encoder_kernels PRIVATE msvs_fusion msvs_models msvs_drivers benchmark::benchmark msvs_warnings)
-  # The peak loops use AVX-512 intrinsics under target attributes (GCC 12 header false positive).
-  target_compile_options(bench_encoder_kernels PRIVATE -Wno-uninitialized -Wno-maybe-uninitialized)
-  # Issue-slot and line-crossing-load probes (inline assembly; prints, asserts nothing).
-  add_executable(pipe_probe bench/pipe_probe.cpp)
-  target_link_libraries(pipe_probe PRIVATE msvs_warnings)
-endif()

@@ -269,7 +269,7 @@ void mlp(const FixedEncoder::Block& B, const __m512i* yqa, const __m512i* yqb, c
 // dod[j] receive row y + j's even / odd pixels. Tap pair pr needs the row at x0 + 2pr - 3 (even
 // outputs) and x0 + 2pr - 2 (odd): a 64-byte load there crosses a cache line, and a line-crossing
 // load takes a load port twice (measured: one per cycle, so a dot product with such an operand runs
-// at half rate; fusion/bench/pipe_probe.cpp). So the operands are made from two aligned loads
+// at half rate; tools/bench/pipe_probe.cpp). So the operands are made from two aligned loads
 // (x0 - 32, x0 or x0, x0 + 32): valignd for the even int16 offsets, vpshrdd (VBMI2) joining two of
 // those for the odd ones, two or three shuffles per tap pair and row (8 % faster than the unaligned
 // loads on fixed data, 3-5 % of the block in the band). With R output rows every operand feeds R

@@ -27,6 +27,10 @@ start_yaw_deg = 5
 method = "pca"
 [reference]
 path = "$ref"
+[safety]
+# The simulated camera renders on a worker beside whatever else the test machine runs (under ASan,
+# ten times slower); its freshness is not what this test is about (tests/unit covers it).
+frame_stale_ms = 5000
 [console]
 device = "stdio"
 TOML

@@ -1,9 +1,6 @@
 # vcan hardware-in-the-loop: static programs that run inside a qemu VM booted with Debian's kernel
 # (this machine's kernel has no CAN), or natively where the host has vcan (run_hil.sh decides).
-add_executable(msvs-scout-emu scout_emu_main.cpp)
-target_link_libraries(msvs-scout-emu PRIVATE msvs_app msvs_drivers msvs_warnings)
-msvs_static_executable(msvs-scout-emu)
-
+# (The emulated base, msvs-scout-emu, is a program of its own: tools/scout_emu.)
 add_executable(test_hil_can test_hil_can.cpp)
 target_link_libraries(test_hil_can PRIVATE msvs_drivers GTest::gtest_main msvs_warnings)
 msvs_static_executable(test_hil_can)

@@ -2,7 +2,7 @@
 // projection) of the float and fixed-point engines at every SIMD level this CPU runs, timed through
 // the engines' stage hooks on a 512x512 frame, 1 thread; with the machine's measured peaks (fp32
 // FMA, int8 VNNI dot products) so every kernel reports its share of the compute bound.
-//   build/release/fusion/bench/bench_encoder_kernels [--benchmark_filter=...]
+//   build/release/tools/bench/bench_encoder_kernels [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-// LibTorch side of `msvs-bench encoder`: the same encoder (fusion/train/model.cpp, the module the
+// LibTorch side of `msvs-bench encoder`: the same encoder (tools/torch/model.cpp, the module the
 // trainer trains) with the same weights, timed on the same input and thread count.
 #include "torch_encoder.hpp"
 

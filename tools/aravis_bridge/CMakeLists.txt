@@ -1,0 +1,13 @@
+# The Aravis bridge (host, dynamic: Aravis and GLib are shared libraries; the firmware reads its ring).
+pkg_check_modules(ARAVIS QUIET aravis-0.8)
+if(ARAVIS_FOUND)
+  add_executable(msvs-aravis-bridge aravis_bridge.cpp)
+  target_include_directories(msvs-aravis-bridge SYSTEM PRIVATE ${ARAVIS_INCLUDE_DIRS})
+  target_link_libraries(msvs-aravis-bridge PRIVATE msvs_drivers ${ARAVIS_LINK_LIBRARIES} rt)
+  include(GNUInstallDirs)
+  install(TARGETS msvs-aravis-bridge RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(FILES ${msvs_BINARY_DIR}/firmware/msvs-camera.service DESTINATION lib/systemd/system)
+  set(MSVS_HAVE_ARAVIS ON CACHE INTERNAL "msvs-aravis-bridge is built")
+else()
+  set(MSVS_HAVE_ARAVIS OFF CACHE INTERNAL "msvs-aravis-bridge is built")
+endif()
