@@ -25,6 +25,10 @@ msvs_unit_test(test_camera_sources test_camera_sources.cpp)
 target_link_libraries(test_camera_sources PRIVATE msvs_drivers)
 msvs_unit_test(test_servo_loop test_servo_loop.cpp)
 target_link_libraries(test_servo_loop PRIVATE msvs_app)
+# The file replaces the global operator new/delete with malloc/free (to count allocations); once
+# inlined (-O1 and up) GCC 12 reports free() on memory from "new" (a false positive of
+# -Wmismatched-new-delete with replaced operators).
+target_compile_options(test_servo_loop PRIVATE -Wno-mismatched-new-delete)
 msvs_unit_test(test_run_config test_run_config.cpp)
 target_link_libraries(test_run_config PRIVATE msvs_app)
 msvs_unit_test(test_planar_tracker test_planar_tracker.cpp)
