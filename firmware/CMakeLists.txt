@@ -7,7 +7,7 @@ if(GIT_FOUND)
 endif()
 configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/msvs_version.hpp @ONLY)
 
-add_library(msvs_app STATIC commands.cpp sim_runner.cpp fusion_factory.cpp encoder_bench.cpp config.cpp servo_loop.cpp console.cpp run.cpp thread_class.cpp console_verbs.cpp reference_store.cpp)
+add_library(msvs_app STATIC commands.cpp compose.cpp can_worker.cpp camera_worker.cpp health.cpp sim_runner.cpp fusion_factory.cpp encoder_bench.cpp config.cpp servo_loop.cpp console.cpp run.cpp thread_class.cpp console_verbs.cpp reference_store.cpp)
 target_include_directories(msvs_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(msvs_app PUBLIC msvs_drivers msvs_control msvs_fusion msvs_models msvs_cli11 Threads::Threads PRIVATE msvs_warnings msvs_toml)
 

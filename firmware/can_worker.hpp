@@ -1,0 +1,77 @@
+// The SCOUT MINI driver on its own thread (`msvs run`): the loop hands over commands and reads
+// snapshots; the thread sends the 50 Hz commands, takes the feedback, judges its freshness and keeps
+// dead-reckoned odometry with its history for latency compensation.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "msvs/drivers/agilex_base.hpp"
+#include "msvs/hal/can.hpp"
+#include "odom_history.hpp"
+#include "servo_loop.hpp"
+#include "spsc_ring.hpp"
+#include "thread_class.hpp"
+
+namespace msvs {
+
+class CanWorker final : public BaseCommander {
+ public:
+  CanWorker(CanBus& bus, const agilex::BaseConfig& cfg, const Clock& clock) : bus_(bus), base_(cfg), clock_(clock) {
+    out_.reserve(16);
+  }
+  ~CanWorker() override { stop(); }
+  CanWorker(const CanWorker&) = delete;
+  CanWorker& operator=(const CanWorker&) = delete;
+
+  // The thread runs in `cls` (thread_class.hpp): SCHED_FIFO above the loop where allowed, so the
+  // 50 Hz commands, the feedback freshness and the command-age cut-off never wait for a fusion stage.
+  void start(const ThreadClass& cls);
+  // Joins the thread; its last word on the bus is a zero command.
+  void stop();
+  // The thread's scheduling as granted (after start()).
+  [[nodiscard]] const std::string& sched() const { return sched_; }
+
+  void command(double v, double w, std::int64_t now) override;
+  [[nodiscard]] BaseSnapshot snapshot(std::int64_t) const override;
+  void clear_errors(std::int64_t now) override;
+  [[nodiscard]] std::optional<OdomSample> odometry_at(std::int64_t t) const override;
+
+  [[nodiscard]] std::uint64_t heartbeat() const { return beat_.load(); }
+  // The bus tap (log.candump): every frame sent and received, for the operator thread to drain.
+  void enable_tap() { tap_on_ = true; }
+  SpscRing<CanRx, 4096>& tap() { return tap_; }
+  [[nodiscard]] const std::string& error() const { return err_; }
+  // Bus and driver counters, the base's state and the last twist sent and measured (console `can`).
+  [[nodiscard]] std::string report() const;
+
+ private:
+  void run();
+  bool take(std::int64_t deadline);
+  void integrate(std::int64_t t);
+
+  std::int64_t odom_t_ = 0;
+  double ox_ = 0, oy_ = 0, oyaw_ = 0;
+  OdomHistory history_;
+
+  CanBus& bus_;
+  agilex::ScoutMiniBase base_;
+  const Clock& clock_;
+  mutable std::mutex m_;
+  std::vector<CanFrame> out_;
+  std::thread t_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> beat_{0};
+  std::string err_;
+  std::string sched_;
+  std::atomic<bool> started_{false};
+  bool tap_on_ = false;
+  SpscRing<CanRx, 4096> tap_;
+};
+
+}  // namespace msvs

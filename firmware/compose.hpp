@@ -1,0 +1,64 @@
+// The composition of `msvs run`: one place that reads the config and builds the object graph.
+//   CAN bus:   SocketCAN (can0, vcan0) or the emulated base in-process ("sim")
+//   camera:    simulated TOUCAN over the wall world, the Aravis bridge's shared-memory ring, V4L2 or
+//              replayed files, behind the frame-health pipeline (CameraWorker)
+//   fusion:    ps | mean | pca | lb on a fixed worker pool in its thread class
+//   the loop:  ServoLoop over the above, with the reference stored across restarts
+//   operator:  the serial console, the candump tap and the telemetry CSV
+// Nothing starts here: run.cpp starts and stops the threads. `msvs sim` composes the 6-DoF
+// simulator's own, thread-free graph (sim_runner.cpp).
+#pragma once
+
+#include <cstdio>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "camera_worker.hpp"
+#include "can_worker.hpp"
+#include "config.hpp"
+#include "console.hpp"
+#include "msvs/drivers/sim_can_bus.hpp"
+#include "msvs/drivers/socketcan.hpp"
+#include "msvs/drivers/thread_pool.hpp"
+#include "msvs/drivers/wall_world.hpp"
+#include "msvs/hal/status.hpp"
+#include "servo_loop.hpp"
+#include "thread_class.hpp"
+
+namespace msvs {
+
+// Members in construction order (destroyed in reverse: the loop before its sources, the pool after
+// every user of the fusion).
+struct RunGraph {
+  RunConfig cfg;
+  std::unique_ptr<SimulatedCanBus> simbus;  // set when can.interface = "sim"
+  std::unique_ptr<SocketCan> sock;
+  CanBus* bus = nullptr;
+  ToucanCalibration cal;
+  std::unique_ptr<WallWorld> world;
+  std::unique_ptr<RawCamera> camera;
+  Mask render_mask;
+  std::unique_ptr<Fusion> fusion;
+  ThreadClass loop_cls, can_cls, fusion_cls;
+  int fusion_threads = 1;
+  std::mutex fusion_sched_m;
+  std::string fusion_sched;  // the first fusion worker's scheduling, as granted
+  std::unique_ptr<ThreadPool> pool;
+  std::unique_ptr<CanWorker> can;
+  std::unique_ptr<CameraWorker> cam;
+  std::unique_ptr<ServoLoop> loop;
+  Console console;
+  std::unique_ptr<CandumpWriter> candump;
+  std::FILE* telemetry = nullptr;
+
+  RunGraph() = default;
+  RunGraph(const RunGraph&) = delete;
+  RunGraph& operator=(const RunGraph&) = delete;
+  ~RunGraph();
+};
+
+// Builds the graph of `cfg` (validated by load_run_config). Errors name the key or file at fault.
+Result<std::unique_ptr<RunGraph>> compose_run(const RunConfig& cfg, const Clock& clock);
+
+}  // namespace msvs
