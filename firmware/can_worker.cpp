@@ -64,12 +64,12 @@ std::string CanWorker::report() const {
   std::lock_guard<std::mutex> l(m_);
   const agilex::BaseCounters& c = base_.counters();
   std::ostringstream o;
-  o << "bus " << bus_.name() << ": tx " << s.tx << " tx_full " << s.tx_full << " rx " << s.rx << " errors "
-    << s.errors << " overflow " << s.overflow << " bus_off " << s.bus_off << " io_errors " << s.io_errors << "\n"
-    << "base " << agilex::to_string(base_.state()) << " faults [" << agilex::fault_names(base_.faults())
-    << "]: frames " << c.frames << " decoded " << c.decoded << " unknown_id " << c.unknown_id << " bad_dlc "
-    << c.bad_dlc << " bad_format " << c.bad_format << " motion_sent " << c.motion_sent << " fault_entries "
-    << c.fault_entries << "\n"
+  o << "bus " << bus_.name() << ": tx " << s.tx << " tx_full " << s.tx_full << " rx " << s.rx << " errors " << s.errors
+    << " overflow " << s.overflow << " bus_off " << s.bus_off << " io_errors " << s.io_errors << "\n"
+    << "base " << agilex::to_string(base_.state()) << " faults [" << agilex::fault_names(base_.faults()) << "]: frames "
+    << c.frames << " decoded " << c.decoded << " unknown_id " << c.unknown_id << " bad_dlc " << c.bad_dlc
+    << " bad_format " << c.bad_format << " motion_sent " << c.motion_sent << " fault_entries " << c.fault_entries
+    << "\n"
     << "last sent v " << base_.last_sent().linear_mps << " m/s w " << base_.last_sent().angular_radps
     << " rad/s; measured v " << base_.feedback().motion.linear_mps << " w " << base_.feedback().motion.angular_radps;
   return o.str();

@@ -144,8 +144,9 @@ Status compose_loop(RunGraph& g, const Clock& clock) {
   const RunConfig& cfg = g.cfg;
   g.can = std::make_unique<CanWorker>(*g.bus, base_config(cfg), clock);
   const CameraSettings cs{cfg.camera_exposure_ms, cfg.camera_gain, cfg.camera_frame_rate_hz};
-  g.cam = std::make_unique<CameraWorker>(*g.camera, g.cal, cs, static_cast<std::int64_t>(cfg.camera_late_after_ms * 1e6),
-                                         cfg.camera_max_saturated, clock, cfg.camera_transport == "sim");
+  g.cam =
+      std::make_unique<CameraWorker>(*g.camera, g.cal, cs, static_cast<std::int64_t>(cfg.camera_late_after_ms * 1e6),
+                                     cfg.camera_max_saturated, clock, cfg.camera_transport == "sim");
   g.loop = std::make_unique<ServoLoop>(cfg, *g.cam, *g.can, *g.fusion);
   if (auto st = g.loop->init(); !st) return st;
   if (SimulatedCanBus* sb = g.simbus.get()) {
@@ -176,8 +177,7 @@ Status compose_operator(RunGraph& g) {
       if (cfg.console_device == "pty") return st;
       std::fprintf(stderr, "msvs run: warning: %s (running without the console)\n", st.error().message.c_str());
     }
-    if (!g.console.pty_path().empty())
-      std::fprintf(stderr, "msvs run: console on %s\n", g.console.pty_path().c_str());
+    if (!g.console.pty_path().empty()) std::fprintf(stderr, "msvs run: console on %s\n", g.console.pty_path().c_str());
   }
   if (!cfg.log_candump.empty()) {
     auto w = CandumpWriter::open(cfg.log_candump, g.bus->name());

@@ -193,13 +193,14 @@ void report_run(const RunGraph& g, const RunCli& cli, LoopState final_state, con
                truth.c_str(), sig != 0 ? " (signal)" : "");
   if (cli.json.empty()) return;
   std::ofstream j(cli.json);
-  j << "{\"state\": \"" << to_string(final_state) << "\", \"cycles\": " << p.cycles << ", \"iterations\": " << s.iteration
-    << ", \"slips\": " << rate.slips << ", \"no_frame\": " << p.no_frame << ", \"fault\": \""
-    << safety_cause_names(s.fault) << "\", \"estimate\": [" << s.goal(0) << ", " << s.goal(1) << ", " << s.goal(2)
-    << "], \"stages_ms_mean\": {";
+  j << "{\"state\": \"" << to_string(final_state) << "\", \"cycles\": " << p.cycles
+    << ", \"iterations\": " << s.iteration << ", \"slips\": " << rate.slips << ", \"no_frame\": " << p.no_frame
+    << ", \"fault\": \"" << safety_cause_names(s.fault) << "\", \"estimate\": [" << s.goal(0) << ", " << s.goal(1)
+    << ", " << s.goal(2) << "], \"stages_ms_mean\": {";
   for (int k = 0; k < kStageCount; ++k) {
     const StagePerf& sp = p.stage[static_cast<std::size_t>(k)];
-    j << (k ? ", " : "") << "\"" << stage_name(k) << "\": " << (sp.count ? sp.sum_ms / static_cast<double>(sp.count) : 0.0);
+    j << (k ? ", " : "") << "\"" << stage_name(k)
+      << "\": " << (sp.count ? sp.sum_ms / static_cast<double>(sp.count) : 0.0);
   }
   j << "}, \"overruns\": {";
   for (int k = 0; k < kStageCount; ++k)
