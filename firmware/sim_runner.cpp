@@ -198,112 +198,231 @@ Result<Scenario> make_scenario(const SimOptions& o) {
 
 }  // namespace
 
+namespace {
+
+// Fusion of one run on its own worker pool, and the gradient encoders when asked for.
+struct SimFusion {
+  std::unique_ptr<Fusion> fusion;
+  std::unique_ptr<ThreadPool> pool;
+  std::unique_ptr<GradientEncoders> grad_ae;
+};
+
+Result<SimFusion> make_sim_fusion(const SimOptions& o) {
+  SimFusion f;
+  auto fusion = compose_fusion(o.fusion, o.weights, o.engine);
+  if (!fusion) return fusion.error();
+  f.fusion = std::move(fusion.value());
+  f.pool = std::make_unique<ThreadPool>(o.threads);
+  f.fusion->set_parallel(f.pool.get());
+  if (o.gradients == "ae") {
+    if (o.fusion != "lb") return bad_input("sim: --gradients ae needs --fusion lb");
+    auto g = compose_gradient_encoders(o.weights, o.engine);
+    if (!g) return g.error();
+    f.grad_ae = std::move(g.value());
+    f.grad_ae->set_parallel(f.pool.get());
+  } else if (o.gradients != "computed") {
+    return bad_input("sim: --gradients must be ae or computed");
+  }
+  return f;
+}
+
+// Camera path: the rendered cube directly, or a transport behind hal/RawCamera read through the
+// camera service as the robot reads it: the simulated TOUCAN (the rendered cube re-mosaicked to a
+// raw 12-bit frame, frame health, demosaic) or the replay of recorded cube files.
+class SimCameraPath {
+ public:
+  static Result<std::unique_ptr<SimCameraPath>> create(const SimOptions& o, const Scenario& s, SimCamera& cam) {
+    if (o.camera != "direct" && o.camera != "toucan" && o.camera != "replay")
+      return bad_input("sim: --camera must be direct, toucan or replay");
+    auto p = std::unique_ptr<SimCameraPath>(new SimCameraPath(o, s, cam));
+    if (p->toucan_ && s.cam.width != s.cam.height) return bad_input("sim: --camera toucan needs a square image");
+    if (p->toucan_) {
+      SimCamera* c = &cam;
+      Mask* rv = &p->rendered_valid_;
+      p->transport_ = std::make_unique<SimulatedToucanCamera>(
+          p->tcal_,
+          [c, rv](Cube& cube) {
+            c->render(cube, *rv);
+            return ok_status();
+          },
+          p->wall_);
+    } else if (p->replay_) {
+      if (o.replay_files.empty()) return bad_input("sim: --camera replay needs --replay FILE...");
+      auto first = read_cube(o.replay_files.front());
+      if (!first) return first.error();
+      if (first->width() != s.cam.width || first->height() != s.cam.height || first->width() != first->height())
+        return bad_input("sim: replay frames are " + std::to_string(first->width()) + "x" +
+                         std::to_string(first->height()) + ", the camera is " + std::to_string(s.cam.width) + "x" +
+                         std::to_string(s.cam.height) + " (pass --size to match; square frames)");
+      auto rc = ReplayCamera::open(o.replay_files, p->tcal_, p->wall_, false);
+      if (!rc) return rc.error();
+      p->replay_cam_ = rc.value().get();
+      p->transport_ = std::move(rc.value());
+    }
+    if (p->transport_)
+      p->service_ = std::make_unique<CameraService>(*p->transport_, p->tcal_,
+                                                    CameraSettings{10.0, 1.0, p->replay_ ? o.replay_rate_hz : 200.0},
+                                                    2'000'000'000, 0.05);
+    return p;
+  }
+  [[nodiscard]] bool replay() const { return replay_; }
+
+  // The next frame and its valid mask; false: the replay has ended.
+  Result<bool> acquire(Cube& c, Mask& v) {
+    if (!service_) {
+      cam_.render(c, v);
+      return true;
+    }
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      auto r = service_->next(c, wall_.now_ns(), wall_.now_ns() + 2'000'000'000);
+      if (!r) return r.error();
+      if (*r) {
+        if (toucan_) {
+          v = rendered_valid_;
+        } else if (v.width() != c.width() || v.height() != c.height()) {
+          v = Mask(c.width(), c.height(), 1);
+        }
+        return true;
+      }
+      if (replay_cam_ != nullptr && replay_cam_->finished()) return false;
+    }
+    return runtime_error("sim: no fresh camera frame (" + service_->status().last_error + ")");
+  }
+
+  // The frame-health counters of a transport ("" for the direct path).
+  [[nodiscard]] std::string report(const std::string& camera) const {
+    if (!service_) return "";
+    const FrameHealthCounters& hc = service_->health();
+    std::ostringstream os;
+    os << "camera " << camera << " (" << tcal_.width << "x" << tcal_.height << " 12-bit mosaic, unit '" << tcal_.unit
+       << "'): frames " << hc.frames << ", good " << hc.good << ", dropped " << hc.dropped << ", duplicated "
+       << hc.duplicated << ", truncated " << hc.truncated << ", late " << hc.late << ", saturated " << hc.saturated;
+    return os.str();
+  }
+
+ private:
+  SimCameraPath(const SimOptions& o, const Scenario& s, SimCamera& cam)
+      : cam_(cam),
+        toucan_(o.camera == "toucan"),
+        replay_(o.camera == "replay"),
+        tcal_(simulated_toucan_calibration(s.cam.width, 12)) {}
+
+  SimCamera& cam_;
+  bool toucan_, replay_;
+  LinuxClock wall_;
+  ToucanCalibration tcal_;
+  Mask rendered_valid_;
+  std::unique_ptr<RawCamera> transport_;
+  std::unique_ptr<CameraService> service_;
+  ReplayCamera* replay_cam_ = nullptr;
+};
+
+// The phase controller of --phases auto (nullptr for dvs: the photometric law alone), its reference
+// the same control image as the law's.
+Result<std::unique_ptr<PhaseController>> make_phases(const SimOptions& o, const Scenario& s, ConstImageView ci,
+                                                     const Mask& ref_valid) {
+  const std::string mode = !o.phases.empty() ? o.phases : o.law == "visp" ? "dvs" : "auto";
+  if (mode == "dvs") return std::unique_ptr<PhaseController>();
+  if (mode != "auto") return bad_input("sim: --phases must be auto or dvs");
+  PhaseConfig pc;
+  pc.cam = s.cam;
+  pc.plane = s.dvs.plane;
+  if (o.handover_t_m >= 0) pc.handover_t_m = o.handover_t_m;
+  if (o.handover_r_deg >= 0) pc.handover_r_deg = o.handover_r_deg;
+  if (o.track_min_zncc >= 0) pc.min_track_zncc = o.track_min_zncc;
+  if (o.max_image_motion_px > 0) pc.max_image_motion_px = o.max_image_motion_px;
+  if (o.pbvs_gain > 0) pc.gain = o.pbvs_gain;
+  auto phases = std::make_unique<PhaseController>();
+  if (auto st = phases->configure(pc); !st) return st.error();
+  if (auto st = phases->set_reference(ci, &ref_valid); !st) return st.error();
+  return phases;
+}
+
+// The photometric law's stopping rules (its phase only): the SSE threshold, or no drift over the
+// last drift_window steps. Sets the result and returns true when the run ends here.
+bool photometric_stop(const Scenario& s, bool replay, const SimIteration& it, const Vec6& velocity,
+                      std::vector<Vec6>& steps, SimResult& r) {
+  if (!replay && it.sse_255 <= s.sse_threshold) {
+    r.converged = true;
+    r.stop_reason = "photometric error below threshold";
+    return true;
+  }
+  steps.push_back(velocity * s.dt);
+  if (!replay && s.drift_t_threshold > 0 && static_cast<int>(steps.size()) >= s.drift_window) {
+    Vec6 mean = Vec6::Zero();
+    for (auto it2 = steps.end() - s.drift_window; it2 != steps.end(); ++it2) mean += *it2;
+    mean /= s.drift_window;
+    if (mean.head<3>().norm() < s.drift_t_threshold && mean.tail<3>().norm() < s.drift_r_threshold) {
+      r.converged = true;
+      r.stop_reason = "no drift: mean step over " + std::to_string(s.drift_window) + " iterations below threshold";
+      return true;
+    }
+  }
+  return false;
+}
+
+// Final numbers of a run. The controller's rule said "done"; the simulator knows the truth and does
+// not call a stall in a local minimum converged.
+void finish_sim(const Scenario& s, double fusion_sum, double control_sum, double cycle_sum, SimResult& r) {
+  const auto& last = r.history.back();
+  if (r.converged && (last.translation_error_m > s.truth_t_m || last.rotation_error_deg > s.truth_r_deg)) {
+    r.converged = false;
+    r.stop_reason += "; stalled: ground truth error above " + std::to_string(s.truth_t_m * 1000) + " mm / " +
+                     std::to_string(s.truth_r_deg) + " deg";
+  }
+  r.final_translation_error_m = last.translation_error_m;
+  r.final_rotation_error_deg = last.rotation_error_deg;
+  r.final_photometric_rmse = last.rmse;
+  const double n = std::max(1, r.iterations);
+  r.fusion_ms_mean = fusion_sum / n;
+  r.control_ms_mean = control_sum / n;
+  r.cycle_ms_mean = cycle_sum / n;
+}
+
+}  // namespace
+
 Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   if (!valid_law(o.law)) return bad_input("sim: unknown law '" + o.law + "' (visp, paper, esm)");
   if (o.noise_var < 0) return bad_input("sim: --noise-var must be >= 0");
   auto sc = make_scenario(o);
   if (!sc) return sc.error();
   Scenario& s = sc.value();
-  auto fusion = compose_fusion(o.fusion, o.weights, o.engine);
-  if (!fusion) return fusion.error();
-  Fusion& fu = *fusion.value();
-  ThreadPool pool(o.threads);
-  fu.set_parallel(&pool);
-  std::unique_ptr<GradientEncoders> grad_ae;
-  if (o.gradients == "ae") {
-    if (o.fusion != "lb") return bad_input("sim: --gradients ae needs --fusion lb");
-    auto g = compose_gradient_encoders(o.weights, o.engine);
-    if (!g) return g.error();
-    grad_ae = std::move(g.value());
-    grad_ae->set_parallel(&pool);
-  } else if (o.gradients != "computed") {
-    return bad_input("sim: --gradients must be ae or computed");
-  }
+  auto sf = make_sim_fusion(o);
+  if (!sf) return sf.error();
+  Fusion& fu = *sf->fusion;
+  GradientEncoders* grad_ae = sf->grad_ae.get();
 
   Dvs dvs;
   if (auto st = dvs.configure(s.dvs); !st) return st.error();
   SimCamera cam(s.cam, &s.target);
-  NoiseSpec noise{o.noise_mean, o.noise_var, o.seed};
-  cam.set_noise(noise);
+  cam.set_noise(NoiseSpec{o.noise_mean, o.noise_var, o.seed});
   cam.set_bit_depth(s.bit_depth);
   cam.set_supersampling(o.supersampling > 0 ? o.supersampling : s.supersampling);
+  auto path = SimCameraPath::create(o, s, cam);
+  if (!path) return path.error();
+  SimCameraPath& camera = *path.value();
+  const bool replay = camera.replay();
 
-  // Camera path: the rendered cube directly, or a transport behind hal/RawCamera read through the
-  // camera service as the robot reads it: the simulated TOUCAN (the rendered cube re-mosaicked to a
-  // raw 12-bit frame, frame health, demosaic) or the replay of recorded cube files.
-  if (o.camera != "direct" && o.camera != "toucan" && o.camera != "replay")
-    return bad_input("sim: --camera must be direct, toucan or replay");
-  const bool toucan = o.camera == "toucan", replay = o.camera == "replay";
-  if (toucan && s.cam.width != s.cam.height) return bad_input("sim: --camera toucan needs a square image");
-  LinuxClock wall;
-  std::unique_ptr<RawCamera> transport;
-  std::unique_ptr<CameraService> service;
-  ReplayCamera* replay_cam = nullptr;
-  Mask rendered_valid;
-  ToucanCalibration tcal = simulated_toucan_calibration(s.cam.width, 12);
-  if (toucan) {
-    transport = std::make_unique<SimulatedToucanCamera>(
-        tcal,
-        [&cam, &rendered_valid](Cube& c) {
-          cam.render(c, rendered_valid);
-          return ok_status();
-        },
-        wall);
-  } else if (replay) {
-    if (o.replay_files.empty()) return bad_input("sim: --camera replay needs --replay FILE...");
-    auto first = read_cube(o.replay_files.front());
-    if (!first) return first.error();
-    if (first->width() != s.cam.width || first->height() != s.cam.height || first->width() != first->height())
-      return bad_input("sim: replay frames are " + std::to_string(first->width()) + "x" +
-                       std::to_string(first->height()) + ", the camera is " + std::to_string(s.cam.width) + "x" +
-                       std::to_string(s.cam.height) + " (pass --size to match; square frames)");
-    auto rc = ReplayCamera::open(o.replay_files, tcal, wall, false);
-    if (!rc) return rc.error();
-    replay_cam = rc.value().get();
-    transport = std::move(rc.value());
-  }
-  if (transport)
-    service = std::make_unique<CameraService>(
-        *transport, tcal, CameraSettings{10.0, 1.0, replay ? o.replay_rate_hz : 200.0}, 2'000'000'000, 0.05);
-  // false: the replay has ended.
-  auto acquire = [&](Cube& c, Mask& v) -> Result<bool> {
-    if (!service) {
-      cam.render(c, v);
-      return true;
-    }
-    for (int attempt = 0; attempt < 3; ++attempt) {
-      auto r = service->next(c, wall.now_ns(), wall.now_ns() + 2'000'000'000);
-      if (!r) return r.error();
-      if (*r) {
-        if (toucan) {
-          v = rendered_valid;
-        } else if (v.width() != c.width() || v.height() != c.height()) {
-          v = Mask(c.width(), c.height(), 1);
-        }
-        return true;
-      }
-      if (replay_cam != nullptr && replay_cam->finished()) return false;
-    }
-    return runtime_error("sim: no fresh camera frame (" + service->status().last_error + ")");
-  };
   // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
   Cube cube;
   Mask valid;
-  Image fused;
-  Image gu;
-  Image gv;
+  Image fused, gu, gv;
   cam.set_pose(s.cdMo);
-  if (auto got = acquire(cube, valid); !got || !*got)
+  if (auto got = camera.acquire(cube, valid); !got || !*got)
     return got ? bad_input("sim: the replay holds no frame") : Result<SimResult>(got.error());
   if (auto st = fu.fit_reference(cube, &valid); !st) return st.error();
   if (auto st = fu.fuse(cube, fused); !st) return st.error();
   const float blur = static_cast<float>(s.blur);
-  Image smooth;
-  Image tmp;
+  Image smooth, tmp;
   auto control_image = [&]() -> ConstImageView {
     if (blur <= 0) return fused.view();
     gaussian_blur(fused.view(), blur, smooth, tmp);
     return smooth.view();
+  };
+  auto image_gradients = [&](ConstImageView c) -> Status {
+    if (grad_ae != nullptr) return grad_ae->gradients(cube, gu, gv);
+    gradients(c, gu, gv);
+    return ok_status();
   };
   // Pixels whose blur + derivative support reaches outside the plane leave the law.
   const int support = filter_support(blur);
@@ -311,11 +430,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   Mask law_valid = valid;
   erode_mask(law_valid, support, erode_tmp);
   ConstImageView ci = control_image();
-  if (grad_ae) {
-    if (auto gs = grad_ae->gradients(cube, gu, gv); !gs) return gs.error();
-  } else {
-    gradients(ci, gu, gv);
-  }
+  if (auto gs = image_gradients(ci); !gs) return gs.error();
   if (auto st = dvs.set_reference(ci, gu.view(), gv.view(), &law_valid); !st) return st.error();
   Image ref_ctrl(ci.width, ci.height);
   for (int y = 0; y < ci.height; ++y) std::copy(ci.row(y), ci.row(y) + ci.width, ref_ctrl.data() + y * ci.width);
@@ -323,24 +438,9 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   int dvs_k = 0;  // DVS iterations (its damping schedule counts from the hand-over)
   const Image ref_fused = fused;
   const Mask ref_valid = valid;
-  // Phases: the registration and the tracker see the same control image as the law.
-  std::unique_ptr<PhaseController> phases;
-  const std::string phase_mode = !o.phases.empty() ? o.phases : o.law == "visp" ? "dvs" : "auto";
-  if (phase_mode == "auto") {
-    PhaseConfig pc;
-    pc.cam = s.cam;
-    pc.plane = s.dvs.plane;
-    if (o.handover_t_m >= 0) pc.handover_t_m = o.handover_t_m;
-    if (o.handover_r_deg >= 0) pc.handover_r_deg = o.handover_r_deg;
-    if (o.track_min_zncc >= 0) pc.min_track_zncc = o.track_min_zncc;
-    if (o.max_image_motion_px > 0) pc.max_image_motion_px = o.max_image_motion_px;
-    if (o.pbvs_gain > 0) pc.gain = o.pbvs_gain;
-    phases = std::make_unique<PhaseController>();
-    if (auto st = phases->configure(pc); !st) return st.error();
-    if (auto st = phases->set_reference(ci, &ref_valid); !st) return st.error();
-  } else if (phase_mode != "dvs") {
-    return bad_input("sim: --phases must be auto or dvs");
-  }
+  auto made = make_phases(o, s, ci, ref_valid);
+  if (!made) return made.error();
+  PhaseController* phases = made.value().get();
 
   SimResult r;
   r.scenario = o.scenario;
@@ -353,10 +453,8 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   const bool need_grad = s.dvs.interaction != InteractionAt::kDesired;
   std::vector<Vec6> steps;  // applied displacement per iteration (m, rad), for the drift rule
   steps.reserve(static_cast<std::size_t>(s.max_iters) + 1);
-  double fusion_sum = 0;
-  double control_sum = 0;
+  double fusion_sum = 0, control_sum = 0, cycle_sum = 0;
   std::size_t first_pixels = 0;
-  double cycle_sum = 0;
   for (int k = 0;; ++k) {
     const auto t_cycle = SteadyClock::now();
     SimIteration it;
@@ -366,17 +464,16 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     it.tu_err = theta_u(cdMc.linear()) * (180.0 / std::numbers::pi);
     it.translation_error_m = translation_error(cdMc);
     it.rotation_error_deg = rotation_error_deg(cdMc);
-
     if (replay) {  // no ground truth on a recording
       it.t_err = it.tu_err = Eigen::Vector3d::Constant(std::nan(""));
       it.translation_error_m = it.rotation_error_deg = std::nan("");
     }
     auto t0 = SteadyClock::now();
-    auto got = acquire(cube, valid);
+    auto got = camera.acquire(cube, valid);
     if (!got) return got.error();
+    r.iterations = k;
     if (!*got) {
       r.stop_reason = "replay ended";
-      r.iterations = k;
       if (k == 0) return bad_input("sim: the replay holds only the reference frame");
       break;
     }
@@ -386,18 +483,13 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     it.fusion_ms = ms_since(t0);
     t0 = SteadyClock::now();
     ci = control_image();
-    if (need_grad) {
-      if (grad_ae) {
-        if (auto gs = grad_ae->gradients(cube, gu, gv); !gs) return gs.error();
-      } else {
-        gradients(ci, gu, gv);
-      }
-    }
+    if (need_grad)
+      if (auto gs = image_gradients(ci); !gs) return gs.error();
     DvsStep step;
     law_valid = valid;
     erode_mask(law_valid, support, erode_tmp);
     PhaseStep ps;
-    if (phases) {
+    if (phases != nullptr) {
       if (auto pst = phases->step(ci, &valid, s.dt, ps); !pst) return pst.error();
       it.phase = to_string(ps.phase);
       it.switched = ps.switched;
@@ -414,7 +506,7 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     } else {
       st = dvs.step(ci, gu.view(), gv.view(), &law_valid, dvs_k, s.dt, step);
       ++dvs_k;
-      if (phases && st.ok()) phases->dvs_done(step.rmse, step.velocity, s.dt);
+      if (phases != nullptr && st.ok()) phases->dvs_done(step.rmse, step.velocity, s.dt);
     }
     it.control_ms = ms_since(t0);
     // The stopping rule looks at the fused image itself, not at its smoothed copy.
@@ -427,7 +519,6 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     if (progress) progress(it);
     if (!st.ok()) {
       r.stop_reason = st.error().message;
-      r.iterations = k;
       break;
     }
     if (k > 0) {
@@ -437,17 +528,15 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     if (ps.lost) {
       r.stop_reason = "the reference was not found (registration refused " +
                       std::to_string(phases->config().max_register_failures) + " times)";
-      r.iterations = k;
       break;
     }
     // The camera has left the plane (diverged far enough that under a tenth of the first view's
     // pixels remain; with phases, of the reference's, as a far start may see less of the plane
     // than it will): the photometric error of what is left says nothing, so no stopping rule on it.
-    if (k == 0) first_pixels = phases ? ref_law_valid.count() : step.pixels;
+    if (k == 0) first_pixels = phases != nullptr ? ref_law_valid.count() : step.pixels;
     if (step.pixels * 10 < first_pixels) {
       r.stop_reason = "the plane left the view (" + std::to_string(step.pixels) + " of " +
                       std::to_string(first_pixels) + " pixels)";
-      r.iterations = k;
       break;
     }
     // The stopping rules are the photometric law's: they apply in its phase only, and after a hand-over
@@ -455,58 +544,20 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     // inside the basin the photometric floor is reached within a few iterations, before the weakly
     // observable modes have settled).
     constexpr int kSettle = 5;
-    const bool in_dvs = !phases || (ps.phase == ServoPhase::kDvs && dvs_k > s.dvs.mu_switch_iteration + kSettle);
+    const bool in_dvs =
+        phases == nullptr || (ps.phase == ServoPhase::kDvs && dvs_k > s.dvs.mu_switch_iteration + kSettle);
     if (ps.switched) steps.clear();
-    if (!replay && in_dvs && it.sse_255 <= s.sse_threshold) {
-      r.converged = true;
-      r.stop_reason = "photometric error below threshold";
-      r.iterations = k;
-      break;
-    }
-    if (in_dvs) steps.push_back(step.velocity * s.dt);
-    if (!replay && in_dvs && s.drift_t_threshold > 0 && static_cast<int>(steps.size()) >= s.drift_window) {
-      Vec6 mean = Vec6::Zero();
-      for (auto it2 = steps.end() - s.drift_window; it2 != steps.end(); ++it2) mean += *it2;
-      mean /= s.drift_window;
-      if (mean.head<3>().norm() < s.drift_t_threshold && mean.tail<3>().norm() < s.drift_r_threshold) {
-        r.converged = true;
-        r.stop_reason = "no drift: mean step over " + std::to_string(s.drift_window) + " iterations below threshold";
-        r.iterations = k;
-        break;
-      }
-    }
+    if (in_dvs && photometric_stop(s, replay, it, step.velocity, steps, r)) break;
     if (k >= s.max_iters) {
       r.stop_reason = "maximum iterations";
-      r.iterations = k;
       break;
     }
     cam.apply_velocity(step.velocity, s.dt);
     if (k > 0) cycle_sum += ms_since(t_cycle);
   }
   r.open_loop = replay;
-  const auto& last = r.history.back();
-  // The controller's rule said "done"; the simulator knows the truth and does not call a stall in
-  // a local minimum converged.
-  if (r.converged && (last.translation_error_m > s.truth_t_m || last.rotation_error_deg > s.truth_r_deg)) {
-    r.converged = false;
-    r.stop_reason += "; stalled: ground truth error above " + std::to_string(s.truth_t_m * 1000) + " mm / " +
-                     std::to_string(s.truth_r_deg) + " deg";
-  }
-  r.final_translation_error_m = last.translation_error_m;
-  r.final_rotation_error_deg = last.rotation_error_deg;
-  r.final_photometric_rmse = last.rmse;
-  const double n = std::max(1, r.iterations);
-  r.fusion_ms_mean = fusion_sum / n;
-  r.control_ms_mean = control_sum / n;
-  r.cycle_ms_mean = cycle_sum / n;
-  if (service) {
-    const FrameHealthCounters& hc = service->health();
-    std::ostringstream os;
-    os << "camera " << o.camera << " (" << tcal.width << "x" << tcal.height << " 12-bit mosaic, unit '" << tcal.unit
-       << "'): frames " << hc.frames << ", good " << hc.good << ", dropped " << hc.dropped << ", duplicated "
-       << hc.duplicated << ", truncated " << hc.truncated << ", late " << hc.late << ", saturated " << hc.saturated;
-    r.camera_report = os.str();
-  }
+  finish_sim(s, fusion_sum, control_sum, cycle_sum, r);
+  r.camera_report = camera.report(o.camera);
   return r;
 }
 
