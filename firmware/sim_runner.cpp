@@ -381,183 +381,233 @@ void finish_sim(const Scenario& s, double fusion_sum, double control_sum, double
 
 }  // namespace
 
+namespace {
+
+// One simulated servoing run: the reference view at the desired pose, then one iteration per call
+// (capture, fusion, the phase controller or the photometric law, the stopping rules, the motion).
+class SimRun {
+ public:
+  SimRun(const SimOptions& o, Scenario& s) : o_(o), s_(s), cam_(s.cam, &s.target), blur_(static_cast<float>(s.blur)) {}
+
+  // Fusion, law, camera path and the reference view.
+  Status init() {
+    auto sf = make_sim_fusion(o_);
+    if (!sf) return sf.error();
+    f_ = std::move(sf.value());
+    if (auto st = dvs_.configure(s_.dvs); !st) return st;
+    cam_.set_noise(NoiseSpec{o_.noise_mean, o_.noise_var, o_.seed});
+    cam_.set_bit_depth(s_.bit_depth);
+    cam_.set_supersampling(o_.supersampling > 0 ? o_.supersampling : s_.supersampling);
+    auto path = SimCameraPath::create(o_, s_, cam_);
+    if (!path) return path.error();
+    camera_ = std::move(path.value());
+    return set_reference();
+  }
+
+  void describe(SimResult& r) const {
+    r.scenario = o_.scenario;
+    r.fusion = std::string(f_.fusion->name());
+    r.scene = s_.scene_name;
+    r.law = o_.law.empty() ? "esm" : o_.law;
+    r.width = s_.cam.width;
+    r.height = s_.cam.height;
+    r.open_loop = camera_->replay();
+  }
+
+  // Iteration k; true when the run ends here (r.stop_reason says why).
+  Result<bool> iterate(int k, SimResult& r, const SimProgress& progress);
+
+  void finish(SimResult& r) const {
+    finish_sim(s_, fusion_sum_, control_sum_, cycle_sum_, r);
+    r.camera_report = camera_->report(o_.camera);
+  }
+
+ private:
+  ConstImageView control_image() {
+    if (blur_ <= 0) return fused_.view();
+    gaussian_blur(fused_.view(), blur_, smooth_, tmp_);
+    return smooth_.view();
+  }
+  Status image_gradients(ConstImageView c) {
+    if (f_.grad_ae) return f_.grad_ae->gradients(cube_, gu_, gv_);
+    gradients(c, gu_, gv_);
+    return ok_status();
+  }
+  // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
+  Status set_reference();
+  // The twist of this iteration: the phase controller's (REGISTER / TRACK) or the photometric law's
+  // (whose failure ends the run with its message as the stop reason).
+  Status control(ConstImageView ci, const PhaseStep& ps, DvsStep& step);
+
+  const SimOptions& o_;
+  Scenario& s_;
+  SimFusion f_;
+  Dvs dvs_;
+  SimCamera cam_;
+  std::unique_ptr<SimCameraPath> camera_;
+  std::unique_ptr<PhaseController> phases_;
+  Cube cube_;
+  Mask valid_, law_valid_, ref_law_valid_, ref_valid_;
+  Image fused_, gu_, gv_, smooth_, tmp_, ref_ctrl_, ref_fused_;
+  std::vector<std::uint8_t> erode_tmp_;
+  float blur_;
+  int support_ = 0;
+  int dvs_k_ = 0;            // DVS iterations (its damping schedule counts from the hand-over)
+  std::vector<Vec6> steps_;  // applied displacement per iteration (m, rad), for the drift rule
+  std::size_t first_pixels_ = 0;
+  double fusion_sum_ = 0, control_sum_ = 0, cycle_sum_ = 0;
+};
+
+Status SimRun::set_reference() {
+  cam_.set_pose(s_.cdMo);
+  if (auto got = camera_->acquire(cube_, valid_); !got || !*got)
+    return got ? Status(bad_input("sim: the replay holds no frame")) : Status(got.error());
+  Fusion& fu = *f_.fusion;
+  if (auto st = fu.fit_reference(cube_, &valid_); !st) return st;
+  if (auto st = fu.fuse(cube_, fused_); !st) return st;
+  // Pixels whose blur + derivative support reaches outside the plane leave the law.
+  support_ = filter_support(blur_);
+  law_valid_ = valid_;
+  erode_mask(law_valid_, support_, erode_tmp_);
+  const ConstImageView ci = control_image();
+  if (auto gs = image_gradients(ci); !gs) return gs;
+  if (auto st = dvs_.set_reference(ci, gu_.view(), gv_.view(), &law_valid_); !st) return st;
+  ref_ctrl_ = Image(ci.width, ci.height);
+  for (int y = 0; y < ci.height; ++y) std::copy(ci.row(y), ci.row(y) + ci.width, ref_ctrl_.data() + y * ci.width);
+  ref_law_valid_ = law_valid_;
+  ref_fused_ = fused_;
+  ref_valid_ = valid_;
+  auto made = make_phases(o_, s_, ci, ref_valid_);
+  if (!made) return made.error();
+  phases_ = std::move(made.value());
+  cam_.set_pose(s_.cMo_init);
+  steps_.reserve(static_cast<std::size_t>(s_.max_iters) + 1);
+  return ok_status();
+}
+
+Status SimRun::control(ConstImageView ci, const PhaseStep& ps, DvsStep& step) {
+  if (ps.has_twist) {
+    // REGISTER / TRACK: the phase controller's twist; the photometric error is still reported.
+    step.velocity = ps.twist;
+    step.pixels = law_valid_.count();
+    step.sse_255 = photometric_sse_255(ci, ref_ctrl_.view(), &law_valid_, &ref_law_valid_, s_.dvs.border);
+    step.rmse = std::sqrt(step.sse_255 / std::max<double>(1.0, static_cast<double>(step.pixels))) / 255.0;
+    return ok_status();
+  }
+  Status st = dvs_.step(ci, gu_.view(), gv_.view(), &law_valid_, dvs_k_, s_.dt, step);
+  ++dvs_k_;
+  if (phases_ && st.ok()) phases_->dvs_done(step.rmse, step.velocity, s_.dt);
+  return st;
+}
+
+Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
+  const bool replay = camera_->replay();
+  const auto t_cycle = SteadyClock::now();
+  SimIteration it;
+  it.iteration = k;
+  const Pose cdMc = s_.cdMo * cam_.pose().inverse();
+  it.t_err = cdMc.translation();
+  it.tu_err = theta_u(cdMc.linear()) * (180.0 / std::numbers::pi);
+  it.translation_error_m = translation_error(cdMc);
+  it.rotation_error_deg = rotation_error_deg(cdMc);
+  if (replay) {  // no ground truth on a recording
+    it.t_err = it.tu_err = Eigen::Vector3d::Constant(std::nan(""));
+    it.translation_error_m = it.rotation_error_deg = std::nan("");
+  }
+  auto t0 = SteadyClock::now();
+  auto got = camera_->acquire(cube_, valid_);
+  if (!got) return got.error();
+  r.iterations = k;
+  if (!*got) {
+    r.stop_reason = "replay ended";
+    if (k == 0) return bad_input("sim: the replay holds only the reference frame");
+    return true;
+  }
+  it.render_ms = ms_since(t0);
+  t0 = SteadyClock::now();
+  if (auto st = f_.fusion->fuse(cube_, fused_); !st) return st.error();
+  it.fusion_ms = ms_since(t0);
+  t0 = SteadyClock::now();
+  const ConstImageView ci = control_image();
+  if (s_.dvs.interaction != InteractionAt::kDesired)
+    if (auto gs = image_gradients(ci); !gs) return gs.error();
+  DvsStep step;
+  law_valid_ = valid_;
+  erode_mask(law_valid_, support_, erode_tmp_);
+  PhaseStep ps;
+  if (phases_) {
+    if (auto pst = phases_->step(ci, &valid_, s_.dt, ps); !pst) return pst.error();
+    it.phase = to_string(ps.phase);
+    it.switched = ps.switched;
+    it.why = ps.why;
+    it.zncc = ps.zncc;
+  }
+  const Status st = control(ci, ps, step);
+  it.control_ms = ms_since(t0);
+  // The stopping rule looks at the fused image itself, not at its smoothed copy.
+  it.sse_255 = blur_ > 0 ? photometric_sse_255(fused_.view(), ref_fused_.view(), &valid_, &ref_valid_, s_.dvs.border)
+                         : step.sse_255;
+  it.rmse = step.rmse;
+  it.pixels = step.pixels;
+  it.velocity = step.velocity;
+  r.history.push_back(it);
+  if (progress) progress(it);
+  if (!st.ok()) {
+    r.stop_reason = st.error().message;
+    return true;
+  }
+  if (k > 0) {
+    fusion_sum_ += it.fusion_ms;
+    control_sum_ += it.control_ms;
+  }
+  if (ps.lost) {
+    r.stop_reason = "the reference was not found (registration refused " +
+                    std::to_string(phases_->config().max_register_failures) + " times)";
+    return true;
+  }
+  // The camera has left the plane (diverged far enough that under a tenth of the first view's
+  // pixels remain; with phases, of the reference's, as a far start may see less of the plane
+  // than it will): the photometric error of what is left says nothing, so no stopping rule on it.
+  if (k == 0) first_pixels_ = phases_ ? ref_law_valid_.count() : step.pixels;
+  if (step.pixels * 10 < first_pixels_) {
+    r.stop_reason =
+        "the plane left the view (" + std::to_string(step.pixels) + " of " + std::to_string(first_pixels_) + " pixels)";
+    return true;
+  }
+  // The stopping rules are the photometric law's: they apply in its phase only, and after a hand-over
+  // once its damping schedule has switched and kSettle iterations at the low damping have run (from
+  // inside the basin the photometric floor is reached within a few iterations, before the weakly
+  // observable modes have settled).
+  constexpr int kSettle = 5;
+  const bool in_dvs = !phases_ || (ps.phase == ServoPhase::kDvs && dvs_k_ > s_.dvs.mu_switch_iteration + kSettle);
+  if (ps.switched) steps_.clear();
+  if (in_dvs && photometric_stop(s_, replay, it, step.velocity, steps_, r)) return true;
+  if (k >= s_.max_iters) {
+    r.stop_reason = "maximum iterations";
+    return true;
+  }
+  cam_.apply_velocity(step.velocity, s_.dt);
+  if (k > 0) cycle_sum_ += ms_since(t_cycle);
+  return false;
+}
+
+}  // namespace
+
 Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   if (!valid_law(o.law)) return bad_input("sim: unknown law '" + o.law + "' (visp, paper, esm)");
   if (o.noise_var < 0) return bad_input("sim: --noise-var must be >= 0");
   auto sc = make_scenario(o);
   if (!sc) return sc.error();
-  Scenario& s = sc.value();
-  auto sf = make_sim_fusion(o);
-  if (!sf) return sf.error();
-  Fusion& fu = *sf->fusion;
-  GradientEncoders* grad_ae = sf->grad_ae.get();
-
-  Dvs dvs;
-  if (auto st = dvs.configure(s.dvs); !st) return st.error();
-  SimCamera cam(s.cam, &s.target);
-  cam.set_noise(NoiseSpec{o.noise_mean, o.noise_var, o.seed});
-  cam.set_bit_depth(s.bit_depth);
-  cam.set_supersampling(o.supersampling > 0 ? o.supersampling : s.supersampling);
-  auto path = SimCameraPath::create(o, s, cam);
-  if (!path) return path.error();
-  SimCameraPath& camera = *path.value();
-  const bool replay = camera.replay();
-
-  // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
-  Cube cube;
-  Mask valid;
-  Image fused, gu, gv;
-  cam.set_pose(s.cdMo);
-  if (auto got = camera.acquire(cube, valid); !got || !*got)
-    return got ? bad_input("sim: the replay holds no frame") : Result<SimResult>(got.error());
-  if (auto st = fu.fit_reference(cube, &valid); !st) return st.error();
-  if (auto st = fu.fuse(cube, fused); !st) return st.error();
-  const float blur = static_cast<float>(s.blur);
-  Image smooth, tmp;
-  auto control_image = [&]() -> ConstImageView {
-    if (blur <= 0) return fused.view();
-    gaussian_blur(fused.view(), blur, smooth, tmp);
-    return smooth.view();
-  };
-  auto image_gradients = [&](ConstImageView c) -> Status {
-    if (grad_ae != nullptr) return grad_ae->gradients(cube, gu, gv);
-    gradients(c, gu, gv);
-    return ok_status();
-  };
-  // Pixels whose blur + derivative support reaches outside the plane leave the law.
-  const int support = filter_support(blur);
-  std::vector<std::uint8_t> erode_tmp;
-  Mask law_valid = valid;
-  erode_mask(law_valid, support, erode_tmp);
-  ConstImageView ci = control_image();
-  if (auto gs = image_gradients(ci); !gs) return gs.error();
-  if (auto st = dvs.set_reference(ci, gu.view(), gv.view(), &law_valid); !st) return st.error();
-  Image ref_ctrl(ci.width, ci.height);
-  for (int y = 0; y < ci.height; ++y) std::copy(ci.row(y), ci.row(y) + ci.width, ref_ctrl.data() + y * ci.width);
-  const Mask ref_law_valid = law_valid;
-  int dvs_k = 0;  // DVS iterations (its damping schedule counts from the hand-over)
-  const Image ref_fused = fused;
-  const Mask ref_valid = valid;
-  auto made = make_phases(o, s, ci, ref_valid);
-  if (!made) return made.error();
-  PhaseController* phases = made.value().get();
-
+  SimRun run(o, sc.value());
+  if (auto st = run.init(); !st) return st.error();
   SimResult r;
-  r.scenario = o.scenario;
-  r.fusion = std::string(fu.name());
-  r.scene = s.scene_name;
-  r.law = o.law.empty() ? "esm" : o.law;
-  r.width = s.cam.width;
-  r.height = s.cam.height;
-  cam.set_pose(s.cMo_init);
-  const bool need_grad = s.dvs.interaction != InteractionAt::kDesired;
-  std::vector<Vec6> steps;  // applied displacement per iteration (m, rad), for the drift rule
-  steps.reserve(static_cast<std::size_t>(s.max_iters) + 1);
-  double fusion_sum = 0, control_sum = 0, cycle_sum = 0;
-  std::size_t first_pixels = 0;
+  run.describe(r);
   for (int k = 0;; ++k) {
-    const auto t_cycle = SteadyClock::now();
-    SimIteration it;
-    it.iteration = k;
-    const Pose cdMc = s.cdMo * cam.pose().inverse();
-    it.t_err = cdMc.translation();
-    it.tu_err = theta_u(cdMc.linear()) * (180.0 / std::numbers::pi);
-    it.translation_error_m = translation_error(cdMc);
-    it.rotation_error_deg = rotation_error_deg(cdMc);
-    if (replay) {  // no ground truth on a recording
-      it.t_err = it.tu_err = Eigen::Vector3d::Constant(std::nan(""));
-      it.translation_error_m = it.rotation_error_deg = std::nan("");
-    }
-    auto t0 = SteadyClock::now();
-    auto got = camera.acquire(cube, valid);
-    if (!got) return got.error();
-    r.iterations = k;
-    if (!*got) {
-      r.stop_reason = "replay ended";
-      if (k == 0) return bad_input("sim: the replay holds only the reference frame");
-      break;
-    }
-    it.render_ms = ms_since(t0);
-    t0 = SteadyClock::now();
-    if (auto st = fu.fuse(cube, fused); !st) return st.error();
-    it.fusion_ms = ms_since(t0);
-    t0 = SteadyClock::now();
-    ci = control_image();
-    if (need_grad)
-      if (auto gs = image_gradients(ci); !gs) return gs.error();
-    DvsStep step;
-    law_valid = valid;
-    erode_mask(law_valid, support, erode_tmp);
-    PhaseStep ps;
-    if (phases != nullptr) {
-      if (auto pst = phases->step(ci, &valid, s.dt, ps); !pst) return pst.error();
-      it.phase = to_string(ps.phase);
-      it.switched = ps.switched;
-      it.why = ps.why;
-      it.zncc = ps.zncc;
-    }
-    Status st = ok_status();
-    if (ps.has_twist) {
-      // REGISTER / TRACK: the phase controller's twist; the photometric error is still reported.
-      step.velocity = ps.twist;
-      step.pixels = law_valid.count();
-      step.sse_255 = photometric_sse_255(ci, ref_ctrl.view(), &law_valid, &ref_law_valid, s.dvs.border);
-      step.rmse = std::sqrt(step.sse_255 / std::max<double>(1.0, static_cast<double>(step.pixels))) / 255.0;
-    } else {
-      st = dvs.step(ci, gu.view(), gv.view(), &law_valid, dvs_k, s.dt, step);
-      ++dvs_k;
-      if (phases != nullptr && st.ok()) phases->dvs_done(step.rmse, step.velocity, s.dt);
-    }
-    it.control_ms = ms_since(t0);
-    // The stopping rule looks at the fused image itself, not at its smoothed copy.
-    it.sse_255 =
-        blur > 0 ? photometric_sse_255(fused.view(), ref_fused.view(), &valid, &ref_valid, s.dvs.border) : step.sse_255;
-    it.rmse = step.rmse;
-    it.pixels = step.pixels;
-    it.velocity = step.velocity;
-    r.history.push_back(it);
-    if (progress) progress(it);
-    if (!st.ok()) {
-      r.stop_reason = st.error().message;
-      break;
-    }
-    if (k > 0) {
-      fusion_sum += it.fusion_ms;
-      control_sum += it.control_ms;
-    }
-    if (ps.lost) {
-      r.stop_reason = "the reference was not found (registration refused " +
-                      std::to_string(phases->config().max_register_failures) + " times)";
-      break;
-    }
-    // The camera has left the plane (diverged far enough that under a tenth of the first view's
-    // pixels remain; with phases, of the reference's, as a far start may see less of the plane
-    // than it will): the photometric error of what is left says nothing, so no stopping rule on it.
-    if (k == 0) first_pixels = phases != nullptr ? ref_law_valid.count() : step.pixels;
-    if (step.pixels * 10 < first_pixels) {
-      r.stop_reason = "the plane left the view (" + std::to_string(step.pixels) + " of " +
-                      std::to_string(first_pixels) + " pixels)";
-      break;
-    }
-    // The stopping rules are the photometric law's: they apply in its phase only, and after a hand-over
-    // once its damping schedule has switched and kSettle iterations at the low damping have run (from
-    // inside the basin the photometric floor is reached within a few iterations, before the weakly
-    // observable modes have settled).
-    constexpr int kSettle = 5;
-    const bool in_dvs =
-        phases == nullptr || (ps.phase == ServoPhase::kDvs && dvs_k > s.dvs.mu_switch_iteration + kSettle);
-    if (ps.switched) steps.clear();
-    if (in_dvs && photometric_stop(s, replay, it, step.velocity, steps, r)) break;
-    if (k >= s.max_iters) {
-      r.stop_reason = "maximum iterations";
-      break;
-    }
-    cam.apply_velocity(step.velocity, s.dt);
-    if (k > 0) cycle_sum += ms_since(t_cycle);
+    auto done = run.iterate(k, r, progress);
+    if (!done) return done.error();
+    if (*done) break;
   }
-  r.open_loop = replay;
-  finish_sim(s, fusion_sum, control_sum, cycle_sum, r);
-  r.camera_report = camera.report(o.camera);
+  run.finish(r);
   return r;
 }
 
