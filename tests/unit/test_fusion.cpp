@@ -1,0 +1,229 @@
+// The hand-made fusions (mean, PCA, Pixel Selection) and the image filters the law uses (derivatives,
+// Gaussian blur, mask erosion), each against what it must compute.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+#include <random>
+#include <vector>
+
+#include "msvs/fusion/fusion.hpp"
+#include "msvs/fusion/gradient.hpp"
+
+namespace msvs {
+namespace {
+
+Cube random_cube(int bands, int w, int h, unsigned seed) {
+  Cube c(bands, w, h);
+  std::mt19937 g(seed);
+  std::uniform_real_distribution<float> u(0.0F, 1.0F);
+  for (int b = 0; b < bands; ++b)
+    for (float& v : c.band(b)) v = u(g);
+  return c;
+}
+
+TEST(MeanFusion, IsTheBandMeanAtEveryPixel) {
+  const Cube c = random_cube(10, 33, 17, 1);
+  MeanFusion f;
+  Image out;
+  ASSERT_TRUE(f.fuse(c, out).ok());
+  ASSERT_EQ(out.width(), 33);
+  ASSERT_EQ(out.height(), 17);
+  for (int y = 0; y < 17; ++y)
+    for (int x = 0; x < 33; ++x) {
+      double m = 0;
+      for (int b = 0; b < 10; ++b) m += static_cast<double>(c.at(b, y, x));
+      EXPECT_NEAR(static_cast<double>(out(y, x)), m / 10, 1e-6) << x << "," << y;
+    }
+}
+
+// Bands that are one signal s(p) at different gains and offsets, plus a little independent noise:
+// the first principal component is the gain vector, and the fused image follows s.
+TEST(PcaFusion, RecoversTheCommonSignalOfTheBands) {
+  const int W = 40, H = 30, C = 10;
+  Cube c(C, W, H);
+  std::mt19937 g(7);
+  std::normal_distribution<float> n(0.0F, 0.002F);
+  std::vector<float> s(static_cast<std::size_t>(W * H));
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x)
+      s[static_cast<std::size_t>(y * W + x)] =
+          std::sin(0.3F * static_cast<float>(x)) * std::cos(0.2F * static_cast<float>(y));
+  std::vector<float> gain(C);
+  for (int b = 0; b < C; ++b) {
+    gain[static_cast<std::size_t>(b)] = 0.05F + 0.03F * static_cast<float>(b);
+    for (int i = 0; i < W * H; ++i)
+      c.band(b)[static_cast<std::size_t>(i)] = 0.2F + 0.02F * static_cast<float>(b) +
+                                               gain[static_cast<std::size_t>(b)] * s[static_cast<std::size_t>(i)] +
+                                               n(g);
+  }
+  PcaFusion f;
+  ASSERT_TRUE(f.fit_reference(c, nullptr).ok());
+  // The weights are the gains up to scale and sign.
+  const auto& w = f.weights();
+  ASSERT_EQ(w.size(), static_cast<std::size_t>(C));
+  double dot = 0, nw = 0, ng = 0;
+  for (int b = 0; b < C; ++b) {
+    const double wb = w[static_cast<std::size_t>(b)], gb = gain[static_cast<std::size_t>(b)];
+    dot += wb * gb;
+    nw += wb * wb;
+    ng += gb * gb;
+  }
+  EXPECT_GT(std::abs(dot) / std::sqrt(nw * ng), 0.999);
+  Image out;
+  ASSERT_TRUE(f.fuse(c, out).ok());
+  // The fused image is an affine function of s: correlation magnitude near 1.
+  double ms = 0, mo = 0;
+  for (int i = 0; i < W * H; ++i) {
+    ms += static_cast<double>(s[static_cast<std::size_t>(i)]);
+    mo += static_cast<double>(out.data()[i]);
+  }
+  ms /= W * H;
+  mo /= W * H;
+  double sso = 0, sss = 0, sos = 0;
+  for (int i = 0; i < W * H; ++i) {
+    const double a = static_cast<double>(s[static_cast<std::size_t>(i)]) - ms,
+                 b = static_cast<double>(out.data()[i]) - mo;
+    sso += a * b;
+    sss += a * a;
+    sos += b * b;
+  }
+  EXPECT_GT(std::abs(sso) / std::sqrt(sss * sos), 0.99);
+  // Its level is the mean's (sum_c w_c (x_c - mu_c) / sum |w_c| + mean(mu)).
+  MeanFusion mean;
+  Image m;
+  ASSERT_TRUE(mean.fuse(c, m).ok());
+  double mm = 0;
+  for (int i = 0; i < W * H; ++i) mm += static_cast<double>(m.data()[i]);
+  EXPECT_NEAR(mo, mm / (W * H), 1e-3);
+}
+
+// Band 3 carries texture on the left half, band 7 on the right; the other bands are flat. Each
+// pixel away from the seam takes the band with the structure.
+TEST(PixelSelectionFusion, EachRegionTakesTheBandWithTheStructure) {
+  const int W = 64, H = 32, C = 10;
+  Cube c(C, W, H);
+  for (int b = 0; b < C; ++b)
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) {
+        const float fx = static_cast<float>(x), fy = static_cast<float>(y);
+        const float tex = 0.5F + 0.4F * std::sin(0.9F * fx + 0.7F * fy);
+        float v = 0.3F + 0.01F * static_cast<float>(b) + 0.001F * std::sin(0.37F * fx * fy);
+        if (b == 3 && x < W / 2) v = tex;
+        if (b == 7 && x >= W / 2) v = tex;
+        c.at(b, y, x) = v;
+      }
+  PixelSelectionFusion f;
+  ASSERT_TRUE(f.fit_reference(c, nullptr).ok());
+  Image out;
+  ASSERT_TRUE(f.fuse(c, out).ok());
+  const auto& map = f.band_map();
+  ASSERT_EQ(map.size(), static_cast<std::size_t>(W * H));
+  int left = 0, right = 0, n = 0;
+  for (int y = 6; y < H - 6; ++y)
+    for (int x = 6; x < W - 6; ++x) {
+      if (std::abs(x - W / 2) < 6) continue;
+      ++n;
+      const int band = map[static_cast<std::size_t>(y * W + x)];
+      (x < W / 2 ? left : right) += (x < W / 2 ? band == 3 : band == 7);
+    }
+  EXPECT_EQ(left + right, n);
+  // The fused image keeps the texture's contrast on both sides.
+  double lo = 1e9, hi = -1e9;
+  for (int y = 6; y < H - 6; ++y)
+    for (int x = 6; x < W - 6; ++x) {
+      lo = std::min(lo, static_cast<double>(out(y, x)));
+      hi = std::max(hi, static_cast<double>(out(y, x)));
+    }
+  EXPECT_GT(hi - lo, 0.1);
+}
+
+TEST(Fusion, RejectsAnEmptyCube) {
+  Cube empty;
+  Image out;
+  MeanFusion m;
+  PcaFusion p;
+  PixelSelectionFusion s;
+  EXPECT_FALSE(p.fit_reference(empty, nullptr).ok());
+  EXPECT_FALSE(s.fit_reference(empty, nullptr).ok());
+  EXPECT_FALSE(m.fuse(empty, out).ok());
+}
+
+// The 7-tap derivative is exact on quadratics inside the image and zero on its 3-pixel border.
+TEST(Derivatives, ExactOnQuadraticsZeroOnTheBorder) {
+  const int W = 20, H = 16;
+  Image in(W, H);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) in(y, x) = static_cast<float>(0.3 * x * x + 0.2 * x * y - 0.1 * y * y + 2.0 * x - y);
+  Image gx, gy;
+  gradients(in.view(), gx, gy);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const bool in_x = x >= 3 && x < W - 3, in_y = y >= 3 && y < H - 3;
+      if (in_x) {
+        EXPECT_NEAR(static_cast<double>(gx(y, x)), 0.6 * x + 0.2 * y + 2.0, 2e-4) << x << "," << y;
+      } else {
+        EXPECT_EQ(gx(y, x), 0.0F);
+      }
+      if (in_y) {
+        EXPECT_NEAR(static_cast<double>(gy(y, x)), 0.2 * x - 0.2 * y - 1.0, 2e-4) << x << "," << y;
+      } else {
+        EXPECT_EQ(gy(y, x), 0.0F);
+      }
+    }
+}
+
+TEST(GaussianBlur, KeepsConstantsAndSpreadsAnImpulseBySigma) {
+  const int W = 41, H = 41;
+  Image flat(W, H, 0.7F), out, tmp;
+  gaussian_blur(flat.view(), 1.5F, out, tmp);
+  for (int i = 0; i < W * H; ++i) EXPECT_NEAR(static_cast<double>(out.data()[i]), 0.7, 1e-5);
+  Image imp(W, H, 0.0F);
+  imp(20, 20) = 1.0F;
+  const float sigma = 2.0F;
+  gaussian_blur(imp.view(), sigma, out, tmp);
+  double sum = 0, m2x = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double v = static_cast<double>(out(y, x));
+      sum += v;
+      m2x += v * (x - 20) * (x - 20);
+    }
+  EXPECT_NEAR(sum, 1.0, 1e-4);
+  EXPECT_NEAR(m2x / sum, static_cast<double>(sigma * sigma), 0.05 * static_cast<double>(sigma * sigma));
+  EXPECT_NEAR(static_cast<double>(out(20, 19)), static_cast<double>(out(20, 21)), 1e-6);  // symmetric
+  EXPECT_NEAR(static_cast<double>(out(19, 20)), static_cast<double>(out(20, 19)), 1e-6);  // isotropic
+}
+
+TEST(ErodeMask, AnInvalidPixelInvalidatesItsWindow) {
+  Mask m(15, 15, 1);
+  m(7, 7) = 0;
+  std::vector<std::uint8_t> scratch;
+  erode_mask(m, 2, scratch);
+  // (The image's own edge: see the next test.)
+  for (int y = 2; y < 13; ++y)
+    for (int x = 2; x < 13; ++x) {
+      const bool near_hole = std::abs(x - 7) <= 2 && std::abs(y - 7) <= 2;
+      EXPECT_EQ(m(y, x), near_hole ? 0 : 1) << x << "," << y;
+    }
+}
+
+TEST(ErodeMask, AnAllValidMaskLosesItsOuterFrame) {
+  Mask m(12, 9, 1);
+  std::vector<std::uint8_t> scratch;
+  erode_mask(m, 3, scratch);
+  for (int y = 0; y < 9; ++y)
+    for (int x = 0; x < 12; ++x) {
+      const bool frame = x < 3 || y < 3 || x >= 9 || y >= 6;
+      EXPECT_EQ(m(y, x), frame ? 0 : 1) << x << "," << y;
+    }
+}
+
+TEST(FilterSupport, GrowsWithTheBlur) {
+  EXPECT_EQ(filter_support(0.0F), kDerivativeRadius);
+  EXPECT_GT(filter_support(1.0F), filter_support(0.0F));
+  EXPECT_GE(filter_support(3.0F), filter_support(1.0F) + 5);
+}
+
+}  // namespace
+}  // namespace msvs
