@@ -42,9 +42,10 @@ Binding text(const char* key, std::string RunConfig::*m, std::vector<std::string
   return {{key, ParamType::kString, "", 0, 0, std::move(choices), live, doc}, m};
 }
 
-const std::vector<Binding>& bindings() {
+// One function per section of the config (the order is the reference document's).
+std::vector<Binding> loop_bindings() {
   using C = RunConfig;
-  static const std::vector<Binding> b = {
+  return {
       num("loop.rate_hz", &C::loop_rate_hz, "Hz", 0.5, 200, false, "control loop rate (absolute deadlines)"),
       num("loop.budget_capture_ms", &C::loop_budget_capture_ms, "ms", 0, 10000, true, "time budget: frame hand-over"),
       num("loop.budget_fusion_ms", &C::loop_budget_fusion_ms, "ms", 0, 10000, true, "time budget: fused image"),
@@ -67,6 +68,12 @@ const std::vector<Binding>& bindings() {
       integer("loop.rt_priority", &C::loop_rt_priority, "", 0, 99, false,
               "SCHED_FIFO priority of the loop thread when allowed (0: normal)"),
       text("loop.cpus", &C::loop_cpus, {}, false, "CPUs of the loop thread, e.g. \"1\" or \"0-2\" (\"\": any)"),
+  };
+}
+
+std::vector<Binding> can_bindings() {
+  using C = RunConfig;
+  return {
       text("can.interface", &C::can_interface, {}, false, "SocketCAN interface (can0, vcan0) or sim"),
       integer("can.control_mode_dlc", &C::can_control_mode_dlc, "bytes", 1, 8, false,
               "DLC of the 0x421 control-mode frame (1 manual, 8 SDK)"),
@@ -76,6 +83,12 @@ const std::vector<Binding>& bindings() {
               "SCHED_FIFO priority of the CAN thread when allowed (0: one above loop.rt_priority; normal "
               "scheduling when that is 0 too)"),
       text("can.cpus", &C::can_cpus, {}, false, "CPUs of the CAN thread (\"\": any)"),
+  };
+}
+
+std::vector<Binding> camera_bindings() {
+  using C = RunConfig;
+  return {
       text("camera.transport", &C::camera_transport, {"sim", "shm", "v4l2", "replay"}, false, "frame source"),
       text("camera.ring", &C::camera_ring, {}, false, "shared-memory ring name (shm transport)"),
       text("camera.device", &C::camera_device, {}, false, "V4L2 capture device (v4l2 transport)"),
@@ -93,9 +106,21 @@ const std::vector<Binding>& bindings() {
           "frames with more saturated pixels are refused"),
       {{"camera.replay_files", ParamType::kStringList, "", 0, 0, {}, false, "cube files replayed in order (replay)"},
        &C::camera_replay_files},
+  };
+}
+
+std::vector<Binding> mount_bindings() {
+  using C = RunConfig;
+  return {
       num("mount.forward_m", &C::mount_forward_m, "m", -5, 5, false, "camera ahead of the base centre"),
       num("mount.lateral_m", &C::mount_lateral_m, "m", -5, 5, false, "camera left of the base centre"),
       num("mount.height_m", &C::mount_height_m, "m", 0, 5, false, "camera above the ground"),
+  };
+}
+
+std::vector<Binding> world_bindings() {
+  using C = RunConfig;
+  return {
       text("world.scene", &C::world_scene, {"vehicle", "forest", "rocks", "field"}, false,
            "simulated wall texture (scene family)"),
       integer64("world.seed", &C::world_seed, "", 0, 1e15, false, "scene and noise seed"),
@@ -111,6 +136,12 @@ const std::vector<Binding>& bindings() {
       num("world.start_yaw_deg", &C::world_start_yaw_deg, "deg", -180, 180, false, "start heading (CCW)"),
       flag("world.displace_after_reference", &C::world_displace_after_reference, false,
            "move the simulated base to the start pose once the reference is captured"),
+  };
+}
+
+std::vector<Binding> fusion_bindings() {
+  using C = RunConfig;
+  return {
       text("fusion.method", &C::fusion_method, {"lb", "ps", "mean", "pca"}, false, "fusion method"),
       text("fusion.weights", &C::fusion_weights, {}, false, "lb weights file (\"\": the embedded model)"),
       text("fusion.engine", &C::fusion_engine, {"auto", "float", "fixed"}, false, "lb encoder engine"),
@@ -121,6 +152,12 @@ const std::vector<Binding>& bindings() {
       text("fusion.cpus", &C::fusion_cpus, {}, false, "CPUs of the fusion workers (\"\": any)"),
       num("fusion.blur_sigma", &C::fusion_blur_sigma, "px", 0, 10, false, "Gaussian smoothing of the fused image"),
       integer("fusion.border", &C::fusion_border, "px", 0, 256, false, "pixels ignored at each side"),
+  };
+}
+
+std::vector<Binding> servo_bindings() {
+  using C = RunConfig;
+  return {
       num("servo.plane_distance_m", &C::servo_plane_distance_m, "m", 0.05, 100, false,
           "depth of the target plane at the desired pose"),
       num("servo.mu", &C::servo_mu, "", 0, 10, true, "Levenberg-Marquardt damping"),
@@ -155,6 +192,12 @@ const std::vector<Binding>& bindings() {
       num("servo.w_max", &C::servo_w_max, "rad/s", 0.001, 5, true, "angular velocity limit"),
       num("servo.a_max", &C::servo_a_max, "m/s^2", 0.001, 10, true, "linear acceleration limit"),
       num("servo.alpha_max", &C::servo_alpha_max, "rad/s^2", 0.001, 20, true, "angular acceleration limit"),
+  };
+}
+
+std::vector<Binding> safety_bindings() {
+  using C = RunConfig;
+  return {
       num("safety.frame_stale_ms", &C::safety_frame_stale_ms, "ms", 1, 60000, true,
           "no good frame for this long: FAULT"),
       num("safety.base_ready_timeout_ms", &C::safety_base_ready_timeout_ms, "ms", 0, 60000, true,
@@ -162,17 +205,48 @@ const std::vector<Binding>& bindings() {
       integer("safety.divergence_cycles", &C::safety_divergence_cycles, "cycles", 1, 100000, true,
               "error above ratio x its minimum this long: FAULT"),
       num("safety.divergence_ratio", &C::safety_divergence_ratio, "", 1, 1000, true, "divergence threshold"),
+  };
+}
+
+std::vector<Binding> reference_bindings() {
+  using C = RunConfig;
+  return {
       text("reference.path", &C::reference_path, {}, false,
            "the captured reference is kept in this file (replaced atomically) and loaded at start (\"\": in "
            "memory only)"),
+  };
+}
+
+std::vector<Binding> console_bindings() {
+  using C = RunConfig;
+  return {
       text("console.device", &C::console_device, {}, false, "\"\" (none), stdio, pty, or a tty path"),
       text("console.pty_link", &C::console_pty_link, {}, false, "with pty: symlink to the pty created"),
       integer("console.baud", &C::console_baud, "bit/s", 1200, 4000000, false, "tty speed"),
+  };
+}
+
+std::vector<Binding> log_bindings() {
+  using C = RunConfig;
+  return {
       text("log.level", &C::log_level, {"error", "warn", "info", "debug"}, true, "log level"),
       text("log.telemetry_csv", &C::log_telemetry_csv, {}, false, "per-cycle telemetry file (\"\": none)"),
       text("log.candump", &C::log_candump, {}, false,
            "every CAN frame sent and received, candump -l format, written by the log thread (\"\": none)"),
   };
+}
+
+const std::vector<Binding>& bindings() {
+  static const std::vector<Binding> b = [] {
+    std::vector<Binding> all;
+    for (auto* section :
+         {&loop_bindings, &can_bindings, &camera_bindings, &mount_bindings, &world_bindings, &fusion_bindings,
+          &servo_bindings, &safety_bindings, &reference_bindings, &console_bindings, &log_bindings}) {
+      auto part = section();
+      all.insert(all.end(), std::make_move_iterator(part.begin()), std::make_move_iterator(part.end()));
+    }
+    return all;
+  }();
   return b;
 }
 
