@@ -114,6 +114,158 @@ void FixedEncoder::set_level(SimdLevel l) {
   }
 }
 
+namespace {
+
+using Block = FixedEncoder::Block;
+
+// Depthwise [Wd][49] -> per channel scale, packed [49][Wd] and as int16 pairs per row.
+void pack_depthwise(const EncoderWeights& w, const std::string& p, float s_a, Block& B) {
+  const int Wd = w.width;
+  std::vector<std::int8_t> q;
+  const auto sdw = quantise_rows(T(w, p + "dw.weight"), Wd, 49, q);
+  B.dw.assign(static_cast<std::size_t>(49 * Wd), 0);
+  for (int c = 0; c < Wd; ++c)
+    for (int k = 0; k < 49; ++k) B.dw[static_cast<std::size_t>(k * Wd + c)] = q[static_cast<std::size_t>(c * 49 + k)];
+  B.dw_pairs.assign(static_cast<std::size_t>(Wd * 28), 0);
+  for (int c = 0; c < Wd; ++c)
+    for (int ky = 0; ky < 7; ++ky)
+      for (int kx = 0; kx < 7; ++kx) {
+        const auto w16 = static_cast<std::uint16_t>(B.dw[static_cast<std::size_t>((ky * 7 + kx) * Wd + c)]);
+        auto& pr = B.dw_pairs[static_cast<std::size_t>((c * 7 + ky) * 4 + kx / 2)];
+        pr = static_cast<std::int32_t>(static_cast<std::uint32_t>(pr) |
+                                       (static_cast<std::uint32_t>(w16) << (16 * (kx % 2))));
+      }
+  B.dw_b.resize(static_cast<std::size_t>(Wd));
+  B.dw_m.resize(static_cast<std::size_t>(Wd));
+  for (int c = 0; c < Wd; ++c) {
+    const double sc = static_cast<double>(s_a) * sdw[static_cast<std::size_t>(c)];
+    B.dw_b[static_cast<std::size_t>(c)] = qbias(T(w, p + "dw.bias")[static_cast<std::size_t>(c)], sc);
+    B.dw_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / B.s_d);
+  }
+}
+
+// pw1 with the LayerNorm folded in; the input y is at s_y = sqrt(Wd)/127.
+void pack_pw1(const EncoderWeights& w, const std::string& p, Block& B) {
+  const int Wd = w.width, E = 4 * Wd;
+  // pw1 with LN folded: W1' = W1 diag(gamma), b1' = b1 + W1 beta. Input y at s_y = sqrt(C)/127.
+  const auto& w1 = T(w, p + "pw1.weight");
+  const auto& g = T(w, p + "ln.weight");
+  const auto& be = T(w, p + "ln.bias");
+  std::vector<float> w1f(w1.size());
+  std::vector<double> b1f(static_cast<std::size_t>(E));
+  for (int j = 0; j < E; ++j) {
+    double acc = T(w, p + "pw1.bias")[static_cast<std::size_t>(j)];
+    for (int k = 0; k < Wd; ++k) {
+      const float wv = w1[static_cast<std::size_t>(j * Wd + k)];
+      w1f[static_cast<std::size_t>(j * Wd + k)] = wv * g[static_cast<std::size_t>(k)];
+      acc += static_cast<double>(wv) * be[static_cast<std::size_t>(k)];
+    }
+    b1f[static_cast<std::size_t>(j)] = acc;
+  }
+  std::vector<std::int8_t> q1;  // [E][Wd]
+  const auto s1 = quantise_rows(w1f, E, Wd, q1);
+  const double s_y = std::sqrt(static_cast<double>(Wd)) / 127.0;
+  B.pw1_t.assign(static_cast<std::size_t>(Wd * E), 0);
+  B.pw1_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
+  B.pw1_b.resize(static_cast<std::size_t>(E));
+  B.pw1_b_s.resize(static_cast<std::size_t>(E));
+  B.pw1_m.resize(static_cast<std::size_t>(E));
+  for (int j = 0; j < E; ++j) {
+    std::int32_t wsum = 0;
+    for (int k = 0; k < Wd; ++k) {
+      const std::int8_t v = q1[static_cast<std::size_t>(j * Wd + k)];
+      B.pw1_t[static_cast<std::size_t>(k * E + j)] = v;
+      B.pw1_vnni[static_cast<std::size_t>(((k / 4) * E + j) * 4 + k % 4)] = v;
+      wsum += v;
+    }
+    const double sc = s_y * s1[static_cast<std::size_t>(j)];
+    // The VNNI kernels feed y + 128 (u8): subtract 128 * sum(w); the AVX2 and NEON ones feed y.
+    B.pw1_b_s[static_cast<std::size_t>(j)] = qbias(b1f[static_cast<std::size_t>(j)], sc);
+    B.pw1_b[static_cast<std::size_t>(j)] = B.pw1_b_s[static_cast<std::size_t>(j)] - 128 * wsum;
+    B.pw1_m[static_cast<std::size_t>(j)] = static_cast<float>(sc / B.s_g);
+  }
+}
+
+// GELU as a lookup table over the int8 index; output u8 with a zero point.
+void make_gelu_lut(Block& B) {
+  const double gmin = -0.1700406;  // min of GELU
+  const double gmax = gelu(127.0 * B.s_g);
+  B.s_h = static_cast<float>((gmax - gmin) / 255.0);
+  B.z_h = static_cast<int>(std::nearbyint(-gmin / B.s_h));
+  for (int i = -128; i < 128; ++i) {
+    const double h = std::nearbyint(gelu(i * static_cast<double>(B.s_g)) / B.s_h) + B.z_h;
+    B.lut[static_cast<std::size_t>(i + 128)] = static_cast<std::uint8_t>(std::clamp(h, 0.0, 255.0));
+  }
+}
+
+// pw2 with the layer scale folded in; requantised to the activations' scale s_a.
+void pack_pw2(const EncoderWeights& w, const std::string& p, float s_a, Block& B) {
+  const int Wd = w.width, E = 4 * Wd;
+  // pw2 with layer scale folded: W2' = diag(ls) W2, b2' = ls * b2.
+  const auto& w2 = T(w, p + "pw2.weight");
+  const auto& ls = T(w, p + "gamma");
+  std::vector<float> w2f(w2.size());
+  for (int c = 0; c < Wd; ++c)
+    for (int j = 0; j < E; ++j)
+      w2f[static_cast<std::size_t>(c * E + j)] =
+          w2[static_cast<std::size_t>(c * E + j)] * ls[static_cast<std::size_t>(c)];
+  std::vector<std::int8_t> q2;  // [Wd][E]
+  const auto s2 = quantise_rows(w2f, Wd, E, q2);
+  B.pw2_t.assign(static_cast<std::size_t>(Wd * E), 0);
+  B.pw2_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
+  B.pw2_b.resize(static_cast<std::size_t>(Wd));
+  B.pw2_b_s.resize(static_cast<std::size_t>(Wd));
+  B.pw2_m.resize(static_cast<std::size_t>(Wd));
+  for (int c = 0; c < Wd; ++c) {
+    std::int32_t wsum = 0;
+    for (int j = 0; j < E; ++j) {
+      const std::int8_t v = q2[static_cast<std::size_t>(c * E + j)];
+      B.pw2_t[static_cast<std::size_t>(j * Wd + c)] = v;
+      B.pw2_vnni[static_cast<std::size_t>(((j / 4) * Wd + c) * 4 + j % 4)] = v;
+      wsum += v;
+    }
+    const double sc = static_cast<double>(B.s_h) * s2[static_cast<std::size_t>(c)];
+    const double b2 =
+        static_cast<double>(ls[static_cast<std::size_t>(c)]) * T(w, p + "pw2.bias")[static_cast<std::size_t>(c)];
+    B.pw2_b[static_cast<std::size_t>(c)] = qbias(b2, sc) - B.z_h * wsum;
+    // The AVX2 and NEON kernels feed h - 128 (int8) rather than h (u8): add 128 * sum(w) back.
+    B.pw2_b_s[static_cast<std::size_t>(c)] = B.pw2_b[static_cast<std::size_t>(c)] + 128 * wsum;
+    B.pw2_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / s_a);
+  }
+}
+
+}  // namespace
+
+// Stem [Wd][C][3][3] -> per output channel scales, packed [ky][kx][c][o].
+void FixedEncoder::pack_stem(const EncoderWeights& w) {
+  const int C = w.channels, Wd = w.width;
+  std::vector<std::int8_t> q;
+  const auto s = quantise_rows(T(w, "stem.weight"), Wd, C * 9, q);
+  stem_.assign(static_cast<std::size_t>(9 * C * Wd), 0);
+  for (int o = 0; o < Wd; ++o)
+    for (int c = 0; c < C; ++c)
+      for (int k = 0; k < 9; ++k)
+        stem_[static_cast<std::size_t>((k * C + c) * Wd + o)] = q[static_cast<std::size_t>((o * C + c) * 9 + k)];
+  // Band pairs (2cp, 2cp+1) per tap for the planar kernels; an odd last band pairs with 0.
+  const int CP = (C + 1) / 2;
+  stem_pw_.assign(static_cast<std::size_t>(9 * CP * Wd), 0);
+  for (int k = 0; k < 9; ++k)
+    for (int c = 0; c < C; ++c)
+      for (int o = 0; o < Wd; ++o) {
+        const auto w16 = static_cast<std::uint16_t>(stem_[static_cast<std::size_t>((k * C + c) * Wd + o)]);
+        auto& pr = stem_pw_[static_cast<std::size_t>((k * CP + c / 2) * Wd + o)];
+        pr = static_cast<std::int32_t>(static_cast<std::uint32_t>(pr) |
+                                       (static_cast<std::uint32_t>(w16) << (16 * (c % 2))));
+      }
+  stem_b_.resize(static_cast<std::size_t>(Wd));
+  stem_m_.resize(static_cast<std::size_t>(Wd));
+  for (int o = 0; o < Wd; ++o) {
+    const double sc = static_cast<double>(s_in_) * s[static_cast<std::size_t>(o)];
+    stem_b_[static_cast<std::size_t>(o)] = qbias(T(w, "stem.bias")[static_cast<std::size_t>(o)], sc);
+    stem_m_[static_cast<std::size_t>(o)] = static_cast<float>(sc / s_a_);
+  }
+}
+
 Status FixedEncoder::load(const EncoderWeights& w) {
   for (const auto& [name, shape] : w.expected_shapes()) {
     const auto it = w.tensors.find(name);
@@ -133,143 +285,21 @@ Status FixedEncoder::load(const EncoderWeights& w) {
       return bad_input("fixed encoder: calibration 'quant.absmax' has a non-positive range");
   w_ = w;
   level_ = best_simd_level();
-  const int C = w.channels, Wd = w.width, E = 4 * Wd;
+  const int Wd = w.width;
   // int16 tensors get a 2x margin over the calibrated range (13+ bits still below it).
   s_in_ = 2.0F * am[0] / 32767.0F;
   s_a_ = 2.0F * am[1] / 32767.0F;
-  // Stem [Wd][C][3][3] -> per output channel scales, packed [ky][kx][c][o].
-  {
-    std::vector<std::int8_t> q;
-    const auto s = quantise_rows(T(w, "stem.weight"), Wd, C * 9, q);
-    stem_.assign(static_cast<std::size_t>(9 * C * Wd), 0);
-    for (int o = 0; o < Wd; ++o)
-      for (int c = 0; c < C; ++c)
-        for (int k = 0; k < 9; ++k)
-          stem_[static_cast<std::size_t>((k * C + c) * Wd + o)] = q[static_cast<std::size_t>((o * C + c) * 9 + k)];
-    // Band pairs (2cp, 2cp+1) per tap for the planar kernels; an odd last band pairs with 0.
-    const int CP = (C + 1) / 2;
-    stem_pw_.assign(static_cast<std::size_t>(9 * CP * Wd), 0);
-    for (int k = 0; k < 9; ++k)
-      for (int c = 0; c < C; ++c)
-        for (int o = 0; o < Wd; ++o) {
-          const auto w16 = static_cast<std::uint16_t>(stem_[static_cast<std::size_t>((k * C + c) * Wd + o)]);
-          auto& pr = stem_pw_[static_cast<std::size_t>((k * CP + c / 2) * Wd + o)];
-          pr = static_cast<std::int32_t>(static_cast<std::uint32_t>(pr) |
-                                         (static_cast<std::uint32_t>(w16) << (16 * (c % 2))));
-        }
-    stem_b_.resize(static_cast<std::size_t>(Wd));
-    stem_m_.resize(static_cast<std::size_t>(Wd));
-    for (int o = 0; o < Wd; ++o) {
-      const double sc = static_cast<double>(s_in_) * s[static_cast<std::size_t>(o)];
-      stem_b_[static_cast<std::size_t>(o)] = qbias(T(w, "stem.bias")[static_cast<std::size_t>(o)], sc);
-      stem_m_[static_cast<std::size_t>(o)] = static_cast<float>(sc / s_a_);
-    }
-  }
+  pack_stem(w);
   blocks_.assign(static_cast<std::size_t>(w.blocks), Block{});
   for (int b = 0; b < w.blocks; ++b) {
     const std::string p = "blocks." + std::to_string(b) + ".";
     Block& B = blocks_[static_cast<std::size_t>(b)];
     B.s_d = 2.0F * am[static_cast<std::size_t>(2 + 2 * b)] / 16383.0F;  // 15-bit, see rq15
     B.s_g = 1.1F * am[static_cast<std::size_t>(3 + 2 * b)] / 127.0F;
-    // Depthwise [Wd][49] -> per channel scale, packed [49][Wd].
-    std::vector<std::int8_t> q;
-    const auto sdw = quantise_rows(T(w, p + "dw.weight"), Wd, 49, q);
-    B.dw.assign(static_cast<std::size_t>(49 * Wd), 0);
-    for (int c = 0; c < Wd; ++c)
-      for (int k = 0; k < 49; ++k) B.dw[static_cast<std::size_t>(k * Wd + c)] = q[static_cast<std::size_t>(c * 49 + k)];
-    B.dw_pairs.assign(static_cast<std::size_t>(Wd * 28), 0);
-    for (int c = 0; c < Wd; ++c)
-      for (int ky = 0; ky < 7; ++ky)
-        for (int kx = 0; kx < 7; ++kx) {
-          const auto w16 = static_cast<std::uint16_t>(B.dw[static_cast<std::size_t>((ky * 7 + kx) * Wd + c)]);
-          auto& pr = B.dw_pairs[static_cast<std::size_t>((c * 7 + ky) * 4 + kx / 2)];
-          pr = static_cast<std::int32_t>(static_cast<std::uint32_t>(pr) |
-                                         (static_cast<std::uint32_t>(w16) << (16 * (kx % 2))));
-        }
-    B.dw_b.resize(static_cast<std::size_t>(Wd));
-    B.dw_m.resize(static_cast<std::size_t>(Wd));
-    for (int c = 0; c < Wd; ++c) {
-      const double sc = static_cast<double>(s_a_) * sdw[static_cast<std::size_t>(c)];
-      B.dw_b[static_cast<std::size_t>(c)] = qbias(T(w, p + "dw.bias")[static_cast<std::size_t>(c)], sc);
-      B.dw_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / B.s_d);
-    }
-    // pw1 with LN folded: W1' = W1 diag(gamma), b1' = b1 + W1 beta. Input y at s_y = sqrt(C)/127.
-    const auto& w1 = T(w, p + "pw1.weight");
-    const auto& g = T(w, p + "ln.weight");
-    const auto& be = T(w, p + "ln.bias");
-    std::vector<float> w1f(w1.size());
-    std::vector<double> b1f(static_cast<std::size_t>(E));
-    for (int j = 0; j < E; ++j) {
-      double acc = T(w, p + "pw1.bias")[static_cast<std::size_t>(j)];
-      for (int k = 0; k < Wd; ++k) {
-        const float wv = w1[static_cast<std::size_t>(j * Wd + k)];
-        w1f[static_cast<std::size_t>(j * Wd + k)] = wv * g[static_cast<std::size_t>(k)];
-        acc += static_cast<double>(wv) * be[static_cast<std::size_t>(k)];
-      }
-      b1f[static_cast<std::size_t>(j)] = acc;
-    }
-    std::vector<std::int8_t> q1;  // [E][Wd]
-    const auto s1 = quantise_rows(w1f, E, Wd, q1);
-    const double s_y = std::sqrt(static_cast<double>(Wd)) / 127.0;
-    B.pw1_t.assign(static_cast<std::size_t>(Wd * E), 0);
-    B.pw1_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
-    B.pw1_b.resize(static_cast<std::size_t>(E));
-    B.pw1_b_s.resize(static_cast<std::size_t>(E));
-    B.pw1_m.resize(static_cast<std::size_t>(E));
-    for (int j = 0; j < E; ++j) {
-      std::int32_t wsum = 0;
-      for (int k = 0; k < Wd; ++k) {
-        const std::int8_t v = q1[static_cast<std::size_t>(j * Wd + k)];
-        B.pw1_t[static_cast<std::size_t>(k * E + j)] = v;
-        B.pw1_vnni[static_cast<std::size_t>(((k / 4) * E + j) * 4 + k % 4)] = v;
-        wsum += v;
-      }
-      const double sc = s_y * s1[static_cast<std::size_t>(j)];
-      // The VNNI kernels feed y + 128 (u8): subtract 128 * sum(w); the AVX2 and NEON ones feed y.
-      B.pw1_b_s[static_cast<std::size_t>(j)] = qbias(b1f[static_cast<std::size_t>(j)], sc);
-      B.pw1_b[static_cast<std::size_t>(j)] = B.pw1_b_s[static_cast<std::size_t>(j)] - 128 * wsum;
-      B.pw1_m[static_cast<std::size_t>(j)] = static_cast<float>(sc / B.s_g);
-    }
-    // GELU LUT over the int8 index; output u8 with zero point.
-    const double gmin = -0.1700406;  // min of GELU
-    const double gmax = gelu(127.0 * B.s_g);
-    B.s_h = static_cast<float>((gmax - gmin) / 255.0);
-    B.z_h = static_cast<int>(std::nearbyint(-gmin / B.s_h));
-    for (int i = -128; i < 128; ++i) {
-      const double h = std::nearbyint(gelu(i * static_cast<double>(B.s_g)) / B.s_h) + B.z_h;
-      B.lut[static_cast<std::size_t>(i + 128)] = static_cast<std::uint8_t>(std::clamp(h, 0.0, 255.0));
-    }
-    // pw2 with layer scale folded: W2' = diag(ls) W2, b2' = ls * b2.
-    const auto& w2 = T(w, p + "pw2.weight");
-    const auto& ls = T(w, p + "gamma");
-    std::vector<float> w2f(w2.size());
-    for (int c = 0; c < Wd; ++c)
-      for (int j = 0; j < E; ++j)
-        w2f[static_cast<std::size_t>(c * E + j)] =
-            w2[static_cast<std::size_t>(c * E + j)] * ls[static_cast<std::size_t>(c)];
-    std::vector<std::int8_t> q2;  // [Wd][E]
-    const auto s2 = quantise_rows(w2f, Wd, E, q2);
-    B.pw2_t.assign(static_cast<std::size_t>(Wd * E), 0);
-    B.pw2_vnni.assign(static_cast<std::size_t>(Wd * E), 0);
-    B.pw2_b.resize(static_cast<std::size_t>(Wd));
-    B.pw2_b_s.resize(static_cast<std::size_t>(Wd));
-    B.pw2_m.resize(static_cast<std::size_t>(Wd));
-    for (int c = 0; c < Wd; ++c) {
-      std::int32_t wsum = 0;
-      for (int j = 0; j < E; ++j) {
-        const std::int8_t v = q2[static_cast<std::size_t>(c * E + j)];
-        B.pw2_t[static_cast<std::size_t>(j * Wd + c)] = v;
-        B.pw2_vnni[static_cast<std::size_t>(((j / 4) * Wd + c) * 4 + j % 4)] = v;
-        wsum += v;
-      }
-      const double sc = static_cast<double>(B.s_h) * s2[static_cast<std::size_t>(c)];
-      const double b2 =
-          static_cast<double>(ls[static_cast<std::size_t>(c)]) * T(w, p + "pw2.bias")[static_cast<std::size_t>(c)];
-      B.pw2_b[static_cast<std::size_t>(c)] = qbias(b2, sc) - B.z_h * wsum;
-      // The AVX2 and NEON kernels feed h - 128 (int8) rather than h (u8): add 128 * sum(w) back.
-      B.pw2_b_s[static_cast<std::size_t>(c)] = B.pw2_b[static_cast<std::size_t>(c)] + 128 * wsum;
-      B.pw2_m[static_cast<std::size_t>(c)] = static_cast<float>(sc / s_a_);
-    }
+    pack_depthwise(w, p, s_a_, B);
+    pack_pw1(w, p, B);
+    make_gelu_lut(B);
+    pack_pw2(w, p, s_a_, B);
   }
   // Projection: one output, per-tensor scale.
   std::vector<std::int8_t> q;

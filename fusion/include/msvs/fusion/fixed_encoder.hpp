@@ -111,6 +111,7 @@ class FixedEncoder {
  private:
   template <int WD>
   Status run_impl(const float* in, int W, int H, Image& out);
+  void pack_stem(const EncoderWeights& w);
 
   EncoderWeights w_;
   ParallelFor* pool_ = nullptr;
