@@ -1,14 +1,16 @@
 # msvs-lab: the evaluation report, figures, basin sweeps, fusion and quantisation studies (OpenCV).
 if(OpenCV_FOUND)
-  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp eval.cpp basin.cpp)
+  add_executable(msvs-lab lab_main.cpp plot.cpp fusion_eval.cpp quant_tools.cpp eval.cpp eval_report.cpp basin.cpp)
   target_include_directories(msvs-lab SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(msvs-lab PRIVATE msvs_app msvs_vendor msvs_warnings ${OpenCV_LIBS})
   if(TARGET msvs_visp_shim)
     # The eval report puts ViSP's own servo beside msvs on ViSP's example.
     target_link_libraries(msvs-lab PRIVATE msvs_visp_shim)
   endif()
-  # The reduced evaluation in the default tests (release only: label eval, see CMakePresets.json).
-  add_test(NAME eval_quick COMMAND msvs-lab eval --quick --out ${CMAKE_BINARY_DIR}/eval-quick)
-  set_tests_properties(eval_quick PROPERTIES LABELS eval TIMEOUT 1200
-                       PASS_REGULAR_EXPRESSION "eval: wrote .*results.json.*report.md and [0-9]+ figures")
+  # The reduced evaluation in the default tests (release only: label eval, see CMakePresets.json),
+  # checked by value: eval_check.cmake.
+  add_test(NAME eval_quick COMMAND ${CMAKE_COMMAND} -DLAB=$<TARGET_FILE:msvs-lab> -DOUT=${CMAKE_BINARY_DIR}/eval-quick
+                                   -P ${CMAKE_CURRENT_SOURCE_DIR}/eval_check.cmake)
+  set_tests_properties(eval_quick PROPERTIES LABELS eval TIMEOUT 1200 PASS_REGULAR_EXPRESSION
+                                             "ok: 16/16 clean runs converged, [0-9]+ figures, report regenerated")
 endif()

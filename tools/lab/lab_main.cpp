@@ -8,6 +8,7 @@
 #include "basin.hpp"
 #include "commands.hpp"
 #include "eval.hpp"
+#include "eval_report.hpp"
 #include "fusion_eval.hpp"
 #include "plot.hpp"
 #include "quant_tools.hpp"
@@ -25,6 +26,8 @@ int main(int argc, char** argv) {
   CLI::App* qr_cmd = nullptr;
   msvs::lab::EvalOptions eo;
   CLI::App* eval_cmd = nullptr;
+  std::string report_dir;
+  CLI::App* report_cmd = nullptr;
   msvs::lab::BasinOptions bo;
   CLI::App* basin_cmd = nullptr;
   std::string imp_xml, imp_layout, imp_out;
@@ -47,6 +50,8 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(64, 1024));
     eval_cmd->add_option("--sweep-size", eo.sweep_size, "Image size of the domain and noise sweeps (default 128)")
         ->check(CLI::Range(64, 1024));
+    report_cmd = app.add_subcommand("report", "Regenerate DIR/report.md from DIR/results.json of an eval");
+    report_cmd->add_option("DIR", report_dir, "The eval's output folder")->required();
     basin_cmd = app.add_subcommand("basin", "The DVS law's basin of convergence on a grid of start displacements");
     basin_cmd->add_option("--out", bo.out, "Output folder")->required();
     basin_cmd->add_option("--scenes", bo.scenes, "Scene families on the default scenario, or visp");
@@ -75,6 +80,7 @@ int main(int argc, char** argv) {
   };
   ext.run_commands = [&](CLI::App& /*app*/) -> int {
     if (eval_cmd != nullptr && *eval_cmd) return msvs::lab::run_eval(eo);
+    if (report_cmd != nullptr && *report_cmd) return msvs::lab::run_report(report_dir);
     if (basin_cmd != nullptr && *basin_cmd) return msvs::lab::run_basin(bo);
     if (imp_cmd != nullptr && *imp_cmd) {
       auto unit = msvs::load_silios_characteristics(imp_xml);

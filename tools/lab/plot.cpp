@@ -17,8 +17,8 @@ const cv::Scalar kColours[] = {{200, 60, 30},  {40, 150, 40},  {30, 60, 210},
 
 std::string fmt(double v) {
   char b[32];
-  if (v != 0 && (std::abs(v) < 1e-2 || std::abs(v) >= 1e4)) {
-    std::snprintf(b, sizeof b, "%.1e", v);
+  if (v != 0 && (std::abs(v) < 1e-3 || std::abs(v) >= 1e5)) {
+    std::snprintf(b, sizeof b, "%.0e", v);
   } else {
     std::snprintf(b, sizeof b, "%.3g", v);
   }
@@ -65,21 +65,43 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const Panel& p) {
   auto Y = [&](double v) {
     return plot.y + plot.height - static_cast<int>(std::lround((tr(v) - lo) / (hi - lo) * plot.height));
   };
-  // Grid and tick labels (at the fixed range's quarters when it has one).
-  const double tlo = fixed ? p.y_min : lo, thi = fixed ? p.y_max : hi;
-  for (int k = 0; k <= 4; ++k) {
-    const double t = tlo + (thi - tlo) * k / 4.0;
-    const int y = fixed ? Y(t) : plot.y + plot.height - plot.height * k / 4;
+  // Grid and tick labels: a log axis at its decades, a fixed range at its quarters, otherwise at
+  // quarters of the data's range.
+  auto tick = [&](double label_value, int y) {
     cv::line(img, {plot.x, y}, {plot.x + plot.width, y}, {225, 225, 225}, 1);
-    cv::putText(img, fmt(p.log_y ? std::pow(10.0, t) : t), {area.x + 5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                {0, 0, 0}, 1, cv::LINE_AA);
+    cv::putText(img, fmt(label_value), {area.x + 5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1, cv::LINE_AA);
+  };
+  if (p.log_y) {
+    const bool fine = hi - lo < 2;
+    for (int d = static_cast<int>(std::floor(lo)); d <= static_cast<int>(std::ceil(hi)); ++d)
+      for (const double m : {1.0, 2.0, 5.0}) {
+        if (m != 1.0 && !fine) continue;
+        const double v = m * std::pow(10.0, d);
+        if (std::log10(v) >= lo && std::log10(v) <= hi) tick(v, Y(v));
+      }
+  } else {
+    const double tlo = fixed ? p.y_min : lo, thi = fixed ? p.y_max : hi;
+    for (int k = 0; k <= 4; ++k) {
+      const double t = tlo + (thi - tlo) * k / 4.0;
+      tick(t, fixed ? Y(t) : plot.y + plot.height - plot.height * k / 4);
+    }
   }
   if (!p.log_y && lo < 0 && hi > 0) cv::line(img, {plot.x, Y(0)}, {plot.x + plot.width, Y(0)}, {150, 150, 150}, 1);
-  const int xt = n <= 6 ? static_cast<int>(n) - 1 : 5;  // every index when there are few
-  for (int k = 0; k <= xt; ++k) {
-    const auto i = static_cast<std::size_t>(std::lround(static_cast<double>(n - 1) * k / xt));
-    cv::putText(img, std::to_string(i), {X(i) - 10, plot.y + plot.height + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                {0, 0, 0}, 1, cv::LINE_AA);
+  if (p.x_ticks.size() == n) {
+    for (std::size_t i = 0; i < n; ++i) {
+      int base = 0;
+      const cv::Size sz = cv::getTextSize(p.x_ticks[i], cv::FONT_HERSHEY_SIMPLEX, 0.4, 1, &base);
+      const int x = std::clamp(X(i) - sz.width / 2, area.x + 2, area.x + area.width - sz.width - 2);
+      cv::putText(img, p.x_ticks[i], {x, plot.y + plot.height + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0}, 1,
+                  cv::LINE_AA);
+    }
+  } else {
+    const int xt = n <= 6 ? static_cast<int>(n) - 1 : 5;  // every index when there are few
+    for (int k = 0; k <= xt; ++k) {
+      const auto i = static_cast<std::size_t>(std::lround(static_cast<double>(n - 1) * k / xt));
+      cv::putText(img, std::to_string(i), {X(i) - 10, plot.y + plot.height + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                  {0, 0, 0}, 1, cv::LINE_AA);
+    }
   }
   for (std::size_t s = 0; s < p.series.size(); ++s) {
     const auto& ser = p.series[s];
@@ -116,7 +138,7 @@ Status plot_panels(const std::string& path, const std::vector<Panel>& panels, co
 Status plot_sim(const SimResult& r, const std::string& path) {
   Panel t{"translation error (mm)", {{"tx", {}}, {"ty", {}}, {"tz", {}}}, false};
   Panel rot{"rotation error (deg, theta-u)", {{"rx", {}}, {"ry", {}}, {"rz", {}}}, false};
-  Panel ph{"photometric RMSE (log)", {{"rmse", {}}}, true};
+  Panel ph{"photometric RMSE (fused-image intensity, log)", {{"rmse", {}}}, true};
   Panel v{
       "camera velocity (m/s, rad/s)", {{"vx", {}}, {"vy", {}}, {"vz", {}}, {"wx", {}}, {"wy", {}}, {"wz", {}}}, false};
   for (const auto& it : r.history) {

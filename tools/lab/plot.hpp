@@ -21,9 +21,13 @@ struct Panel {
   // A fixed y range (e.g. 0..1 for a rate); NaN: from the data.
   double y_min = std::numeric_limits<double>::quiet_NaN();
   double y_max = std::numeric_limits<double>::quiet_NaN();
+  // Labels of the sample indices (a sweep's levels); empty: the index itself.
+  std::vector<std::string> x_ticks{};
 };
 
-// Panels stacked vertically, x = the sample index (named by x_label).
+// Panels stacked vertically, x = the sample index (named by x_label). A log axis is ticked at the
+// decades (1, 10, 100), with 2 and 5 between them when the data spans less than two; the legend sits
+// right of the plot area, never over the data.
 Status plot_panels(const std::string& path, const std::vector<Panel>& panels, const std::string& title,
                    const std::string& x_label = "iteration");
 
