@@ -76,11 +76,10 @@ std::string eta(double s) {
   return b;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"msvs-train: self-supervised denoising autoencoder for multispectral fusion", "msvs-train"};
+// The command line.
+struct TrainOptions {
   std::string kind_s = "image";
+  EncoderKind kind = EncoderKind::kImage;
   int W = 16;
   int L = 4;
   int epochs = 100;
@@ -98,117 +97,126 @@ int main(int argc, char** argv) {
   std::string image_weights;
   std::string golden;
   std::vector<std::string> extra;
-  app.add_option("--kind", kind_s, "image | gradx | grady")->check(CLI::IsMember({"image", "gradx", "grady"}));
-  app.add_option("--width", W, "Encoder width W");
-  app.add_option("--blocks", L, "ConvNeXt blocks L");
-  app.add_option("--epochs", epochs);
-  app.add_option("--crop", crop, "Random crop side (the net is fully convolutional)");
-  app.add_option("--crops-per-image", crops_per_image);
-  app.add_option("--size", size, "Synthetic scene side");
-  app.add_option("--lr", lr, "AdamW learning rate");
-  app.add_option("--sigma", sigma, "Training noise standard deviation");
-  app.add_option("--drop-path", drop_path, "Stochastic depth rate of the last block");
-  app.add_option("--seed", seed);
-  app.add_option("--threads", threads);
-  app.add_option("--out", out, "Weights file (msvs format)");
-  app.add_option("--checkpoint", checkpoint, "Checkpoint prefix (saved every epoch)");
-  app.add_flag("--resume", resume, "Resume from --checkpoint");
-  app.add_option("--image-weights", image_weights, "Image encoder, to calibrate a gradient encoder against");
-  app.add_option("--golden", golden, "Also write golden vectors (input, LibTorch output) to this file");
-  app.add_option("--data", extra, "Extra cube files for training");
-  CLI11_PARSE(app, argc, argv);
+};
 
-  const EncoderKind kind = kind_s == "image"   ? EncoderKind::kImage
-                           : kind_s == "gradx" ? EncoderKind::kGradX
-                                               : EncoderKind::kGradY;
-  torch::manual_seed(seed);
-  torch::set_num_threads(threads);
-  std::mt19937_64 rng(seed);
+void add_options(CLI::App& app, TrainOptions& o) {
+  app.add_option("--kind", o.kind_s, "image | gradx | grady")->check(CLI::IsMember({"image", "gradx", "grady"}));
+  app.add_option("--width", o.W, "Encoder width W");
+  app.add_option("--blocks", o.L, "ConvNeXt blocks L");
+  app.add_option("--epochs", o.epochs);
+  app.add_option("--crop", o.crop, "Random crop side (the net is fully convolutional)");
+  app.add_option("--crops-per-image", o.crops_per_image);
+  app.add_option("--size", o.size, "Synthetic scene side");
+  app.add_option("--lr", o.lr, "AdamW learning rate");
+  app.add_option("--sigma", o.sigma, "Training noise standard deviation");
+  app.add_option("--drop-path", o.drop_path, "Stochastic depth rate of the last block");
+  app.add_option("--seed", o.seed);
+  app.add_option("--threads", o.threads);
+  app.add_option("--out", o.out, "Weights file (msvs format)");
+  app.add_option("--checkpoint", o.checkpoint, "Checkpoint prefix (saved every epoch)");
+  app.add_flag("--resume", o.resume, "Resume from --checkpoint");
+  app.add_option("--image-weights", o.image_weights, "Image encoder, to calibrate a gradient encoder against");
+  app.add_option("--golden", o.golden, "Also write golden vectors (input, LibTorch output) to this file");
+  app.add_option("--data", o.extra, "Extra cube files for training");
+}
 
-  const auto split = dataset_split(size);
-  std::vector<torch::Tensor> train_set;
-  std::vector<torch::Tensor> val_set;
+// The synthetic split's training and validation scenes, plus the extra cube files (training).
+Status load_data(const TrainOptions& o, std::vector<torch::Tensor>& train_set, std::vector<torch::Tensor>& val_set) {
+  const auto split = dataset_split(o.size);
   for (const auto& s : split.train) train_set.push_back(to_tensor(generate_scene(s).value()));
   for (const auto& s : split.validation) val_set.push_back(to_tensor(generate_scene(s).value()));
-  for (const auto& f : extra) {
+  for (const auto& f : o.extra) {
     auto c = read_cube(f);
-    if (!c) {
-      std::fprintf(stderr, "msvs-train: %s\n", c.error().message.c_str());
-      return 2;
-    }
-    if (c->bands() != 10) {
-      std::fprintf(stderr, "msvs-train: %s has %d bands, the model takes 10\n", f.c_str(), c->bands());
-      return 2;
-    }
+    if (!c) return c.error();
+    if (c->bands() != 10) return bad_input(f + " has " + std::to_string(c->bands()) + " bands, the model takes 10");
     train_set.push_back(to_tensor(c.value()));
   }
-  const int C = static_cast<int>(train_set[0].size(1));
-  // Inputs and targets: the cube itself, or its channel-wise gradients (noisy -> clean).
-  auto transform = [&](const torch::Tensor& x) {
-    if (kind == EncoderKind::kImage) return x;
-    return derivative(x, kind == EncoderKind::kGradX);
-  };
+  return ok_status();
+}
 
-  Encoder enc(C, W, L, drop_path);
-  Decoder dec(C);
-  init_weights(*enc);
-  init_weights(*dec);
-  std::vector<torch::Tensor> params = enc->parameters();
-  for (auto& p : dec->parameters()) params.push_back(p);
-  torch::optim::AdamW opt(params, torch::optim::AdamWOptions(lr));
+// The autoencoder under training, its optimiser, and the best encoder so far (by validation).
+struct Trainer {
+  const TrainOptions& o;
+  int C;
+  Encoder enc;
+  Decoder dec;
+  torch::optim::AdamW opt;
+  std::mt19937_64 rng;
   int start_epoch = 0;
   double best_val = 1e30;
   std::vector<std::uint8_t> best_bytes;
-  if (resume && !checkpoint.empty() && fs::exists(checkpoint + ".enc.pt")) {
-    torch::load(enc, checkpoint + ".enc.pt");
-    torch::load(dec, checkpoint + ".dec.pt");
-    torch::load(opt, checkpoint + ".opt.pt");
-    std::ifstream st(checkpoint + ".state");
+  std::chrono::steady_clock::time_point t0;
+
+  static std::vector<torch::Tensor> init_params(Encoder& e, Decoder& d) {
+    init_weights(*e);
+    init_weights(*d);
+    std::vector<torch::Tensor> params = e->parameters();
+    for (auto& p : d->parameters()) params.push_back(p);
+    return params;
+  }
+  Trainer(const TrainOptions& opts, int channels)
+      : o(opts),
+        C(channels),
+        enc(channels, opts.W, opts.L, opts.drop_path),
+        dec(channels),
+        opt(init_params(enc, dec), torch::optim::AdamWOptions(opts.lr)),
+        rng(opts.seed) {}
+
+  // Inputs and targets: the cube itself, or its channel-wise gradients (noisy -> clean).
+  torch::Tensor transform(const torch::Tensor& x) const {
+    if (o.kind == EncoderKind::kImage) return x;
+    return derivative(x, o.kind == EncoderKind::kGradX);
+  }
+
+  void resume() {
+    const std::string& ck = o.checkpoint;
+    torch::load(enc, ck + ".enc.pt");
+    torch::load(dec, ck + ".dec.pt");
+    torch::load(opt, ck + ".opt.pt");
+    std::ifstream st(ck + ".state");
     st >> start_epoch >> best_val;
-    std::ifstream bb(checkpoint + ".best.msvsw", std::ios::binary);
+    std::ifstream bb(ck + ".best.msvsw", std::ios::binary);
     best_bytes.assign(std::istreambuf_iterator<char>(bb), std::istreambuf_iterator<char>());
     std::printf("resumed at epoch %d (best validation %.6f)\n", start_epoch, best_val);
     rng.discard(static_cast<unsigned long long>(start_epoch) * 1000);
   }
 
   // Fixed validation crops and noise.
-  std::vector<std::pair<torch::Tensor, torch::Tensor>> val;
-  {
-    torch::manual_seed(seed + 999);
+  std::vector<std::pair<torch::Tensor, torch::Tensor>> validation_pairs(const std::vector<torch::Tensor>& val_set) {
+    std::vector<std::pair<torch::Tensor, torch::Tensor>> val;
+    torch::manual_seed(o.seed + 999);
     const int64_t vs = std::min<int64_t>(96, val_set[0].size(2));
-    for (const auto& v : val_set)
-      for (int k = 0; k < 1; ++k) {
-        const int64_t y0 = k == 0 ? 0 : v.size(2) - vs;
-        const int64_t x0 = k == 0 ? v.size(3) / 2 - vs / 2 : v.size(3) - vs;
-        auto clean = v.slice(2, y0, y0 + vs).slice(3, x0, x0 + vs);
-        auto noisy = clean + sigma * torch::randn(clean.sizes());
-        val.emplace_back(transform(noisy), transform(clean));
-      }
-    torch::manual_seed(seed + static_cast<std::uint64_t>(start_epoch));
+    for (const auto& v : val_set) {
+      auto clean = v.slice(2, 0, vs).slice(3, v.size(3) / 2 - vs / 2, v.size(3) / 2 - vs / 2 + vs);
+      auto noisy = clean + o.sigma * torch::randn(clean.sizes());
+      val.emplace_back(transform(noisy), transform(clean));
+    }
+    torch::manual_seed(o.seed + static_cast<std::uint64_t>(start_epoch));
+    return val;
   }
 
-  const auto t0 = std::chrono::steady_clock::now();
-  const int steps_per_epoch = static_cast<int>(train_set.size()) * crops_per_image;
-  for (int epoch = start_epoch; epoch < epochs; ++epoch) {
+  // One epoch over shuffled random crops; returns the mean training loss.
+  double train_epoch(int epoch, const std::vector<torch::Tensor>& train_set) {
     enc->train();
     dec->train();
     std::vector<std::size_t> order(train_set.size());
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::shuffle(order.begin(), order.end(), rng);
+    const int steps_per_epoch = static_cast<int>(train_set.size()) * o.crops_per_image;
     double loss_sum = 0;
     int step = 0;
-    for (int rep = 0; rep < crops_per_image; ++rep)
+    for (int rep = 0; rep < o.crops_per_image; ++rep)
       for (const auto idx : order) {
         const auto& img = train_set[idx];
         const int64_t H = img.size(2);
         const int64_t Wd = img.size(3);
-        const int64_t cs = std::min<int64_t>(crop, std::min(H, Wd));
+        const int64_t cs = std::min<int64_t>(o.crop, std::min(H, Wd));
         std::uniform_int_distribution<int64_t> dy(0, H - cs);
         std::uniform_int_distribution<int64_t> dx(0, Wd - cs);
         const int64_t y0 = dy(rng);
         const int64_t x0 = dx(rng);
         auto clean = img.slice(2, y0, y0 + cs).slice(3, x0, x0 + cs);
-        auto noisy = clean + sigma * torch::randn(clean.sizes());
+        auto noisy = clean + o.sigma * torch::randn(clean.sizes());
         auto target = transform(clean);
         auto recon = dec(enc(transform(noisy)));
         auto loss = torch::mse_loss(recon, target);
@@ -217,16 +225,24 @@ int main(int argc, char** argv) {
         opt.step();
         loss_sum += loss.item<double>();
         ++step;
-        const double done = (epoch - start_epoch) + static_cast<double>(step) / steps_per_epoch;
-        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        const double remaining = elapsed / done * (epochs - start_epoch - done);
-        const int bar = static_cast<int>(30.0 * (epoch + static_cast<double>(step) / steps_per_epoch) / epochs);
-        std::printf("\repoch %3d/%d [%-30s] loss %.5f  val %.5f  ETA %s   ", epoch + 1, epochs,
-                    std::string(static_cast<std::size_t>(bar), '#').c_str(), loss_sum / step,
-                    best_val < 1e29 ? best_val : 0.0, eta(remaining).c_str());
-        std::fflush(stdout);
+        progress(epoch, step, steps_per_epoch, loss_sum / step);
       }
-    // Validation selects the checkpoint.
+    return loss_sum / step;
+  }
+
+  void progress(int epoch, int step, int steps_per_epoch, double loss) const {
+    const double done = (epoch - start_epoch) + static_cast<double>(step) / steps_per_epoch;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double remaining = elapsed / done * (o.epochs - start_epoch - done);
+    const int bar = static_cast<int>(30.0 * (epoch + static_cast<double>(step) / steps_per_epoch) / o.epochs);
+    std::printf("\repoch %3d/%d [%-30s] loss %.5f  val %.5f  ETA %s   ", epoch + 1, o.epochs,
+                std::string(static_cast<std::size_t>(bar), '#').c_str(), loss, best_val < 1e29 ? best_val : 0.0,
+                eta(remaining).c_str());
+    std::fflush(stdout);
+  }
+
+  // Validation selects the checkpoint.
+  double validate(const std::vector<std::pair<torch::Tensor, torch::Tensor>>& val) {
     enc->eval();
     dec->eval();
     double vsum = 0;
@@ -237,100 +253,145 @@ int main(int argc, char** argv) {
     const double vloss = vsum / static_cast<double>(val.size());
     if (vloss < best_val) {
       best_val = vloss;
-      best_bytes = serialize_weights(export_encoder(enc, kind, C, W, L));
+      best_bytes = serialize_weights(export_encoder(enc, o.kind, C, o.W, o.L));
     }
-    std::printf("\repoch %3d/%d  train %.5f  val %.5f  best %.5f  (%.0f s)%20s\n", epoch + 1, epochs, loss_sum / step,
-                vloss, best_val, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), "");
-    if (!checkpoint.empty()) {
-      torch::save(enc, checkpoint + ".enc.pt");
-      torch::save(dec, checkpoint + ".dec.pt");
-      torch::save(opt, checkpoint + ".opt.pt");
-      std::ofstream(checkpoint + ".state") << epoch + 1 << " " << best_val << "\n";
-      std::ofstream(checkpoint + ".best.msvsw", std::ios::binary)
-          .write(reinterpret_cast<const char*>(best_bytes.data()), static_cast<std::streamsize>(best_bytes.size()));
-    }
+    return vloss;
   }
 
-  // The selected encoder, with its output normalisation measured on the training scenes.
-  auto sel = parse_weights(best_bytes, "best checkpoint");
+  void save_checkpoint(int epoch) {
+    const std::string& ck = o.checkpoint;
+    torch::save(enc, ck + ".enc.pt");
+    torch::save(dec, ck + ".dec.pt");
+    torch::save(opt, ck + ".opt.pt");
+    std::ofstream(ck + ".state") << epoch + 1 << " " << best_val << "\n";
+    std::ofstream(ck + ".best.msvsw", std::ios::binary)
+        .write(reinterpret_cast<const char*>(best_bytes.data()), static_cast<std::streamsize>(best_bytes.size()));
+  }
+
+  double seconds() const { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); }
+};
+
+// Image encoder: map the 1st..99th percentile of I_Z over the training scenes to [0, 1].
+void normalise_image_output(Encoder& best, const std::vector<torch::Tensor>& train_set, EncoderWeights& w) {
+  std::vector<float> all;
+  for (const auto& x : train_set) {
+    auto z = best(x).flatten();
+    auto idx = torch::randperm(z.numel()).slice(0, 0, 20000);
+    auto s = z.index_select(0, idx).contiguous();
+    all.insert(all.end(), s.data_ptr<float>(), s.data_ptr<float>() + s.numel());
+  }
+  std::sort(all.begin(), all.end());
+  const float p1 = all[all.size() / 100];
+  const float p99 = all[all.size() * 99 / 100];
+  w.out_offset = p1;
+  w.out_scale = 1.0F / (p99 - p1);
+}
+
+// Gradient encoder, by least squares: the gradient of the fused image (the image encoder's, or the
+// band mean's) ~ a * z + b.
+Status calibrate_gradient_output(const Trainer& T, Encoder& best, const std::vector<torch::Tensor>& train_set,
+                                 EncoderWeights& w) {
+  Encoder img(T.C, 1, 1, 0.0);
+  EncoderWeights iw;
+  bool have_img = false;
+  if (!T.o.image_weights.empty()) {
+    auto r = read_weights_file(T.o.image_weights);
+    if (!r) return r.error();
+    iw = r.value();
+    img = Encoder(T.C, iw.width, iw.blocks, 0.0);
+    have_img = load_encoder(img, iw);
+    img->eval();
+  }
+  double szz = 0, sz = 0, szt = 0, st = 0, n = 0;
+  for (const auto& x : train_set) {
+    auto fused = have_img ? (img(x) - iw.out_offset) * iw.out_scale : x.mean(1, true);
+    auto t = derivative(fused, T.o.kind == EncoderKind::kGradX).flatten();
+    auto z = best(T.transform(x)).flatten();
+    szz += (z * z).sum().item<double>();
+    sz += z.sum().item<double>();
+    szt += (z * t).sum().item<double>();
+    st += t.sum().item<double>();
+    n += static_cast<double>(z.numel());
+  }
+  const double a = (n * szt - sz * st) / (n * szz - sz * sz);
+  const double b = (st - a * sz) / n;
+  w.out_scale = static_cast<float>(a);
+  w.out_offset = static_cast<float>(-b / a);
+  return ok_status();
+}
+
+// A small deterministic input and LibTorch's raw encoder output, for machines without LibTorch.
+void write_golden(const Trainer& T, Encoder& best, const torch::Tensor& scene) {
+  const int gh = 20;
+  const int gw = 24;
+  const int64_t gy0 = std::min<int64_t>(100, scene.size(2) - gh);
+  const int64_t gx0 = std::min<int64_t>(200, scene.size(3) - gw);
+  auto x = scene.slice(2, gy0, gy0 + gh).slice(3, gx0, gx0 + gw).contiguous();
+  x = T.transform(x).contiguous();
+  auto z = best(x).contiguous();
+  std::ofstream f(T.o.golden, std::ios::binary);
+  f.write("MSVSGOLD", 8);
+  const std::uint32_t dims[3] = {static_cast<std::uint32_t>(T.C), gh, gw};
+  f.write(reinterpret_cast<const char*>(dims), sizeof dims);
+  f.write(reinterpret_cast<const char*>(x.data_ptr<float>()), static_cast<std::streamsize>(4 * x.numel()));
+  f.write(reinterpret_cast<const char*>(z.data_ptr<float>()), static_cast<std::streamsize>(4 * z.numel()));
+  std::printf("wrote golden vectors %s\n", T.o.golden.c_str());
+}
+
+// The selected encoder with its output normalisation, written to --out (and the golden vectors).
+int finish(const Trainer& T, const std::vector<torch::Tensor>& train_set) {
+  auto sel = parse_weights(T.best_bytes, "best checkpoint");
   if (!sel) {
     std::fprintf(stderr, "msvs-train: %s\n", sel.error().message.c_str());
     return 3;
   }
   EncoderWeights w = sel.value();
-  Encoder best(C, W, L, 0.0);
+  Encoder best(T.C, T.o.W, T.o.L, 0.0);
   load_encoder(best, w);
   best->eval();
   torch::NoGradGuard g;
-  if (kind == EncoderKind::kImage) {
-    // Map the 1st..99th percentile of I_Z over the training scenes to [0, 1].
-    std::vector<float> all;
-    for (const auto& x : train_set) {
-      auto z = best(x).flatten();
-      auto idx = torch::randperm(z.numel()).slice(0, 0, 20000);
-      auto s = z.index_select(0, idx).contiguous();
-      all.insert(all.end(), s.data_ptr<float>(), s.data_ptr<float>() + s.numel());
-    }
-    std::sort(all.begin(), all.end());
-    const float p1 = all[all.size() / 100];
-    const float p99 = all[all.size() * 99 / 100];
-    w.out_offset = p1;
-    w.out_scale = 1.0F / (p99 - p1);
-  } else {
-    // Least squares: the gradient of the fused image ~ a * z + b.
-    Encoder img(C, 1, 1, 0.0);
-    EncoderWeights iw;
-    bool have_img = false;
-    if (!image_weights.empty()) {
-      auto r = read_weights_file(image_weights);
-      if (!r) {
-        std::fprintf(stderr, "msvs-train: %s\n", r.error().message.c_str());
-        return 2;
-      }
-      iw = r.value();
-      img = Encoder(C, iw.width, iw.blocks, 0.0);
-      have_img = load_encoder(img, iw);
-      img->eval();
-    }
-    double szz = 0, sz = 0, szt = 0, st = 0, n = 0;
-    for (const auto& x : train_set) {
-      auto fused = have_img ? (img(x) - iw.out_offset) * iw.out_scale : x.mean(1, true);
-      auto t = derivative(fused, kind == EncoderKind::kGradX).flatten();
-      auto z = best(transform(x)).flatten();
-      szz += (z * z).sum().item<double>();
-      sz += z.sum().item<double>();
-      szt += (z * t).sum().item<double>();
-      st += t.sum().item<double>();
-      n += static_cast<double>(z.numel());
-    }
-    const double a = (n * szt - sz * st) / (n * szz - sz * sz);
-    const double b = (st - a * sz) / n;
-    w.out_scale = static_cast<float>(a);
-    w.out_offset = static_cast<float>(-b / a);
+  if (T.o.kind == EncoderKind::kImage) {
+    normalise_image_output(best, train_set, w);
+  } else if (auto st = calibrate_gradient_output(T, best, train_set, w); !st) {
+    std::fprintf(stderr, "msvs-train: %s\n", st.error().message.c_str());
+    return 2;
   }
   const auto bytes = serialize_weights(w);
-  std::ofstream(out, std::ios::binary)
+  std::ofstream(T.o.out, std::ios::binary)
       .write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
   std::printf("wrote %s: kind %s, C=%d W=%d L=%d, best validation MSE %.6f, output offset %.6g scale %.6g, %.0f s\n",
-              out.c_str(), kind_s.c_str(), C, W, L, best_val, static_cast<double>(w.out_offset),
-              static_cast<double>(w.out_scale),
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  if (!golden.empty()) {
-    // A small deterministic input and LibTorch's raw encoder output, for machines without LibTorch.
-    const int gh = 20;
-    const int gw = 24;
-    const int64_t gy0 = std::min<int64_t>(100, train_set[0].size(2) - gh);
-    const int64_t gx0 = std::min<int64_t>(200, train_set[0].size(3) - gw);
-    auto x = train_set[0].slice(2, gy0, gy0 + gh).slice(3, gx0, gx0 + gw).contiguous();
-    x = transform(x).contiguous();
-    auto z = best(x).contiguous();
-    std::ofstream f(golden, std::ios::binary);
-    f.write("MSVSGOLD", 8);
-    const std::uint32_t dims[3] = {static_cast<std::uint32_t>(C), gh, gw};
-    f.write(reinterpret_cast<const char*>(dims), sizeof dims);
-    f.write(reinterpret_cast<const char*>(x.data_ptr<float>()), static_cast<std::streamsize>(4 * x.numel()));
-    f.write(reinterpret_cast<const char*>(z.data_ptr<float>()), static_cast<std::streamsize>(4 * z.numel()));
-    std::printf("wrote golden vectors %s\n", golden.c_str());
-  }
+              T.o.out.c_str(), T.o.kind_s.c_str(), T.C, T.o.W, T.o.L, T.best_val, static_cast<double>(w.out_offset),
+              static_cast<double>(w.out_scale), T.seconds());
+  if (!T.o.golden.empty()) write_golden(T, best, train_set[0]);
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"msvs-train: self-supervised denoising autoencoder for multispectral fusion", "msvs-train"};
+  TrainOptions o;
+  add_options(app, o);
+  CLI11_PARSE(app, argc, argv);
+  o.kind = o.kind_s == "image" ? EncoderKind::kImage : o.kind_s == "gradx" ? EncoderKind::kGradX : EncoderKind::kGradY;
+  torch::manual_seed(o.seed);
+  torch::set_num_threads(o.threads);
+
+  std::vector<torch::Tensor> train_set, val_set;
+  if (auto st = load_data(o, train_set, val_set); !st) {
+    std::fprintf(stderr, "msvs-train: %s\n", st.error().message.c_str());
+    return 2;
+  }
+  Trainer T(o, static_cast<int>(train_set[0].size(1)));
+  if (o.resume && !o.checkpoint.empty() && fs::exists(o.checkpoint + ".enc.pt")) T.resume();
+  const auto val = T.validation_pairs(val_set);
+  T.t0 = std::chrono::steady_clock::now();
+  for (int epoch = T.start_epoch; epoch < o.epochs; ++epoch) {
+    const double train_loss = T.train_epoch(epoch, train_set);
+    const double vloss = T.validate(val);
+    std::printf("\repoch %3d/%d  train %.5f  val %.5f  best %.5f  (%.0f s)%20s\n", epoch + 1, o.epochs, train_loss,
+                vloss, T.best_val, T.seconds(), "");
+    if (!o.checkpoint.empty()) T.save_checkpoint(epoch);
+  }
+  return finish(T, train_set);
 }
