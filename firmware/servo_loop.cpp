@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "msvs/control/dock_estimate.hpp"
 #include "msvs/fusion/gradient.hpp"
 
 namespace msvs {
@@ -125,8 +126,6 @@ Status ServoLoop::init() {
   registrar_.set_plane(d.cam, d.plane);
   apply_config();
   if (auto st = servo_.configure(servo_.config()); !st) return st;
-  goals_.assign(10000, Eigen::Vector3d::Zero());
-  cmds_.assign(10000, BaseCommand{});
   if (cfg_.loop_autostart) enter(LoopState::kReference, 0, "autostart");
   return ok_status();
 }
@@ -158,8 +157,7 @@ void ServoLoop::enter(LoopState s, std::int64_t now, const char* why) {
     safety_.reset();
     servo_.reset(cmd_);
     iteration_ = 0;
-    goals_n_ = 0;
-    goals_pos_ = 0;
+    goals_.clear();
     stalled_ = 0;
     dvs_since_ = 0;
     track_fail_ = 0;
@@ -360,9 +358,7 @@ bool ServoLoop::converged_now() {
     if (final_cycles_ > 4 * static_cast<int>(need)) {
       // Four windows at the goal and the average will not settle inside the tolerances: the
       // residual is real, not noise. Another leg from the averaged pose.
-      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-      for (std::size_t k = 0; k < need; ++k) mean += goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
-      mean /= static_cast<double>(need);
+      const Eigen::Vector3d mean = goals_.mean(need);
       dock_.reset(PlanarPose{-mean(0), -mean(1), -mean(2)});
       final_cycles_ = 0;
       log(2, prev_stamp_, "docking: not settling at x %.1f mm y %.1f mm yaw %.2f deg: another leg", -1000 * mean(0),
@@ -370,13 +366,12 @@ bool ServoLoop::converged_now() {
       return false;
     }
   }
-  if (goals_n_ < need) return false;
+  if (goals_.size() < need) return false;
   if (stalled_ >= 1) {
     if (!cfg_.servo_dock) return true;
     // The reduced law is at its fixed point: align on the tracked pose for the rest.
     TrackResult r;
-    const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
-    if (!tracker_.track(ci, gu_.view(), gv_.view(), PlanarPose{}, r).ok()) return true;
+    if (!tracker_.track(control_image(), gu_.view(), gv_.view(), PlanarPose{}, r).ok()) return true;
     est_ = r.pose;
     dock_.reset(est_);
     docking_ = true;
@@ -384,26 +379,17 @@ bool ServoLoop::converged_now() {
     track_fail_ = 0;
     stalled_ = 0;
     final_cycles_ = 0;
-    goals_n_ = 0;
+    goals_.clear();
     log(2, prev_stamp_, "DVS law at its fixed point; docking from tracked x %.1f mm y %.1f mm yaw %.2f deg (%s)",
         1000 * est_.x, 1000 * est_.y, est_.yaw * 57.29577951308232, to_string(dock_.phase()));
     return false;
   }
   // The windowed mean inside the thresholds, and no oscillation through them (mean magnitude).
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  double mt = 0, mr = 0;
-  for (std::size_t k = 0; k < need; ++k) {
-    const Eigen::Vector3d& g = goals_[(goals_pos_ + goals_.size() - 1 - k) % goals_.size()];
-    mean += g;
-    mt += std::hypot(g(0), g(1));
-    mr += std::abs(g(2));
-  }
-  const double n = static_cast<double>(need);
-  mean /= n;
   const double rad = 3.14159265358979 / 180.0;
-  return std::hypot(mean(0), mean(1)) < cfg_.loop_converge_t_m && std::abs(mean(2)) < cfg_.loop_converge_r_deg * rad &&
-         mt / n < 3 * cfg_.loop_converge_t_m && mr / n < 3 * cfg_.loop_converge_r_deg * rad;
+  return goals_.settled(need, cfg_.loop_converge_t_m, cfg_.loop_converge_r_deg * rad);
 }
+
+ConstImageView ServoLoop::control_image() const { return cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view(); }
 
 Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   const double period = 1.0 / cfg_.loop_rate_hz;
@@ -415,170 +401,126 @@ Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   if (!(dt > 0) || dt > 2.0) dt = period;
   dt = std::max(dt, 0.5 * period);
   prev_stamp_ = stamp;
-  const ConstImageView ci = cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
-  if (!registered_ || searching_) {
-    const bool first = !registered_;
-    const bool found = register_start(ci);
-    if (first && !found && cfg_.servo_search_deg > 0 && cfg_.servo_dock && cfg_.servo_register &&
-        odom_now_.odom_valid) {
-      searching_ = true;
-      search_dir_ = 1;
-      search_yaw0_ = odom_now_.odom_yaw;
-      log(2, prev_stamp_, "searching: turning in place up to %.0f deg each way", cfg_.servo_search_deg);
-    }
-    if (found) searching_ = false;
-    if (searching_) {
-      // Left to +search_deg from where the run began, then right to -search_deg; then give up.
-      const double turned = (odom_now_.odom_yaw - search_yaw0_) * 57.29577951308232;
-      if (search_dir_ > 0 && turned >= cfg_.servo_search_deg) search_dir_ = -1;
-      if (search_dir_ < 0 && turned <= -cfg_.servo_search_deg) {
-        searching_ = false;
-        log(1, prev_stamp_, "the reference was not found within %.0f deg each way: the DVS law starts",
-            cfg_.servo_search_deg);
-      } else {
-        BaseCommand c{0, search_dir_ * cfg_.servo_search_w_radps};
-        limit_command(c, cmd_, servo_.config().limits, dt);
-        out = c;
-        ++iteration_;
-        pub_dt_ = dt;
-        return ok_status();
-      }
-    }
-  }
+  const ConstImageView ci = control_image();
+  if ((!registered_ || searching_) && search_step(ci, dt, out)) return ok_status();
   if (auto st = dvs_.step(ci, gu_.view(), gv_.view(), &valid_, iteration_, dt, step_); !st) return st;
-  if (docking_) {
-    // est_ is the pose at the last frame's exposure. Predict it to this frame's exposure with the
-    // base's own motion in between (its odometry history: the frames reach the loop a fusion stage
-    // late, 0.6 s in the HIL VM), then correct with the alignment, blended (a complementary filter:
-    // the alignment's noise is averaged over a few frames). Without a history, the motion between
-    // this cycle's and the last cycle's snapshots; without odometry, the measured twist x dt. Far
-    // from the goal (|x| above servo.track_near_m) the alignment is unreliable (the reference view
-    // is small in the image, lateral and yaw blur together).
-    auto advance = [](PlanarPose p, const OdomSample& a, const OdomSample& b) {
-      // The base's motion from odometry pose a to b, in a's frame, composed onto p.
-      const double c0 = std::cos(a.yaw), s0 = std::sin(a.yaw);
-      const double ddx = b.x - a.x, ddy = b.y - a.y;
-      const double lx = c0 * ddx + s0 * ddy, ly = -s0 * ddx + c0 * ddy;
-      const double ce = std::cos(p.yaw), se = std::sin(p.yaw);
-      p.x += ce * lx - se * ly;
-      p.y += se * lx + ce * ly;
-      p.yaw += b.yaw - a.yaw;
-      return p;
-    };
-    const std::optional<OdomSample> o_last = last_stamp >= 0 ? base_.odometry_at(last_stamp) : std::nullopt;
-    const std::optional<OdomSample> o_cur = base_.odometry_at(stamp);
-    const bool timed = o_last && o_cur && odom_now_.odom_valid;
-    const OdomSample odom_now{0, odom_now_.odom_x, odom_now_.odom_y, odom_now_.odom_yaw};
-    const OdomSample odom_prev{0, odom_prev_.odom_x, odom_prev_.odom_y, odom_prev_.odom_yaw};
-    PlanarPose pred = est_;
-    if (timed) {
-      pred = advance(pred, *o_last, *o_cur);
-    } else if (odom_now_.odom_valid && odom_prev_.odom_valid) {
-      pred = advance(pred, odom_prev, odom_now);
-    } else {
-      const double ym = pred.yaw + 0.5 * base_w_ * dt;
-      pred.x += base_v_ * std::cos(ym) * dt;
-      pred.y += base_v_ * std::sin(ym) * dt;
-      pred.yaw += base_w_ * dt;
-    }
-    // Backing off, the reference view shrinks and drifts in the image: dead reckoning only.
-    const bool near = std::abs(pred.x) < cfg_.servo_track_near_m && dock_.phase() != DockPhase::kBackOff;
-    // Approaching from farther (a registered far start), the homography tracker follows the small
-    // reference view warm-started from the prediction; its pose corrects the dead reckoning.
-    if (!near && dock_.phase() == DockPhase::kApproach && cfg_.servo_register) {
-      PlanarPose m;
-      if (track_far(ci, pred, m)) {
-        const double k = cfg_.servo_track_filter_gain;
-        pred.x += k * (m.x - pred.x);
-        pred.y += k * (m.y - pred.y);
-        pred.yaw += k * (m.yaw - pred.yaw);
-      }
-    }
-    const Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_);
-    track_fail_ = !ts && near ? track_fail_ + 1 : 0;
-    if (track_fail_ >= 4) {
-      // Four frames in a row: the prediction has drifted off the view. The DVS law takes over from
-      // here and, at its fixed point again, docking restarts from a fresh alignment.
-      log(1, prev_stamp_, "tracking lost near the goal (%s): back to the DVS law", ts.error().message.c_str());
-      docking_ = false;
-      track_fail_ = 0;
-      dvs_since_ = iteration_;
-      goals_n_ = 0;
-      stalled_ = 0;
-    } else {
-      // Standing at the goal (final phase) the base only turns: average longer.
-      // (A failed alignment: dead reckoning for this frame.)
-      const double k = !(ts && near)                        ? 0.0
-                       : dock_.phase() == DockPhase::kFinal ? cfg_.servo_track_filter_gain / 10
-                                                            : cfg_.servo_track_filter_gain;
-      est_.x = pred.x + k * (tres_.pose.x - pred.x);
-      est_.y = pred.y + k * (tres_.pose.y - pred.y);
-      est_.yaw = pred.yaw + k * (tres_.pose.yaw - pred.yaw);
-      // The command is for now: the base's motion since the exposure on top of the estimate.
-      const PlanarPose now_pose = timed ? advance(est_, *o_cur, odom_now) : est_;
-      const DockPhase before = dock_.phase();
-      BaseCommand c = dock_.step(now_pose, dt);
-      if (dock_.phase() != before)
-        log(2, prev_stamp_, "docking: %s -> %s at x %.1f mm y %.1f mm yaw %.2f deg", to_string(before),
-            to_string(dock_.phase()), 1000 * now_pose.x, 1000 * now_pose.y, now_pose.yaw * 57.29577951308232);
-      limit_command(c, cmd_, servo_.config().limits, dt);
-      out = c;
-      ++iteration_;
-      pub_dt_ = dt;
-      bstep_.goal = Eigen::Vector3d(-est_.x, -est_.y, -est_.yaw);  // reported as the goal (small angles)
-      goals_[goals_pos_] = bstep_.goal;
-      goals_pos_ = (goals_pos_ + 1) % goals_.size();
-      goals_n_ = std::min(goals_n_ + 1, goals_.size());
-      return ok_status();
-    }
+  if (docking_ && docking_step(ci, stamp, last_stamp, dt, out)) return ok_status();
+  return law_step(dt, out);
+}
+
+bool ServoLoop::search_step(ConstImageView ci, double dt, BaseCommand& out) {
+  const bool first = !registered_;
+  const bool found = register_start(ci);
+  if (first && !found && cfg_.servo_search_deg > 0 && cfg_.servo_dock && cfg_.servo_register && odom_now_.odom_valid) {
+    searching_ = true;
+    search_dir_ = 1;
+    search_yaw0_ = odom_now_.odom_yaw;
+    log(2, prev_stamp_, "searching: turning in place up to %.0f deg each way", cfg_.servo_search_deg);
   }
-  if (auto st = servo_.step(step_, dt, bstep_); !st) return st;
+  if (found) searching_ = false;
+  if (!searching_) return false;
+  // Left to +search_deg from where the run began, then right to -search_deg; then give up.
+  const double turned = (odom_now_.odom_yaw - search_yaw0_) * 57.29577951308232;
+  if (search_dir_ > 0 && turned >= cfg_.servo_search_deg) search_dir_ = -1;
+  if (search_dir_ < 0 && turned <= -cfg_.servo_search_deg) {
+    searching_ = false;
+    log(1, prev_stamp_, "the reference was not found within %.0f deg each way: the DVS law starts",
+        cfg_.servo_search_deg);
+    return false;
+  }
+  BaseCommand c{0, search_dir_ * cfg_.servo_search_w_radps};
+  limit_command(c, cmd_, servo_.config().limits, dt);
+  out = c;
   ++iteration_;
-  goals_[goals_pos_] = bstep_.goal;
-  goals_pos_ = (goals_pos_ + 1) % goals_.size();
-  goals_n_ = std::min(goals_n_ + 1, goals_.size());
-  out = bstep_.command;
-  // Stalled: the signed mean command over the convergence window is below the thresholds (noise
-  // jitter averages out, a systematic approach does not).
-  cmds_[cmds_pos_] = out;
-  cmds_pos_ = (cmds_pos_ + 1) % cmds_.size();
-  const auto win = std::min<std::size_t>(static_cast<std::size_t>(cfg_.loop_converge_cycles), cmds_.size());
-  if (static_cast<std::size_t>(iteration_ - dvs_since_) >= win) {
-    double mv = 0, mw = 0, av = 0, aw = 0;
-    for (std::size_t k = 0; k < win; ++k) {
-      const BaseCommand& c = cmds_[(cmds_pos_ + cmds_.size() - 1 - k) % cmds_.size()];
-      mv += c.v;
-      mw += c.w;
-      av += std::abs(c.v);
-      aw += std::abs(c.w);
-    }
-    const double n = static_cast<double>(win);
-    mv /= n;
-    mw /= n;
-    av /= n;
-    aw /= n;
-    // The mean near zero but not an oscillation through zero (its mean magnitude is large).
-    const bool still = std::abs(mv) < cfg_.loop_stall_v_mps && std::abs(mw) < cfg_.loop_stall_w_radps &&
-                       av < 10 * cfg_.loop_stall_v_mps && aw < 10 * cfg_.loop_stall_w_radps;
-    stalled_ = still ? stalled_ + 1 : 0;
-  }
   pub_dt_ = dt;
-  return ok_status();
+  return true;
 }
 
 namespace {
-// The camera's relative pose cMcd of a planar base pose in the goal frame, and back.
-Pose camera_pose(const PlanarPose& p, const Pose& bMc) {
-  Pose bdMb = Pose::Identity();
-  bdMb.linear() = Eigen::AngleAxisd(p.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  bdMb.translation() = Eigen::Vector3d(p.x, p.y, 0);
-  return (bMc.inverse() * bdMb * bMc).inverse();
-}
-PlanarPose planar_pose(const Pose& cMcd, const Pose& bMc) {
-  const Pose bdMb = bMc * cMcd.inverse() * bMc.inverse();  // b*Mb = bMc c*Mc cMb
-  return {bdMb.translation().x(), bdMb.translation().y(), std::atan2(bdMb.linear()(1, 0), bdMb.linear()(0, 0))};
-}
+OdomPose odom_pose(const OdomSample& s) { return {s.x, s.y, s.yaw}; }
+OdomPose odom_pose(const BaseSnapshot& s) { return {s.odom_x, s.odom_y, s.odom_yaw}; }
 }  // namespace
+
+PlanarPose ServoLoop::predict_docking_pose(std::int64_t stamp, std::int64_t last_stamp, double dt,
+                                           std::optional<OdomPose>& odom_at_exposure) const {
+  // est_ is the pose at the last frame's exposure. Predict it to this frame's exposure with the
+  // base's own motion in between (its odometry history: the frames reach the loop a fusion stage
+  // late, 0.6 s in the HIL VM). Without a history, the motion between this cycle's and the last
+  // cycle's snapshots; without odometry, the measured twist x dt.
+  const std::optional<OdomSample> o_last = last_stamp >= 0 ? base_.odometry_at(last_stamp) : std::nullopt;
+  const std::optional<OdomSample> o_cur = base_.odometry_at(stamp);
+  odom_at_exposure.reset();
+  if (o_last && o_cur && odom_now_.odom_valid) {
+    odom_at_exposure = odom_pose(*o_cur);
+    return advance(est_, odom_pose(*o_last), *odom_at_exposure);
+  }
+  if (odom_now_.odom_valid && odom_prev_.odom_valid) return advance(est_, odom_pose(odom_prev_), odom_pose(odom_now_));
+  return advance_by_twist(est_, base_v_, base_w_, dt);
+}
+
+bool ServoLoop::docking_step(ConstImageView ci, std::int64_t stamp, std::int64_t last_stamp, double dt,
+                             BaseCommand& out) {
+  // The prediction is corrected with the alignment, blended (a complementary filter). Far from the
+  // goal (|x| above servo.track_near_m) the alignment is unreliable (the reference view is small in
+  // the image, lateral and yaw blur together).
+  std::optional<OdomPose> odom_at_exposure;
+  PlanarPose pred = predict_docking_pose(stamp, last_stamp, dt, odom_at_exposure);
+  // Backing off, the reference view shrinks and drifts in the image: dead reckoning only.
+  const bool near = std::abs(pred.x) < cfg_.servo_track_near_m && dock_.phase() != DockPhase::kBackOff;
+  // Approaching from farther (a registered far start), the homography tracker follows the small
+  // reference view warm-started from the prediction; its pose corrects the dead reckoning.
+  if (!near && dock_.phase() == DockPhase::kApproach && cfg_.servo_register) {
+    PlanarPose m;
+    if (track_far(ci, pred, m)) pred = blend(pred, m, cfg_.servo_track_filter_gain);
+  }
+  const Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_);
+  track_fail_ = !ts && near ? track_fail_ + 1 : 0;
+  if (track_fail_ >= 4) {
+    // Four frames in a row: the prediction has drifted off the view. The DVS law takes over from
+    // here and, at its fixed point again, docking restarts from a fresh alignment.
+    log(1, prev_stamp_, "tracking lost near the goal (%s): back to the DVS law", ts.error().message.c_str());
+    docking_ = false;
+    track_fail_ = 0;
+    dvs_since_ = iteration_;
+    goals_.clear();
+    stalled_ = 0;
+    return false;
+  }
+  // Standing at the goal (final phase) the base only turns: average longer.
+  // (A failed alignment: dead reckoning for this frame.)
+  const double k = !(ts && near)                        ? 0.0
+                   : dock_.phase() == DockPhase::kFinal ? cfg_.servo_track_filter_gain / 10
+                                                        : cfg_.servo_track_filter_gain;
+  est_ = blend(pred, tres_.pose, k);
+  // The command is for now: the base's motion since the exposure on top of the estimate.
+  const PlanarPose now_pose = odom_at_exposure ? advance(est_, *odom_at_exposure, odom_pose(odom_now_)) : est_;
+  const DockPhase before = dock_.phase();
+  BaseCommand c = dock_.step(now_pose, dt);
+  if (dock_.phase() != before)
+    log(2, prev_stamp_, "docking: %s -> %s at x %.1f mm y %.1f mm yaw %.2f deg", to_string(before),
+        to_string(dock_.phase()), 1000 * now_pose.x, 1000 * now_pose.y, now_pose.yaw * 57.29577951308232);
+  limit_command(c, cmd_, servo_.config().limits, dt);
+  out = c;
+  ++iteration_;
+  pub_dt_ = dt;
+  bstep_.goal = Eigen::Vector3d(-est_.x, -est_.y, -est_.yaw);  // reported as the goal (small angles)
+  goals_.push(bstep_.goal);
+  return true;
+}
+
+Status ServoLoop::law_step(double dt, BaseCommand& out) {
+  if (auto st = servo_.step(step_, dt, bstep_); !st) return st;
+  ++iteration_;
+  goals_.push(bstep_.goal);
+  out = bstep_.command;
+  // Stalled: the law's commands over the convergence window (control/convergence.hpp).
+  stall_.push(out);
+  const auto win = std::min<std::size_t>(static_cast<std::size_t>(cfg_.loop_converge_cycles), stall_.capacity());
+  if (static_cast<std::size_t>(iteration_ - dvs_since_) >= win)
+    stalled_ = stall_.still(win, cfg_.loop_stall_v_mps, cfg_.loop_stall_w_radps) ? stalled_ + 1 : 0;
+  pub_dt_ = dt;
+  return ok_status();
+}
 
 bool ServoLoop::track_far(ConstImageView ci, const PlanarPose& pred, PlanarPose& meas) {
   const Intrinsics& cam = dvs_.config().cam;
@@ -626,7 +568,7 @@ bool ServoLoop::register_start(ConstImageView ci) {
   track_fail_ = 0;
   stalled_ = 0;
   final_cycles_ = 0;
-  goals_n_ = 0;
+  goals_.clear();
   return true;
 }
 
@@ -639,12 +581,8 @@ void ServoLoop::time_stage(int s, double ms) {
   if (p.budget_ms > 0 && ms > p.budget_ms) ++p.overruns;
 }
 
-void ServoLoop::cycle(const Clock& clock) {
-  const std::int64_t t0 = clock.now_ns();
-  if (state_since_ <= 0) state_since_ = t0;  // entered at init, before the clock ran
-  apply_requests(t0);
-
-  // Capture: the newest good frame (hand-over only: the camera thread demosaicked it).
+std::optional<FrameRef> ServoLoop::capture(std::int64_t t0, BaseSnapshot& base) {
+  // The newest good frame (hand-over only: the camera thread demosaicked it).
   std::optional<FrameRef> fr = frames_.take_fresh();
   // A frame exposed before the reference capture or the run began shows the world as it was
   // before the operator's request (the robot may have been moved since): not fresh for this state.
@@ -658,57 +596,42 @@ void ServoLoop::cycle(const Clock& clock) {
     ++perf_.no_frame;
     ++frameless_;
   }
-  const BaseSnapshot base = base_.snapshot(t0);
+  base = base_.snapshot(t0);
   base_v_ = base.v_measured;
   base_w_ = base.w_measured;
   odom_prev_ = odom_now_;
   odom_now_ = base;
-  const std::int64_t t1 = clock.now_ns();
-  time_stage(kStageCapture, ms_between(t0, t1));
+  return fr;
+}
 
+bool ServoLoop::waiting_for_base(const BaseSnapshot& base, std::int64_t t0) const {
   // A run may start while the base is still enabling its CAN mode: zero command, no law, for up to
-  // safety.base_ready_timeout_ms, then base-not-ready is a fault like any other.
-  // Only a base that has not been READY in this run yet: one that drops out later is a fault at once.
-  if (state_ == LoopState::kServoing && base.ready) base_seen_ready_ = true;
-  auto waiting_for_base = [&] {
-    return state_ == LoopState::kServoing && !base.ready && !base_seen_ready_ &&
-           t0 - std::min(t0, state_since_) < static_cast<std::int64_t>(cfg_.safety_base_ready_timeout_ms * 1e6);
-  };
-  const bool waiting_base = waiting_for_base();
+  // safety.base_ready_timeout_ms, then base-not-ready is a fault like any other. Only a base that
+  // has not been READY in this run yet: one that drops out later is a fault at once.
+  return state_ == LoopState::kServoing && !base.ready && !base_seen_ready_ &&
+         t0 - std::min(t0, state_since_) < static_cast<std::int64_t>(cfg_.safety_base_ready_timeout_ms * 1e6);
+}
 
-  // Fusion (and the reference when asked).
-  bool have_image = false;
-  Status stage_st;
+Status ServoLoop::fuse_stage(const std::optional<FrameRef>& fr, std::int64_t t1, const Clock& clock, bool waiting_base,
+                             bool& have_image) {
+  have_image = false;
   if (fr && state_ == LoopState::kReference) {
     bool done = false;
-    if (auto st = add_reference_frame(*fr->cube, t1, done); !st) {
-      stage_st = st;
-    } else if (done) {
+    if (auto st = add_reference_frame(*fr->cube, t1, done); !st) return st;
+    if (done) {
       if (on_reference_captured) on_reference_captured();
       // Entered now, after the hook: frames exposed before this instant show the world before it.
       enter(cfg_.loop_autostart ? LoopState::kServoing : LoopState::kIdle, clock.now_ns(), "reference ready");
     }
   } else if (fr && state_ == LoopState::kServoing && !waiting_base) {
-    stage_st = prepare_image(*fr->cube);
-    have_image = stage_st.ok();
+    if (auto st = prepare_image(*fr->cube); !st) return st;
+    have_image = true;
   }
-  const std::int64_t t2 = clock.now_ns();
-  if (have_image || state_ == LoopState::kReference) time_stage(kStageFusion, ms_between(t1, t2));
+  return ok_status();
+}
 
-  // Servo: law, adaptive gain, safety, convergence (the state may have changed above).
-  const bool waiting_now = waiting_for_base();
-  BaseCommand cmd{};
-  if (!stage_st) {
-    fault(kSafetyStageError, t2, stage_st.error().message.c_str());
-  } else if (state_ == LoopState::kServoing && !waiting_now) {
-    if (have_image) {
-      if (auto st = servo_step(fr->stamp_ns, cmd); !st) fault(kSafetyNonFinite, t2, st.error().message.c_str());
-      ++perf_.frames_used;
-    } else {
-      // No fresh frame: hold the last command for one cycle, then zero (staleness faults later).
-      cmd = frameless_ <= 1 ? cmd_ : BaseCommand{};
-    }
-  }
+std::uint32_t ServoLoop::supervise(std::int64_t t0, std::int64_t t2, const BaseSnapshot& base, bool have_image,
+                                   bool waiting_now) {
   SafetyInputs in;
   in.now_ns = t0;  // staleness as of the hand-over (a slow fusion stage does not age the frame)
   // Staleness counts from the newest good frame, or from entering the state (a camera gets the
@@ -741,6 +664,42 @@ void ServoLoop::cycle(const Clock& clock) {
         1000.0 * bstep_.goal(0), 1000.0 * bstep_.goal(1), bstep_.goal(2) * 57.29577951308232);
     enter(LoopState::kConverged, t2, "converged");
   }
+  return causes;
+}
+
+void ServoLoop::cycle(const Clock& clock) {
+  const std::int64_t t0 = clock.now_ns();
+  if (state_since_ <= 0) state_since_ = t0;  // entered at init, before the clock ran
+  apply_requests(t0);
+
+  // Capture: the frame and the base's snapshot.
+  BaseSnapshot base;
+  const std::optional<FrameRef> fr = capture(t0, base);
+  const std::int64_t t1 = clock.now_ns();
+  time_stage(kStageCapture, ms_between(t0, t1));
+  if (state_ == LoopState::kServoing && base.ready) base_seen_ready_ = true;
+
+  // Fusion (and the reference when asked).
+  bool have_image = false;
+  const Status stage_st = fuse_stage(fr, t1, clock, waiting_for_base(base, t0), have_image);
+  const std::int64_t t2 = clock.now_ns();
+  if (have_image || state_ == LoopState::kReference) time_stage(kStageFusion, ms_between(t1, t2));
+
+  // Servo: law, adaptive gain, safety, convergence (the state may have changed above).
+  const bool waiting_now = waiting_for_base(base, t0);
+  BaseCommand cmd{};
+  if (!stage_st) {
+    fault(kSafetyStageError, t2, stage_st.error().message.c_str());
+  } else if (state_ == LoopState::kServoing && !waiting_now) {
+    if (have_image) {
+      if (auto st = servo_step(fr->stamp_ns, cmd); !st) fault(kSafetyNonFinite, t2, st.error().message.c_str());
+      ++perf_.frames_used;
+    } else {
+      // No fresh frame: hold the last command for one cycle, then zero (staleness faults later).
+      cmd = frameless_ <= 1 ? cmd_ : BaseCommand{};
+    }
+  }
+  const std::uint32_t causes = supervise(t0, t2, base, have_image, waiting_now);
   if (state_ != LoopState::kServoing) cmd = {};
   if (sanitize(cmd, servo_.config().limits)) fault(kSafetyNonFinite, t2, "non-finite command");
   cmd_ = cmd;
@@ -753,7 +712,10 @@ void ServoLoop::cycle(const Clock& clock) {
   time_stage(kStageCommand, ms_between(t3, t4));
   time_stage(kStageCycle, ms_between(t0, t4));
   ++perf_.cycles;
+  publish(t0, t4, base, causes);
+}
 
+void ServoLoop::publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& base, std::uint32_t causes) {
   TelemetryRow row{};
   row.t_ns = t0;
   row.cycle = perf_.cycles;
@@ -772,28 +734,27 @@ void ServoLoop::cycle(const Clock& clock) {
   (void)telemetry_.push(row);
 
   std::unique_lock<std::mutex> l(status_m_, std::try_to_lock);
-  if (l.owns_lock()) {
-    LoopStatus& s = pub_status_;
-    s.state = state_;
-    s.reference_ready = ref_ready_;
-    s.estop = estop_;
-    s.cycle = perf_.cycles;
-    s.iteration = iteration_;
-    s.rmse = step_.rmse;
-    s.goal = bstep_.goal;
-    s.command = cmd_;
-    s.boost = bstep_.boost;
-    s.dt = pub_dt_;
-    s.safety = causes;
-    s.fault = fault_causes_;
-    s.base = base;
-    s.frame_sequence = frame_seq_;
-    s.frame_age_ns = last_good_frame_ < 0 ? -1 : t4 - last_good_frame_;
-    s.docking = docking_;
-    s.dock_phase = docking_ ? to_string(dock_.phase()) : "";
-    std::memcpy(s.fault_text, fault_text_.data(), sizeof s.fault_text);
-    pub_perf_ = perf_;
-  }
+  if (!l.owns_lock()) return;
+  LoopStatus& s = pub_status_;
+  s.state = state_;
+  s.reference_ready = ref_ready_;
+  s.estop = estop_;
+  s.cycle = perf_.cycles;
+  s.iteration = iteration_;
+  s.rmse = step_.rmse;
+  s.goal = bstep_.goal;
+  s.command = cmd_;
+  s.boost = bstep_.boost;
+  s.dt = pub_dt_;
+  s.safety = causes;
+  s.fault = fault_causes_;
+  s.base = base;
+  s.frame_sequence = frame_seq_;
+  s.frame_age_ns = last_good_frame_ < 0 ? -1 : t4 - last_good_frame_;
+  s.docking = docking_;
+  s.dock_phase = docking_ ? to_string(dock_.phase()) : "";
+  std::memcpy(s.fault_text, fault_text_.data(), sizeof s.fault_text);
+  pub_perf_ = perf_;
 }
 
 void ServoLoop::read_status(LoopStatus& s, LoopPerf& p) const {

@@ -23,6 +23,8 @@
 
 #include "config.hpp"
 #include "msvs/control/base_servo.hpp"
+#include "msvs/control/convergence.hpp"
+#include "msvs/control/dock_estimate.hpp"
 #include "msvs/control/docking.hpp"
 #include "msvs/control/dvs.hpp"
 #include "msvs/control/planar_tracker.hpp"
@@ -189,6 +191,27 @@ class ServoLoop {
   Status add_reference_frame(const Cube& cube, std::int64_t now, bool& done);
   Status use_reference();  // fused_ and valid_ hold the reference: set it in the law, tracker, registration
   Status servo_step(std::int64_t stamp, BaseCommand& out);
+  // The start not registered yet, or the search for it: true when this frame's command is a search turn.
+  bool search_step(ConstImageView ci, double dt, BaseCommand& out);
+  // Docking on the tracked pose: false when tracking was lost near the goal (the law takes over).
+  bool docking_step(ConstImageView ci, std::int64_t stamp, std::int64_t last_stamp, double dt, BaseCommand& out);
+  // The pose at this frame's exposure predicted from the last estimate; the odometry at the exposure
+  // when the base keeps a history.
+  PlanarPose predict_docking_pose(std::int64_t stamp, std::int64_t last_stamp, double dt,
+                                  std::optional<OdomPose>& odom_at_exposure) const;
+  // The reduced DVS law, and the stall test on its commands.
+  Status law_step(double dt, BaseCommand& out);
+  [[nodiscard]] ConstImageView control_image() const;
+  // The cycle's stages: the fresh frame and the base's snapshot; the fusion (or the reference);
+  // safety and convergence (returns the active causes); the telemetry row and the status copy.
+  std::optional<FrameRef> capture(std::int64_t t0, BaseSnapshot& base);
+  [[nodiscard]] bool waiting_for_base(const BaseSnapshot& base, std::int64_t t0) const;
+  Status fuse_stage(const std::optional<FrameRef>& fr, std::int64_t t1, const Clock& clock, bool waiting_base,
+                    bool& have_image);
+  std::uint32_t supervise(std::int64_t t0, std::int64_t t2, const BaseSnapshot& base, bool have_image,
+                          bool waiting_now);
+  void publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& base,
+               std::uint32_t causes);  // the blurred fused image, or the fused one
   // The first servoing frame (and each frame of a search): registers it and, when the base is far
   // from the goal, starts docking. False when the registration was refused.
   bool register_start(ConstImageView ci);
@@ -252,10 +275,8 @@ class ServoLoop {
   Image fused_, smooth_, tmp_, gu_, gv_;
   Mask valid_;
   std::vector<std::uint8_t> erode_tmp_;
-  std::vector<Eigen::Vector3d> goals_;  // ring of the last converge_cycles estimates
-  std::size_t goals_n_ = 0, goals_pos_ = 0;
-  std::vector<BaseCommand> cmds_;  // ring of the last commands (stall test)
-  std::size_t cmds_pos_ = 0;
+  GoalWindow goals_;     // the estimated goal of each iteration (convergence test)
+  StallDetector stall_;  // the law's commands (stall test)
 
   LoopPerf perf_{};
   mutable std::mutex status_m_;
