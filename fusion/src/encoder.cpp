@@ -147,50 +147,28 @@ Status FloatEncoder::load(const EncoderWeights& w) {
   return ok_status();
 }
 
-Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
-  if (stem_.empty()) return bad_input("encoder: no weights loaded");
-  if (C != w_.channels)
-    return bad_input("encoder: cube has " + std::to_string(C) + " bands, the model takes " +
-                     std::to_string(w_.channels));
+void FloatEncoder::probe(int stage, std::size_t first, const float* d, int per, std::size_t np) const {
+  if (probe_.on()) probe_.fn(probe_.ctx, stage, first, d, per, np);
+}
+
+// Normalised input, channels-last, then the stem: 3x3, zero padding. Per kernel tap, the x range
+// that stays inside the image is computed once, so the inner loops have no bounds checks.
+void FloatEncoder::run_stem(const float* in, int W, int H) {
   using std::size_t;
-  if (!probe_.on() && level() == SimdLevel::kAvx512 && fast_) {
-    out.resize(W, H);
-    if (floatk::run_avx512_w16(fast_->net, in, W, H, out.data(), fast_->scratch, pool_, hook_)) return ok_status();
-  }
-  ParallelFor* const saved_pool = pool_;
-  if (probe_.on()) pool_ = nullptr;
-  struct Restore {
-    ParallelFor*& p;
-    ParallelFor* v;
-    ~Restore() { p = v; }
-  } restore{pool_, saved_pool};
-  auto probe = [&](int stage, size_t first, const float* d, int per, size_t np) {
-    if (probe_.on()) probe_.fn(probe_.ctx, stage, first, d, per, np);
-  };
-  const auto uC = static_cast<size_t>(C);
+  const auto uC = static_cast<size_t>(w_.channels);
   const auto uW = static_cast<size_t>(W);
   const auto uWd = static_cast<size_t>(w_.width);
-  const auto uE = static_cast<size_t>(w_.expansion) * uWd;
   const size_t n = uW * static_cast<size_t>(H);
-  act_.resize(n * uWd);
-  tmp_.resize(n * uWd);
-  out.resize(W, H);
-  auto at = [&](std::vector<float>& v, int y, int x) {
-    return v.data() + (static_cast<size_t>(y) * uW + static_cast<size_t>(x)) * uWd;
-  };
-  // Normalised input, channels-last.
   inp_.resize(n * uC);
   parallel_for(pool_, H, [&](int y0, int y1) {
     for (size_t c = 0; c < uC; ++c)
       for (size_t p = static_cast<size_t>(y0) * uW; p < static_cast<size_t>(y1) * uW; ++p)
         inp_[p * uC + c] = (in[c * n + p] - w_.in_mean[c]) * w_.in_scale[c];
   });
-  probe(0, 0, inp_.data(), C, n);
-  // Stem: 3x3, zero padding. Per kernel tap, the x range that stays inside the image is computed
-  // once, so the inner loops have no bounds checks.
+  probe(0, 0, inp_.data(), w_.channels, n);
   parallel_for(pool_, H, [&](int ya, int yb) {
     for (int y = ya; y < yb; ++y) {
-      float* orow = at(act_, y, 0);
+      float* orow = act_.data() + static_cast<size_t>(y) * uW * uWd;
       for (size_t x = 0; x < uW; ++x) std::copy(stem_b_.begin(), stem_b_.end(), orow + x * uWd);
       for (int ky = 0; ky < 3; ++ky) {
         const int yy = y + ky - 1;
@@ -214,87 +192,126 @@ Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
     }
   });
   probe(1, 0, act_.data(), w_.width, n);
+}
+
+// Depthwise 7x7 of act_ into tmp_, zero padding; per tap the in-image x range, no per-pixel checks.
+void FloatEncoder::run_depthwise(const Block& b, int W, int H) {
+  using std::size_t;
+  const auto uW = static_cast<size_t>(W);
+  const auto uWd = static_cast<size_t>(w_.width);
+  parallel_for(pool_, H, [&](int ya, int yb) {
+    for (int y = ya; y < yb; ++y) {
+      float* orow = tmp_.data() + static_cast<size_t>(y) * uW * uWd;
+      for (size_t x = 0; x < uW; ++x) std::copy(b.dw_b.begin(), b.dw_b.end(), orow + x * uWd);
+      for (int ky = 0; ky < 7; ++ky) {
+        const int yy = y + ky - 3;
+        if (yy < 0 || yy >= H) continue;
+        const float* arow = act_.data() + static_cast<size_t>(yy) * uW * uWd;
+        for (int kx = 0; kx < 7; ++kx) {
+          const int x0 = std::max(0, 3 - kx);
+          const int x1 = std::min(W, W + 3 - kx);
+          const float* wk = b.dw.data() + static_cast<size_t>(ky * 7 + kx) * uWd;
+          for (int x = x0; x < x1; ++x) {
+            const float* a = arow + static_cast<size_t>(x + kx - 3) * uWd;
+            float* o = orow + static_cast<size_t>(x) * uWd;
+            for (size_t k = 0; k < uWd; ++k) o[k] += a[k] * wk[k];
+          }
+        }
+      }
+    }
+  });
+}
+
+// Per tile of pixels: LayerNorm over channels, 1x1 up, GELU (exact), 1x1 down, layer scale,
+// residual. The tile's 4W expansion (kTile x 4W floats) stays in cache; the two 1x1 layers are
+// small matrix products (Eigen).
+void FloatEncoder::run_mlp(const Block& b, int bi, std::size_t n) {
+  using std::size_t;
+  const auto uWd = static_cast<size_t>(w_.width);
+  const auto uE = static_cast<size_t>(w_.expansion) * uWd;
+  using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const Eigen::Map<const RowMat> w1(b.pw1_t.data(), static_cast<Eigen::Index>(uWd), static_cast<Eigen::Index>(uE));
+  const Eigen::Map<const RowMat> w2(b.pw2_t.data(), static_cast<Eigen::Index>(uE), static_cast<Eigen::Index>(uWd));
+  const Eigen::Map<const Eigen::RowVectorXf> b1(b.pw1_b.data(), static_cast<Eigen::Index>(uE));
+  const Eigen::Map<const Eigen::RowVectorXf> b2(b.pw2_b.data(), static_cast<Eigen::Index>(uWd));
+  const Eigen::Map<const Eigen::RowVectorXf> gam(b.gamma.data(), static_cast<Eigen::Index>(uWd));
+  constexpr std::size_t kTile = 128;
+  const int nw = pool_ != nullptr ? pool_->workers() : 1;
+  hid_.resize(static_cast<size_t>(nw) * kTile * uE);  // one tile buffer per worker
+  const size_t tiles = (n + kTile - 1) / kTile;
+  parallel_for(pool_, nw, [&](int wa, int wb) {
+    for (int wi = wa; wi < wb; ++wi) {
+      float* hid = hid_.data() + static_cast<size_t>(wi) * kTile * uE;
+      for (size_t ti = tiles * static_cast<size_t>(wi) / static_cast<size_t>(nw);
+           ti < tiles * static_cast<size_t>(wi + 1) / static_cast<size_t>(nw); ++ti) {
+        const std::size_t p0 = ti * kTile;
+        const std::size_t np = std::min(kTile, n - p0);
+        float* d0 = tmp_.data() + p0 * uWd;
+        for (std::size_t q = 0; q < np; ++q) {
+          float* d = d0 + q * uWd;
+          float mean = 0;
+          for (size_t k = 0; k < uWd; ++k) mean += d[k];
+          mean /= static_cast<float>(uWd);
+          float var = 0;
+          for (size_t k = 0; k < uWd; ++k) var += (d[k] - mean) * (d[k] - mean);
+          var /= static_cast<float>(uWd);
+          const float inv = 1.0F / std::sqrt(var + w_.ln_eps);
+          for (size_t k = 0; k < uWd; ++k) d[k] = (d[k] - mean) * inv * b.ln_w[k] + b.ln_b[k];
+        }
+        probe(3 + 4 * bi, p0, d0, w_.width, np);
+        const auto rows = static_cast<Eigen::Index>(np);
+        Eigen::Map<RowMat> X(d0, rows, static_cast<Eigen::Index>(uWd));
+        Eigen::Map<RowMat> Hd(hid, rows, static_cast<Eigen::Index>(uE));
+        Hd.noalias() = X * w1;
+        Hd.rowwise() += b1;
+        probe(4 + 4 * bi, p0, hid, static_cast<int>(uE), np);
+        gelu(hid, np * uE);
+        X.noalias() = Hd * w2;  // the LayerNorm output is no longer needed
+        X.rowwise() += b2;
+        Eigen::Map<RowMat> A(act_.data() + p0 * uWd, rows, static_cast<Eigen::Index>(uWd));
+        A += (X.array().rowwise() * gam.array()).matrix();
+      }
+    }
+  });
+}
+
+Status FloatEncoder::run(const float* in, int C, int W, int H, Image& out) {
+  if (stem_.empty()) return bad_input("encoder: no weights loaded");
+  if (C != w_.channels)
+    return bad_input("encoder: cube has " + std::to_string(C) + " bands, the model takes " +
+                     std::to_string(w_.channels));
+  if (!probe_.on() && level() == SimdLevel::kAvx512 && fast_) {
+    out.resize(W, H);
+    if (floatk::run_avx512_w16(fast_->net, in, W, H, out.data(), fast_->scratch, pool_, hook_)) return ok_status();
+  }
+  ParallelFor* const saved_pool = pool_;
+  if (probe_.on()) pool_ = nullptr;
+  struct Restore {
+    ParallelFor*& p;
+    ParallelFor* v;
+    ~Restore() { p = v; }
+  } restore{pool_, saved_pool};
+  const auto uWd = static_cast<std::size_t>(w_.width);
+  const std::size_t n = static_cast<std::size_t>(W) * static_cast<std::size_t>(H);
+  act_.resize(n * uWd);
+  tmp_.resize(n * uWd);
+  out.resize(W, H);
+  run_stem(in, W, H);
   int bi = 0;
   for (const Block& b : blocks_) {
-    // Depthwise 7x7, zero padding; per tap the in-image x range, no per-pixel checks.
-    parallel_for(pool_, H, [&](int ya, int yb) {
-      for (int y = ya; y < yb; ++y) {
-        float* orow = at(tmp_, y, 0);
-        for (size_t x = 0; x < uW; ++x) std::copy(b.dw_b.begin(), b.dw_b.end(), orow + x * uWd);
-        for (int ky = 0; ky < 7; ++ky) {
-          const int yy = y + ky - 3;
-          if (yy < 0 || yy >= H) continue;
-          const float* arow = at(act_, yy, 0);
-          for (int kx = 0; kx < 7; ++kx) {
-            const int x0 = std::max(0, 3 - kx);
-            const int x1 = std::min(W, W + 3 - kx);
-            const float* wk = b.dw.data() + static_cast<size_t>(ky * 7 + kx) * uWd;
-            for (int x = x0; x < x1; ++x) {
-              const float* a = arow + static_cast<size_t>(x + kx - 3) * uWd;
-              float* o = orow + static_cast<size_t>(x) * uWd;
-              for (size_t k = 0; k < uWd; ++k) o[k] += a[k] * wk[k];
-            }
-          }
-        }
-      }
-    });
+    run_depthwise(b, W, H);
     probe(2 + 4 * bi, 0, tmp_.data(), w_.width, n);
-    // Per tile of pixels: LayerNorm over channels, 1x1 up, GELU (exact), 1x1 down, layer scale,
-    // residual. The tile's 4W expansion (kTile x 4W floats) stays in cache; the two 1x1 layers are
-    // small matrix products (Eigen).
-    using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-    const Eigen::Map<const RowMat> w1(b.pw1_t.data(), static_cast<Eigen::Index>(uWd), static_cast<Eigen::Index>(uE));
-    const Eigen::Map<const RowMat> w2(b.pw2_t.data(), static_cast<Eigen::Index>(uE), static_cast<Eigen::Index>(uWd));
-    const Eigen::Map<const Eigen::RowVectorXf> b1(b.pw1_b.data(), static_cast<Eigen::Index>(uE));
-    const Eigen::Map<const Eigen::RowVectorXf> b2(b.pw2_b.data(), static_cast<Eigen::Index>(uWd));
-    const Eigen::Map<const Eigen::RowVectorXf> gam(b.gamma.data(), static_cast<Eigen::Index>(uWd));
-    constexpr std::size_t kTile = 128;
-    const int nw = pool_ != nullptr ? pool_->workers() : 1;
-    hid_.resize(static_cast<size_t>(nw) * kTile * uE);  // one tile buffer per worker
-    const size_t tiles = (n + kTile - 1) / kTile;
-    parallel_for(pool_, nw, [&](int wa, int wb) {
-      for (int wi = wa; wi < wb; ++wi) {
-        float* hid = hid_.data() + static_cast<size_t>(wi) * kTile * uE;
-        for (size_t ti = tiles * static_cast<size_t>(wi) / static_cast<size_t>(nw);
-             ti < tiles * static_cast<size_t>(wi + 1) / static_cast<size_t>(nw); ++ti) {
-          const std::size_t p0 = ti * kTile;
-          const std::size_t np = std::min(kTile, n - p0);
-          float* d0 = tmp_.data() + p0 * uWd;
-          for (std::size_t q = 0; q < np; ++q) {
-            float* d = d0 + q * uWd;
-            float mean = 0;
-            for (size_t k = 0; k < uWd; ++k) mean += d[k];
-            mean /= static_cast<float>(uWd);
-            float var = 0;
-            for (size_t k = 0; k < uWd; ++k) var += (d[k] - mean) * (d[k] - mean);
-            var /= static_cast<float>(uWd);
-            const float inv = 1.0F / std::sqrt(var + w_.ln_eps);
-            for (size_t k = 0; k < uWd; ++k) d[k] = (d[k] - mean) * inv * b.ln_w[k] + b.ln_b[k];
-          }
-          probe(3 + 4 * bi, p0, d0, w_.width, np);
-          const auto rows = static_cast<Eigen::Index>(np);
-          Eigen::Map<RowMat> X(d0, rows, static_cast<Eigen::Index>(uWd));
-          Eigen::Map<RowMat> Hd(hid, rows, static_cast<Eigen::Index>(uE));
-          Hd.noalias() = X * w1;
-          Hd.rowwise() += b1;
-          probe(4 + 4 * bi, p0, hid, static_cast<int>(uE), np);
-          gelu(hid, np * uE);
-          X.noalias() = Hd * w2;  // the LayerNorm output is no longer needed
-          X.rowwise() += b2;
-          Eigen::Map<RowMat> A(act_.data() + p0 * uWd, rows, static_cast<Eigen::Index>(uWd));
-          A += (X.array().rowwise() * gam.array()).matrix();
-        }
-      }
-    });
+    run_mlp(b, bi, n);
     probe(5 + 4 * bi, 0, act_.data(), w_.width, n);
     ++bi;
   }
   // Projection to one channel.
   parallel_for(pool_, H, [&](int ya, int yb) {
-    for (size_t p = static_cast<size_t>(ya) * uW; p < static_cast<size_t>(yb) * uW; ++p) {
+    for (std::size_t p = static_cast<std::size_t>(ya) * static_cast<std::size_t>(W);
+         p < static_cast<std::size_t>(yb) * static_cast<std::size_t>(W); ++p) {
       const float* a = act_.data() + p * uWd;
       float s = proj_b_;
-      for (size_t k = 0; k < uWd; ++k) s += a[k] * proj_[k];
+      for (std::size_t k = 0; k < uWd; ++k) s += a[k] * proj_[k];
       out.data()[p] = s;
     }
   });

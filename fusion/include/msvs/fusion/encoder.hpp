@@ -58,6 +58,12 @@ class FloatEncoder {
   std::vector<float> act_, tmp_;  // H x W x Wd
   std::vector<float> hid_;        // one tile's 4W expansion
   std::vector<float> inp_;        // normalised input, H x W x C
+  // The portable path's stages (run): input and stem into act_, then per block the depthwise into
+  // tmp_ and the MLP with the residual back into act_.
+  void probe(int stage, std::size_t first, const float* d, int per, std::size_t np) const;
+  void run_stem(const float* in, int W, int H);
+  void run_depthwise(const Block& b, int W, int H);
+  void run_mlp(const Block& b, int bi, std::size_t n);
 };
 
 // The learned fusion: encoder, then the output normalisation stored with the weights.
