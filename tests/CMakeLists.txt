@@ -46,3 +46,11 @@ if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
                                            ${CMAKE_CURRENT_BINARY_DIR}/stress 60)
   set_tests_properties(stress_safety_path PROPERTIES LABELS stress TIMEOUT 300 RUN_SERIAL TRUE)
 endif()
+
+# Structure: no function outside tests/ longer than 120 lines (docs/architecture.md).
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME structure_function_length COMMAND ${Python3_EXECUTABLE}
+                                                  ${PROJECT_SOURCE_DIR}/scripts/check_function_length.py ${PROJECT_SOURCE_DIR})
+  set_tests_properties(structure_function_length PROPERTIES LABELS structure PASS_REGULAR_EXPRESSION "none over 120")
+endif()

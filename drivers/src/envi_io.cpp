@@ -137,16 +137,15 @@ Result<std::pair<std::string, std::string>> resolve(const std::string& path) {
                    (p.parent_path() / p.stem()).string() + ".hdr)");
 }
 
-}  // namespace
+// The header's layout fields, checked.
+struct Layout {
+  long long w = 0, ht = 0, nb = 0, offset = 0, order = 0;
+  SampleType type{};
+  std::size_t bytes = 0;
+  EnviInterleave il = EnviInterleave::kBsq;
+};
 
-Result<Cube> read_envi(const std::string& path) {
-  auto names = resolve(path);
-  if (!names) return names.error();
-  const auto& [hdr, data] = names.value();
-  auto parsed = parse_header(hdr);
-  if (!parsed) return parsed.error();
-  const Header& h = parsed.value();
-
+Result<Layout> read_layout(const Header& h, const std::string& hdr) {
   auto samples = get_int(h, hdr, "samples", true);
   auto lines = get_int(h, hdr, "lines", true);
   auto bands = get_int(h, hdr, "bands", true);
@@ -155,59 +154,63 @@ Result<Cube> read_envi(const std::string& path) {
   auto order = get_int(h, hdr, "byte order", false, 0);
   for (const auto* r : {&samples, &lines, &bands, &dtype, &offset, &order})
     if (!*r) return r->error();
-  const long long w = *samples;
-  const long long ht = *lines;
-  const long long nb = *bands;
-  if (w <= 0 || ht <= 0 || nb <= 0 || w > 65536 || ht > 65536 || nb > 1024)
-    return bad_input(hdr + ": implausible dimensions samples=" + std::to_string(w) + " lines=" + std::to_string(ht) +
-                     " bands=" + std::to_string(nb));
-  if (*offset < 0) return bad_input(hdr + ": negative header offset");
-  if (*order != 0 && *order != 1) return bad_input(hdr + ": byte order must be 0 or 1, got " + std::to_string(*order));
-
-  SampleType type{};
-  std::size_t bytes = 0;
+  Layout L;
+  L.w = *samples;
+  L.ht = *lines;
+  L.nb = *bands;
+  L.offset = *offset;
+  L.order = *order;
+  if (L.w <= 0 || L.ht <= 0 || L.nb <= 0 || L.w > 65536 || L.ht > 65536 || L.nb > 1024)
+    return bad_input(hdr + ": implausible dimensions samples=" + std::to_string(L.w) +
+                     " lines=" + std::to_string(L.ht) + " bands=" + std::to_string(L.nb));
+  if (L.offset < 0) return bad_input(hdr + ": negative header offset");
+  if (L.order != 0 && L.order != 1)
+    return bad_input(hdr + ": byte order must be 0 or 1, got " + std::to_string(L.order));
   switch (*dtype) {
     case 1:
-      type = SampleType::kU8;
-      bytes = 1;
+      L.type = SampleType::kU8;
+      L.bytes = 1;
       break;
     case 2:
-      type = SampleType::kI16;
-      bytes = 2;
+      L.type = SampleType::kI16;
+      L.bytes = 2;
       break;
     case 4:
-      type = SampleType::kF32;
-      bytes = 4;
+      L.type = SampleType::kF32;
+      L.bytes = 4;
       break;
     case 12:
-      type = SampleType::kU16;
-      bytes = 2;
+      L.type = SampleType::kU16;
+      L.bytes = 2;
       break;
     default:
       return bad_input(hdr + ": unsupported data type " + std::to_string(*dtype) + " (supported: 1, 2, 4, 12)");
   }
-  EnviInterleave il = EnviInterleave::kBsq;
-  {
-    const auto it = h.fields.find("interleave");
-    const std::string v = it == h.fields.end() ? "bsq" : lower(trim(it->second));
-    if (v == "bsq")
-      il = EnviInterleave::kBsq;
-    else if (v == "bil")
-      il = EnviInterleave::kBil;
-    else if (v == "bip")
-      il = EnviInterleave::kBip;
-    else
-      return bad_input(hdr + ": unknown interleave '" + v + "' (bsq, bil or bip)");
-  }
-  auto wl = get_list(h, hdr, "wavelength");
-  auto fw = get_list(h, hdr, "fwhm");
-  if (!wl) return wl.error();
-  if (!fw) return fw.error();
-  if (!wl->empty() && static_cast<long long>(wl->size()) != nb)
-    return bad_input(hdr + ": 'wavelength' lists " + std::to_string(wl->size()) + " values for " + std::to_string(nb) +
+  const auto it = h.fields.find("interleave");
+  const std::string v = it == h.fields.end() ? "bsq" : lower(trim(it->second));
+  if (v == "bsq")
+    L.il = EnviInterleave::kBsq;
+  else if (v == "bil")
+    L.il = EnviInterleave::kBil;
+  else if (v == "bip")
+    L.il = EnviInterleave::kBip;
+  else
+    return bad_input(hdr + ": unknown interleave '" + v + "' (bsq, bil or bip)");
+  return L;
+}
+
+// Wavelengths and FWHMs in nm (empty lists when the header has none), one per band when present.
+Status read_bands(const Header& h, const std::string& hdr, long long nb, std::vector<double>& wl,
+                  std::vector<double>& fw) {
+  auto w = get_list(h, hdr, "wavelength");
+  auto f = get_list(h, hdr, "fwhm");
+  if (!w) return w.error();
+  if (!f) return f.error();
+  if (!w->empty() && static_cast<long long>(w->size()) != nb)
+    return bad_input(hdr + ": 'wavelength' lists " + std::to_string(w->size()) + " values for " + std::to_string(nb) +
                      " bands");
-  if (!fw->empty() && static_cast<long long>(fw->size()) != nb)
-    return bad_input(hdr + ": 'fwhm' lists " + std::to_string(fw->size()) + " values for " + std::to_string(nb) +
+  if (!f->empty() && static_cast<long long>(f->size()) != nb)
+    return bad_input(hdr + ": 'fwhm' lists " + std::to_string(f->size()) + " values for " + std::to_string(nb) +
                      " bands");
   double unit = 1.0;
   if (const auto it = h.fields.find("wavelength units"); it != h.fields.end()) {
@@ -217,77 +220,100 @@ Result<Cube> read_envi(const std::string& path) {
     else if (u != "nanometers" && u != "nm" && u != "unknown")
       return bad_input(hdr + ": unknown wavelength units '" + u + "'");
   }
+  wl = std::move(w.value());
+  fw = std::move(f.value());
+  for (double& x : wl) x *= unit;
+  for (double& x : fw) x *= unit;
+  return ok_status();
+}
 
+// The data file's bytes after the header offset; its size must be exactly what the header implies.
+Result<std::vector<unsigned char>> read_data(const std::string& data, const std::string& hdr, const Layout& L) {
   std::ifstream in(data, std::ios::binary);
   if (!in) return bad_input(data + ": cannot open ENVI data file");
-  const auto plane = static_cast<std::size_t>(w) * static_cast<std::size_t>(ht);
-  const std::size_t need = plane * static_cast<std::size_t>(nb) * bytes;
+  const std::size_t need =
+      static_cast<std::size_t>(L.w) * static_cast<std::size_t>(L.ht) * static_cast<std::size_t>(L.nb) * L.bytes;
+  const auto off = static_cast<std::size_t>(L.offset);
   std::error_code ec;
   const auto have = fs::file_size(data, ec);
   if (ec) return bad_input(data + ": cannot stat ENVI data file");
-  if (have < need + static_cast<std::size_t>(*offset))
-    return bad_input(data + ": truncated: header " + hdr + " needs " +
-                     std::to_string(need + static_cast<std::size_t>(*offset)) + " bytes, file has " +
-                     std::to_string(have));
-  if (have > need + static_cast<std::size_t>(*offset))
+  if (have < need + off)
+    return bad_input(data + ": truncated: header " + hdr + " needs " + std::to_string(need + off) +
+                     " bytes, file has " + std::to_string(have));
+  if (have > need + off)
     return bad_input(data + ": inconsistent with header " + hdr + ": file has " + std::to_string(have) +
-                     " bytes, header implies " + std::to_string(need + static_cast<std::size_t>(*offset)));
+                     " bytes, header implies " + std::to_string(need + off));
   std::vector<unsigned char> raw(need);
-  in.seekg(*offset);
+  in.seekg(L.offset);
   in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(need));  // NOLINT
   if (!in) return bad_input(data + ": read failed");
+  return raw;
+}
 
-  Cube cube(static_cast<int>(nb), static_cast<int>(w), static_cast<int>(ht));
-  cube.sample_type = type;
-  const bool swap = (*order == 1) != (std::endian::native == std::endian::big);
-  const float scale = full_scale(type);
-  const auto W = static_cast<std::size_t>(w);
-  const auto B = static_cast<std::size_t>(nb);
+// One sample (bytes in file order) as a float in the cube's normalised scale.
+float decode_sample(const unsigned char* p, const Layout& L, bool swap, float scale) {
+  unsigned char s[4];
+  std::memcpy(s, p, L.bytes);
+  if (swap) swap_sample(s, L.bytes);
+  float v = 0.0F;
+  switch (L.type) {
+    case SampleType::kU8:
+      v = static_cast<float>(s[0]) / scale;
+      break;
+    case SampleType::kU16: {
+      std::uint16_t u;
+      std::memcpy(&u, s, 2);
+      v = static_cast<float>(u) / scale;
+      break;
+    }
+    case SampleType::kI16: {
+      std::int16_t i;
+      std::memcpy(&i, s, 2);
+      v = static_cast<float>(i) / scale;
+      break;
+    }
+    case SampleType::kF32:
+      std::memcpy(&v, s, 4);
+      break;
+  }
+  return v;
+}
+
+}  // namespace
+
+Result<Cube> read_envi(const std::string& path) {
+  auto names = resolve(path);
+  if (!names) return names.error();
+  const auto& [hdr, data] = names.value();
+  auto parsed = parse_header(hdr);
+  if (!parsed) return parsed.error();
+  auto layout = read_layout(parsed.value(), hdr);
+  if (!layout) return layout.error();
+  const Layout& L = layout.value();
+  std::vector<double> wl, fw;
+  if (auto st = read_bands(parsed.value(), hdr, L.nb, wl, fw); !st) return st.error();
+  auto raw = read_data(data, hdr, L);
+  if (!raw) return raw.error();
+
+  Cube cube(static_cast<int>(L.nb), static_cast<int>(L.w), static_cast<int>(L.ht));
+  cube.sample_type = L.type;
+  const bool swap = (L.order == 1) != (std::endian::native == std::endian::big);
+  const float scale = full_scale(L.type);
+  const auto W = static_cast<std::size_t>(L.w);
+  const auto B = static_cast<std::size_t>(L.nb);
+  const std::size_t plane = W * static_cast<std::size_t>(L.ht);
   for (std::size_t c = 0; c < B; ++c) {
     float* dst = cube.band(static_cast<int>(c)).data();
-    for (std::size_t y = 0; y < static_cast<std::size_t>(ht); ++y)
+    for (std::size_t y = 0; y < static_cast<std::size_t>(L.ht); ++y)
       for (std::size_t x = 0; x < W; ++x) {
-        std::size_t idx = 0;
-        switch (il) {
-          case EnviInterleave::kBsq:
-            idx = c * plane + y * W + x;
-            break;
-          case EnviInterleave::kBil:
-            idx = (y * B + c) * W + x;
-            break;
-          case EnviInterleave::kBip:
-            idx = (y * W + x) * B + c;
-            break;
-        }
-        unsigned char s[4];
-        std::memcpy(s, raw.data() + idx * bytes, bytes);
-        if (swap) swap_sample(s, bytes);
-        float v = 0.0F;
-        switch (type) {
-          case SampleType::kU8:
-            v = static_cast<float>(s[0]) / scale;
-            break;
-          case SampleType::kU16: {
-            std::uint16_t u;
-            std::memcpy(&u, s, 2);
-            v = static_cast<float>(u) / scale;
-            break;
-          }
-          case SampleType::kI16: {
-            std::int16_t i;
-            std::memcpy(&i, s, 2);
-            v = static_cast<float>(i) / scale;
-            break;
-          }
-          case SampleType::kF32:
-            std::memcpy(&v, s, 4);
-            break;
-        }
-        dst[y * W + x] = v;
+        const std::size_t idx = L.il == EnviInterleave::kBsq   ? c * plane + y * W + x
+                                : L.il == EnviInterleave::kBil ? (y * B + c) * W + x
+                                                               : (y * W + x) * B + c;
+        dst[y * W + x] = decode_sample(raw->data() + idx * L.bytes, L, swap, scale);
       }
   }
-  for (std::size_t c = 0; c < wl->size(); ++c) cube.band_info()[c].wavelength_nm = (*wl)[c] * unit;
-  for (std::size_t c = 0; c < fw->size(); ++c) cube.band_info()[c].fwhm_nm = (*fw)[c] * unit;
+  for (std::size_t c = 0; c < wl.size(); ++c) cube.band_info()[c].wavelength_nm = wl[c];
+  for (std::size_t c = 0; c < fw.size(); ++c) cube.band_info()[c].fwhm_nm = fw[c];
   return cube;
 }
 

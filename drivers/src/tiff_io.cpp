@@ -63,6 +63,89 @@ float sample_to_float(const unsigned char* p, float scale) {
   return static_cast<float>(v) / scale;
 }
 
+// The pixel layout of a TIFF's data.
+struct TiffGeometry {
+  std::uint32_t width = 0, height = 0;
+  std::uint16_t spp = 1;
+  bool separate = false;  // one plane per sample (PLANARCONFIG_SEPARATE)
+  std::size_t bytes = 1;  // per sample
+  [[nodiscard]] std::size_t px_bytes() const { return separate ? bytes : bytes * spp; }
+};
+
+// Every tile, each sample handed to put(band, pixel, bytes).
+template <class Put>
+Status read_tiles(TIFF* tif, const std::string& path, const TiffGeometry& g, Put& put) {
+  std::uint32_t tw = 0;
+  std::uint32_t th = 0;
+  TIFFGetField(tif, TIFFTAG_TILEWIDTH, &tw);
+  TIFFGetField(tif, TIFFTAG_TILELENGTH, &th);
+  if (tw == 0 || th == 0) return tiff_error(path, "tiled TIFF without tile size");
+  std::vector<unsigned char> buf(static_cast<std::size_t>(TIFFTileSize(tif)));
+  const std::size_t px_bytes = g.px_bytes();
+  const int planes = g.separate ? g.spp : 1;
+  for (int s = 0; s < planes; ++s)
+    for (std::uint32_t y0 = 0; y0 < g.height; y0 += th)
+      for (std::uint32_t x0 = 0; x0 < g.width; x0 += tw) {
+        if (TIFFReadTile(tif, buf.data(), x0, y0, 0, static_cast<std::uint16_t>(s)) < 0)
+          return tiff_error(path, "truncated or corrupt tile at x=" + std::to_string(x0) + " y=" + std::to_string(y0));
+        for (std::uint32_t y = y0; y < std::min(g.height, y0 + th); ++y)
+          for (std::uint32_t x = x0; x < std::min(g.width, x0 + tw); ++x) {
+            const unsigned char* p = buf.data() + ((y - y0) * tw + (x - x0)) * px_bytes;
+            const std::size_t pixel = static_cast<std::size_t>(y) * g.width + x;
+            if (g.separate) {
+              put(s, pixel, p);
+            } else {
+              for (int c = 0; c < g.spp; ++c) put(c, pixel, p + static_cast<std::size_t>(c) * g.bytes);
+            }
+          }
+      }
+  return ok_status();
+}
+
+// Every scanline (strips), each sample handed to put(band, pixel, bytes).
+template <class Put>
+Status read_scanlines(TIFF* tif, const std::string& path, const TiffGeometry& g, Put& put) {
+  const std::size_t px_bytes = g.px_bytes();
+  const auto line = static_cast<std::size_t>(TIFFScanlineSize(tif));
+  if (line < px_bytes * g.width) return tiff_error(path, "scanline shorter than the image width");
+  std::vector<unsigned char> buf(line);
+  const int planes = g.separate ? g.spp : 1;
+  for (int s = 0; s < planes; ++s)
+    for (std::uint32_t y = 0; y < g.height; ++y) {
+      if (TIFFReadScanline(tif, buf.data(), y, static_cast<std::uint16_t>(s)) < 0)
+        return tiff_error(path, "truncated or corrupt data at row " + std::to_string(y) +
+                                    (g.separate ? ", sample " + std::to_string(s) : std::string()));
+      for (std::uint32_t x = 0; x < g.width; ++x) {
+        const unsigned char* p = buf.data() + x * px_bytes;
+        const std::size_t pixel = static_cast<std::size_t>(y) * g.width + x;
+        if (g.separate) {
+          put(s, pixel, p);
+        } else {
+          for (int c = 0; c < g.spp; ++c) put(c, pixel, p + static_cast<std::size_t>(c) * g.bytes);
+        }
+      }
+    }
+  return ok_status();
+}
+
+// Wavelengths and FWHMs from an msvs-cube ImageDescription (other descriptions are ignored).
+Status read_band_info(TIFF* tif, const std::string& path, std::uint16_t spp, Cube& cube) {
+  char* desc = nullptr;
+  if (TIFFGetField(tif, TIFFTAG_IMAGEDESCRIPTION, &desc) != 1 || desc == nullptr) return ok_status();
+  const std::string text(desc);
+  if (text.rfind("msvs-cube", 0) != 0) return ok_status();
+  std::vector<double> wl;
+  std::vector<double> fw;
+  parse_list(text, "wavelength", wl);
+  parse_list(text, "fwhm", fw);
+  if ((!wl.empty() && wl.size() != spp) || (!fw.empty() && fw.size() != spp))
+    return tiff_error(path, "ImageDescription lists " + std::to_string(wl.size()) + " wavelengths for " +
+                                std::to_string(spp) + " bands");
+  for (std::size_t c = 0; c < wl.size(); ++c) cube.band_info()[c].wavelength_nm = wl[c];
+  for (std::size_t c = 0; c < fw.size(); ++c) cube.band_info()[c].fwhm_nm = fw[c];
+  return ok_status();
+}
+
 }  // namespace
 
 Result<Cube> read_tiff(const std::string& path) {
@@ -124,70 +207,12 @@ Result<Cube> read_tiff(const std::string& path) {
     cube.band(band)[pixel] = v;
   };
 
-  const bool separate = planar == PLANARCONFIG_SEPARATE;
-  const std::size_t px_bytes = separate ? bytes : bytes * spp;
-  if (TIFFIsTiled(tif.get()) != 0) {
-    std::uint32_t tw = 0;
-    std::uint32_t th = 0;
-    TIFFGetField(tif.get(), TIFFTAG_TILEWIDTH, &tw);
-    TIFFGetField(tif.get(), TIFFTAG_TILELENGTH, &th);
-    if (tw == 0 || th == 0) return tiff_error(path, "tiled TIFF without tile size");
-    std::vector<unsigned char> buf(static_cast<std::size_t>(TIFFTileSize(tif.get())));
-    const int planes = separate ? spp : 1;
-    for (int s = 0; s < planes; ++s)
-      for (std::uint32_t y0 = 0; y0 < height; y0 += th)
-        for (std::uint32_t x0 = 0; x0 < width; x0 += tw) {
-          if (TIFFReadTile(tif.get(), buf.data(), x0, y0, 0, static_cast<std::uint16_t>(s)) < 0)
-            return tiff_error(path,
-                              "truncated or corrupt tile at x=" + std::to_string(x0) + " y=" + std::to_string(y0));
-          for (std::uint32_t y = y0; y < std::min(height, y0 + th); ++y)
-            for (std::uint32_t x = x0; x < std::min(width, x0 + tw); ++x) {
-              const unsigned char* p = buf.data() + ((y - y0) * tw + (x - x0)) * px_bytes;
-              const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
-              if (separate) {
-                put(s, pixel, p);
-              } else {
-                for (int c = 0; c < spp; ++c) put(c, pixel, p + static_cast<std::size_t>(c) * bytes);
-              }
-            }
-        }
-  } else {
-    const auto line = static_cast<std::size_t>(TIFFScanlineSize(tif.get()));
-    if (line < px_bytes * width) return tiff_error(path, "scanline shorter than the image width");
-    std::vector<unsigned char> buf(line);
-    const int planes = separate ? spp : 1;
-    for (int s = 0; s < planes; ++s)
-      for (std::uint32_t y = 0; y < height; ++y) {
-        if (TIFFReadScanline(tif.get(), buf.data(), y, static_cast<std::uint16_t>(s)) < 0)
-          return tiff_error(path, "truncated or corrupt data at row " + std::to_string(y) +
-                                      (separate ? ", sample " + std::to_string(s) : std::string()));
-        for (std::uint32_t x = 0; x < width; ++x) {
-          const unsigned char* p = buf.data() + x * px_bytes;
-          const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
-          if (separate) {
-            put(s, pixel, p);
-          } else {
-            for (int c = 0; c < spp; ++c) put(c, pixel, p + static_cast<std::size_t>(c) * bytes);
-          }
-        }
-      }
-  }
-
-  char* desc = nullptr;
-  if (TIFFGetField(tif.get(), TIFFTAG_IMAGEDESCRIPTION, &desc) == 1 && desc != nullptr) {
-    const std::string text(desc);
-    if (text.rfind("msvs-cube", 0) == 0) {
-      std::vector<double> wl;
-      std::vector<double> fw;
-      parse_list(text, "wavelength", wl);
-      parse_list(text, "fwhm", fw);
-      if ((!wl.empty() && wl.size() != spp) || (!fw.empty() && fw.size() != spp))
-        return tiff_error(path, "ImageDescription lists " + std::to_string(wl.size()) + " wavelengths for " +
-                                    std::to_string(spp) + " bands");
-      for (std::size_t c = 0; c < wl.size(); ++c) cube.band_info()[c].wavelength_nm = wl[c];
-      for (std::size_t c = 0; c < fw.size(); ++c) cube.band_info()[c].fwhm_nm = fw[c];
-    }
-  }
+  const TiffGeometry g{width, height, spp, planar == PLANARCONFIG_SEPARATE, bytes};
+  if (auto st =
+          TIFFIsTiled(tif.get()) != 0 ? read_tiles(tif.get(), path, g, put) : read_scanlines(tif.get(), path, g, put);
+      !st)
+    return st.error();
+  if (auto st = read_band_info(tif.get(), path, spp, cube); !st) return st.error();
   return cube;
 }
 

@@ -343,70 +343,71 @@ T* aligned64(std::vector<T>& v) {
 }
 }  // namespace
 
-template <int WD>
-Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
-  const int C = w_.channels;
-  fixedk::RowFn fn = nullptr;
-  fixedk::BandFn band_fn = nullptr;
+namespace {
+// The row and band kernels of a SIMD level for width WD. Probing runs the channels-last kernels; so
+// do cubes of more bands than the planar stem holds. planar: the row kernels are planar too.
+struct Kernels {
+  fixedk::RowFn row = nullptr;
+  fixedk::BandFn band = nullptr;
   bool planar = false;
-  if (level_ == SimdLevel::kScalar) {
-    fn = fixedk::row_fn_scalar(WD);
-  } else if (!probe_.on() && (C + 1) / 2 <= fixedk::kPlanarMaxPairs) {
-    // (probes: the channels-last kernels; so are cubes of more bands than the planar stem holds)
-    if (level_ == SimdLevel::kAvx512) {
-      fn = fixedk::row_fn_avx512(WD);
-      band_fn = fixedk::band_fn_avx512(WD);
-    } else if (level_ == SimdLevel::kAvxVnni) {
-      fn = fixedk::row_fn_avxvnni(WD);
-      band_fn = fixedk::band_fn_avxvnni(WD);
-    } else if (level_ == SimdLevel::kAvx2) {
-      fn = fixedk::row_fn_avx2(WD);
-      band_fn = fixedk::band_fn_avx2(WD);
+};
+Kernels pick_kernels(SimdLevel level, int WD, int C, bool probing) {
+  Kernels k;
+  if (level == SimdLevel::kScalar) {
+    k.row = fixedk::row_fn_scalar(WD);
+  } else if (!probing && (C + 1) / 2 <= fixedk::kPlanarMaxPairs) {
+    if (level == SimdLevel::kAvx512) {
+      k.row = fixedk::row_fn_avx512(WD);
+      k.band = fixedk::band_fn_avx512(WD);
+    } else if (level == SimdLevel::kAvxVnni) {
+      k.row = fixedk::row_fn_avxvnni(WD);
+      k.band = fixedk::band_fn_avxvnni(WD);
+    } else if (level == SimdLevel::kAvx2) {
+      k.row = fixedk::row_fn_avx2(WD);
+      k.band = fixedk::band_fn_avx2(WD);
     } else {
-      fn = fixedk::row_fn_neon(WD);
-      band_fn = fixedk::band_fn_neon(WD);
+      k.row = fixedk::row_fn_neon(WD);
+      k.band = fixedk::band_fn_neon(WD);
     }
-    planar = fn != nullptr && band_fn != nullptr;  // the row kernels are then planar too
+    k.planar = k.row != nullptr && k.band != nullptr;
   }
-  if (fn == nullptr) fn = fixedk::row_fn_base(WD);
-  const int rs = fixedk::planar_row_stride(W);
+  if (k.row == nullptr) k.row = fixedk::row_fn_base(WD);
+  return k;
+}
+}  // namespace
+
+void FixedEncoder::size_buffers(int W, int H, int WD, bool planar, int bands, std::size_t ring_in,
+                                std::size_t ring_act) {
+  if (W == alloc_w_ && H == alloc_h_ && planar == alloc_planar_ && bands == alloc_bands_) return;
+  // Sized once per image size, layout and band count; the zero halos are never written afterwards.
+  const int C = w_.channels;
   const int L = static_cast<int>(blocks_.size());
-  // The planar kernels run every stage in one pass over row bands (one per worker, ring buffers)
-  // unless a stage hook asks for the stages one by one (to time each kernel alone); a hook set
-  // in_bands keeps the bands but only one, so it is never called from two workers at once.
-  const bool band_hook = hook_.fn != nullptr && hook_in_bands_;
-  fixedk::BandFn band = planar && (hook_.fn == nullptr || band_hook) ? band_fn : nullptr;
-  const int workers = pool_ != nullptr && !band_hook ? pool_->workers() : 1;
-  const int bands = band == nullptr ? 0 : std::clamp(workers, 1, std::min(H, 16));
-  const int CP = (C + 1) / 2;
-  const std::size_t ring_in = static_cast<std::size_t>(CP) * fixedk::kRingRows * static_cast<std::size_t>(rs);
-  const std::size_t ring_act = static_cast<std::size_t>(WD) * fixedk::kRingRows * static_cast<std::size_t>(rs);
-  if (W != alloc_w_ || H != alloc_h_ || planar != alloc_planar_ || bands != alloc_bands_) {
-    // Sized once per image size, layout and band count; the zero halos are never written afterwards.
-    in_q_.clear();
-    in_pairs_.clear();
-    act_a_.clear();
-    act_b_.clear();
-    if (bands > 0) {
-      assign_for_aligned64(in_pairs_, ring_in * static_cast<std::size_t>(bands));
-      assign_for_aligned64(act_a_, ring_act * static_cast<std::size_t>(L + 1) * static_cast<std::size_t>(bands));
-    } else if (planar) {
-      const std::size_t plane = static_cast<std::size_t>(H) * static_cast<std::size_t>(rs);
-      assign_for_aligned64(in_pairs_, static_cast<std::size_t>(CP) * plane);
-      assign_for_aligned64(act_a_, static_cast<std::size_t>(WD) * plane);
-      assign_for_aligned64(act_b_, static_cast<std::size_t>(WD) * plane);
-    } else {
-      in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
-      act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
-      act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
-    }
-    assign_for_aligned64(zero_row_, static_cast<std::size_t>(2 * rs));
-    alloc_w_ = W;
-    alloc_h_ = H;
-    alloc_planar_ = planar;
-    alloc_bands_ = bands;
+  const int rs = fixedk::planar_row_stride(W);
+  in_q_.clear();
+  in_pairs_.clear();
+  act_a_.clear();
+  act_b_.clear();
+  if (bands > 0) {
+    assign_for_aligned64(in_pairs_, ring_in * static_cast<std::size_t>(bands));
+    assign_for_aligned64(act_a_, ring_act * static_cast<std::size_t>(L + 1) * static_cast<std::size_t>(bands));
+  } else if (planar) {
+    const std::size_t plane = static_cast<std::size_t>(H) * static_cast<std::size_t>(rs);
+    assign_for_aligned64(in_pairs_, static_cast<std::size_t>((C + 1) / 2) * plane);
+    assign_for_aligned64(act_a_, static_cast<std::size_t>(WD) * plane);
+    assign_for_aligned64(act_b_, static_cast<std::size_t>(WD) * plane);
+  } else {
+    in_q_.assign(static_cast<std::size_t>((W + 2) * (H + 2) * C + 2), 0);  // +2: the last tap pair may read one past
+    act_a_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
+    act_b_.assign(static_cast<std::size_t>((W + 6) * (H + 6) * WD), 0);
   }
-  out.resize(W, H);
+  assign_for_aligned64(zero_row_, static_cast<std::size_t>(2 * rs));
+  alloc_w_ = W;
+  alloc_h_ = H;
+  alloc_planar_ = planar;
+  alloc_bands_ = bands;
+}
+
+fixedk::Ctx FixedEncoder::make_context(const float* in, int W, int H, int WD, Image& out, bool band_hook) {
   fixedk::Ctx c;
   c.blocks = blocks_.data();
   c.stem = stem_.data();
@@ -420,7 +421,7 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
   c.in = in;
   c.in_mean = w_.in_mean.data();
   c.in_scale = w_.in_scale.data();
-  c.C = C;
+  c.C = w_.channels;
   c.W = W;
   c.H = H;
   c.in_q = in_q_.data();
@@ -433,33 +434,18 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     c.ln_eps_q[b] = static_cast<std::int64_t>(std::ceil(e));
   }
   c.probe = probe_.on() ? &probe_ : nullptr;
-  c.rs = rs;
+  c.rs = fixedk::planar_row_stride(W);
   c.zero_row = aligned64(zero_row_);
   c.stem_pw = stem_pw_.data();
   c.band_hook = band_hook ? &hook_ : nullptr;
-  if (bands > 0) {
-    // Band k: rows [k H / n, (k+1) H / n) of the output, its own rings.
-    std::array<fixedk::Ctx, 16> bc;
-    for (int k = 0; k < bands; ++k) {
-      bc[static_cast<std::size_t>(k)] = c;
-      fixedk::Ctx& b = bc[static_cast<std::size_t>(k)];
-      b.ring_rows = fixedk::kRingRows;
-      b.in_pairs = aligned64(in_pairs_) + ring_in * static_cast<std::size_t>(k);
-      for (int st = 0; st <= L; ++st)
-        b.buf[st] = aligned64(act_a_) + ring_act * (static_cast<std::size_t>(k) * static_cast<std::size_t>(L + 1) +
-                                                    static_cast<std::size_t>(st));
-    }
-    parallel_for(pool_, bands, [&](int k0, int k1) {
-      for (int k = k0; k < k1; ++k) band(bc[static_cast<std::size_t>(k)], L, k * H / bands, (k + 1) * H / bands);
-    });
-    return ok_status();
-  }
-  if (planar) {
-    // Stage by stage: whole planes, ping-pong.
-    c.ring_rows = H;
-    c.in_pairs = aligned64(in_pairs_);
-    for (int st = 0; st <= L; ++st) c.buf[st] = st % 2 == 0 ? aligned64(act_a_) : aligned64(act_b_);
-  }
+  return c;
+}
+
+// Stage by stage over whole images: the stem (with the input's per-stage report when probing),
+// then every later stage, each across the pool.
+void FixedEncoder::run_stages(fixedk::RowFn fn, fixedk::Ctx& c, int W, int H) {
+  const int C = w_.channels;
+  const int L = static_cast<int>(blocks_.size());
   ParallelFor* pool = probe_.on() ? nullptr : pool_;
   if (probe_.on()) {
     // The input as the engine sees it (dequantised) for the per-stage report.
@@ -482,6 +468,50 @@ Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
     parallel_for(pool, H, [&](int y0, int y1) { fn(c, stage, L, y0, y1); });
     hook_(stage, false);
   }
+}
+
+template <int WD>
+Status FixedEncoder::run_impl(const float* in, int W, int H, Image& out) {
+  const int C = w_.channels;
+  const Kernels k = pick_kernels(level_, WD, C, probe_.on());
+  const int rs = fixedk::planar_row_stride(W);
+  const int L = static_cast<int>(blocks_.size());
+  // The planar kernels run every stage in one pass over row bands (one per worker, ring buffers)
+  // unless a stage hook asks for the stages one by one (to time each kernel alone); a hook set
+  // in_bands keeps the bands but only one, so it is never called from two workers at once.
+  const bool band_hook = hook_.fn != nullptr && hook_in_bands_;
+  fixedk::BandFn band = k.planar && (hook_.fn == nullptr || band_hook) ? k.band : nullptr;
+  const int workers = pool_ != nullptr && !band_hook ? pool_->workers() : 1;
+  const int bands = band == nullptr ? 0 : std::clamp(workers, 1, std::min(H, 16));
+  const std::size_t ring_in = static_cast<std::size_t>((C + 1) / 2) * fixedk::kRingRows * static_cast<std::size_t>(rs);
+  const std::size_t ring_act = static_cast<std::size_t>(WD) * fixedk::kRingRows * static_cast<std::size_t>(rs);
+  size_buffers(W, H, WD, k.planar, bands, ring_in, ring_act);
+  out.resize(W, H);
+  fixedk::Ctx c = make_context(in, W, H, WD, out, band_hook);
+  if (bands > 0) {
+    // Band k: rows [k H / n, (k+1) H / n) of the output, its own rings.
+    std::array<fixedk::Ctx, 16> bc;
+    for (int kb = 0; kb < bands; ++kb) {
+      bc[static_cast<std::size_t>(kb)] = c;
+      fixedk::Ctx& b = bc[static_cast<std::size_t>(kb)];
+      b.ring_rows = fixedk::kRingRows;
+      b.in_pairs = aligned64(in_pairs_) + ring_in * static_cast<std::size_t>(kb);
+      for (int st = 0; st <= L; ++st)
+        b.buf[st] = aligned64(act_a_) + ring_act * (static_cast<std::size_t>(kb) * static_cast<std::size_t>(L + 1) +
+                                                    static_cast<std::size_t>(st));
+    }
+    parallel_for(pool_, bands, [&](int k0, int k1) {
+      for (int kb = k0; kb < k1; ++kb) band(bc[static_cast<std::size_t>(kb)], L, kb * H / bands, (kb + 1) * H / bands);
+    });
+    return ok_status();
+  }
+  if (k.planar) {
+    // Stage by stage: whole planes, ping-pong.
+    c.ring_rows = H;
+    c.in_pairs = aligned64(in_pairs_);
+    for (int st = 0; st <= L; ++st) c.buf[st] = st % 2 == 0 ? aligned64(act_a_) : aligned64(act_b_);
+  }
+  run_stages(k.row, c, W, H);
   return ok_status();
 }
 

@@ -32,6 +32,11 @@
 #include "msvs/hal/parallel.hpp"
 #include "msvs/hal/status.hpp"
 
+namespace msvs::fixedk {
+struct Ctx;  // the kernels' context (fusion/src/fixed_kernels.hpp)
+using RowFn = void (*)(const Ctx& c, int stage, int blocks, int y0, int y1);
+}  // namespace msvs::fixedk
+
 namespace msvs {
 
 // Stage indices shared by the float and fixed engines' probes and the calibration tensor.
@@ -111,6 +116,11 @@ class FixedEncoder {
  private:
   template <int WD>
   Status run_impl(const float* in, int W, int H, Image& out);
+  // run_impl's parts: the buffers for an image size and layout (kept across calls), the kernels'
+  // context, and the stage-by-stage pass.
+  void size_buffers(int W, int H, int WD, bool planar, int bands, std::size_t ring_in, std::size_t ring_act);
+  fixedk::Ctx make_context(const float* in, int W, int H, int WD, Image& out, bool band_hook);
+  void run_stages(fixedk::RowFn fn, fixedk::Ctx& c, int W, int H);
   void pack_stem(const EncoderWeights& w);
 
   EncoderWeights w_;
