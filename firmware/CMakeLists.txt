@@ -7,11 +7,28 @@ if(GIT_FOUND)
 endif()
 configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/msvs_version.hpp @ONLY)
 
-add_library(msvs_app STATIC commands.cpp compose.cpp can_worker.cpp camera_worker.cpp health.cpp sim_runner.cpp fusion_factory.cpp encoder_bench.cpp config.cpp servo_loop.cpp console.cpp run.cpp thread_class.cpp console_verbs.cpp reference_store.cpp)
-target_include_directories(msvs_app PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR})
+# The folders (docs/architecture.md):
+#   app      the command line: main, the subcommands, msvs run and msvs sim, the encoder bench
+#   compose  the one place that builds the object graph from the config (run and sim use it)
+#   loop     the servo loop: state machine, stages, the rings it hands data out through
+#   runtime  the threads around it: CAN worker, camera worker, scheduling classes, reference store
+#   console  the serial debug console and its verb table
+#   config   the configuration schema (config.cpp) and the shipped configurations (*.toml)
+#   service  systemd: the health/watchdog monitor and the unit files
+set(MSVS_APP_DIRS app compose loop runtime console config service)
+add_library(msvs_app STATIC
+  app/commands.cpp app/run.cpp app/sim_runner.cpp app/encoder_bench.cpp
+  compose/compose.cpp compose/fusion_factory.cpp
+  loop/servo_loop.cpp
+  runtime/can_worker.cpp runtime/camera_worker.cpp runtime/thread_class.cpp runtime/reference_store.cpp
+  console/console.cpp console/console_verbs.cpp
+  config/config.cpp
+  service/health.cpp)
+list(TRANSFORM MSVS_APP_DIRS PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+target_include_directories(msvs_app PUBLIC ${MSVS_APP_DIRS} ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(msvs_app PUBLIC msvs_drivers msvs_control msvs_fusion msvs_models msvs_cli11 Threads::Threads PRIVATE msvs_warnings msvs_toml)
 
-add_executable(msvs main.cpp)
+add_executable(msvs app/main.cpp)
 target_link_libraries(msvs PRIVATE msvs_app msvs_warnings)
 msvs_static_executable(msvs)
 if(NOT MSVS_SANITIZE)

@@ -13,7 +13,7 @@ trap 'rm -f "$empty"' EXIT
   echo "# Configuration reference (\`msvs run --config FILE\`)"
   echo
   echo "Every key with its default, as \`msvs run --config FILE --check-config\` prints a resolved file (made by"
-  echo "\`bash scripts/gen-config-doc.sh\` from the schema in \`firmware/config.cpp\`). Each comment line reads: what"
+  echo "\`bash scripts/gen-config-doc.sh\` from the schema in \`firmware/config/config.cpp\`). Each comment line reads: what"
   echo "the key does; unit; range or choices; \`live\` when \`param set\` on the console may change it while"
   echo "running. A missing key keeps its default; an unknown key, a wrong type or a value out of range stops"
   echo "start-up naming the file, the line and the key."

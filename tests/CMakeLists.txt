@@ -6,7 +6,12 @@ include(GoogleTest)
 
 set(MSVS_DATA_DIR "${CMAKE_SOURCE_DIR}/.cache/data" CACHE PATH "Fetched third-party data (scripts/fetch-data.sh)")
 
+# A GoogleTest executable of the current tier (MSVS_TEST_TIER: unit or component, its ctest label).
 function(msvs_unit_test name)
+  if(NOT MSVS_TEST_TIER)
+    set(MSVS_TEST_TIER unit)
+  endif()
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest_main GTest::gmock msvs_warnings)
   target_compile_definitions(${name} PRIVATE MSVS_DATA_DIR="${MSVS_DATA_DIR}"
@@ -14,14 +19,17 @@ function(msvs_unit_test name)
   if(MSVS_STATIC_TESTS)
     msvs_static_executable(${name})
   endif()
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS unit)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS ${MSVS_TEST_TIER})
 endfunction()
 
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 if(MSVS_FUZZ)
   add_subdirectory(fuzz)
 endif()
+# Tiers: unit/<layer>, component, cli (the binaries' command lines), hil (the VM), stress, soak,
+# fuzz, camera (docs/testing.md).
 add_subdirectory(unit)
+add_subdirectory(component)
 add_subdirectory(cli)
 if(MSVS_HIL)
   add_subdirectory(hil)

@@ -4,7 +4,7 @@
 // 1x1 layers. The planar ones for W = 16 (pixels in the lanes, the banded schedule below):
 // hand-written per ISA (fixed_kernels_{avx512,avx2,avxvnni,neon}.cpp). Integer arithmetic is
 // exact and the requantisation is one float multiply + round-half-even with FMA contraction off,
-// so every build gives bit-identical results (tests/unit/test_fixed_encoder.cpp checks it).
+// so every build gives bit-identical results (tests/unit/fusion/test_fixed_encoder.cpp checks it).
 #pragma once
 
 #include <algorithm>

@@ -6,7 +6,7 @@
 // robot computers without AVX-512. Strips of 16 pixels: 8 even + 8 odd lanes.
 //
 // What AVX2 lacks, and what stands in for it (each result bit-identical to the scalar reference,
-// tests/unit/test_fixed_encoder.cpp):
+// tests/unit/fusion/test_fixed_encoder.cpp):
 // - vpdpwssd (int16 pair dot products, the depthwise and the stem): its VEX form with AVX-VNNI, else
 //   vpmaddwd + vpaddd (both wrap modulo 2^32 as vpdpwssd does; the operands never reach the one
 //   vpmaddwd overflow, -32768^2 x 2);

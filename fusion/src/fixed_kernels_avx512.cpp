@@ -19,7 +19,7 @@
 //   against a broadcast weight quad, 16 pixels per instruction; requantisation and the GELU table
 //   (vpermi2b) run on full vectors.
 // The arithmetic is the generic kernels' (fixed_kernels.inc) step for step, so the results are
-// bit-identical (tests/unit/test_fixed_encoder.cpp). Layout: fixed_kernels.hpp (planar_row_stride).
+// bit-identical (tests/unit/fusion/test_fixed_encoder.cpp). Layout: fixed_kernels.hpp (planar_row_stride).
 namespace msvs::fixedk::avx512 {
 namespace {
 

@@ -2,7 +2,7 @@
 // and later, the Jetson Orin's A78AE; chosen at run time, else the compiler-vectorised baseline):
 // the x86 planar kernels' layout and banded schedule (fixed_kernels.hpp) on 128-bit vectors,
 // strips of 8 consecutive pixels (two halves of 4 lanes), every result bit-identical to the scalar
-// reference (tests/unit/test_fixed_encoder.cpp, run under qemu-aarch64):
+// reference (tests/unit/fusion/test_fixed_encoder.cpp, run under qemu-aarch64):
 // - depthwise 7x7: vmlal_n_s16 of 8 input pixels by each tap's weight (widening, exact), one load
 //   per input row and tap column feeding the kBandStep output rows it is a tap row of;
 // - stem: the band-pair planes (two bands per int32 lane) times (w[b0], w[b1]) by vmlal_s16, the

@@ -11,7 +11,7 @@ function(msvs_cli_test name rc regex)
 endfunction()
 
 msvs_cli_test(version 0 "msvs [0-9.]+ .*arch=" --version)
-msvs_cli_test(scene_write 0 "wrote .*scene.tif" scene --name rocks --seed 3 --size 64 --out ${_tmp}/scene.tif --preview ${_tmp}/scene.png)
+msvs_cli_test(scene_write 0 "wrote .*scene.tif: scene rocks seed 3, 10 bands, 64x64" scene --name rocks --seed 3 --size 64 --out ${_tmp}/scene.tif --preview ${_tmp}/scene.png)
 msvs_cli_test(info_scene 0 "10 bands, 64 x 64" info ${_tmp}/scene.tif)
 set_tests_properties(cli_info_scene PROPERTIES DEPENDS cli_scene_write)
 msvs_cli_test(info_json 0 "\"sample_type\": \"float32\"" info ${_tmp}/scene.tif --json)
@@ -54,9 +54,10 @@ msvs_cli_test(sim_plot_needs_lab 2 "msvs-lab" sim --plot x.png)
 msvs_cli_test(sim_bad_init 2 "--init: expected six numbers" sim --init "1 2 3")
 
 # Fusion from the command line, and damaged weights files.
-msvs_cli_test(scene_small 0 "wrote" scene --name forest --seed 5 --size 96 --out ${_tmp}/small.tif)
+msvs_cli_test(scene_small 0 "wrote .*small.tif: scene forest seed 5, 10 bands, 96x96" scene --name forest --seed 5 --size 96 --out ${_tmp}/small.tif)
 foreach(m ps mean pca lb)
-  msvs_cli_test(fuse_${m} 0 "fused .* with ${m}" fuse --in ${_tmp}/small.tif --method ${m} --out ${_tmp}/fused_${m}.png)
+  # The fused image's statistics: a mean inside (0, 1) (the fusions' output range on a scene).
+  msvs_cli_test(fuse_${m} 0 "fused .* with ${m} in [0-9.]+ ms -> .*fused_${m}.png \\(min -?[0-9.]+, mean 0\\.[0-9]*[1-9][0-9]*, max [0-9.]+\\)" fuse --in ${_tmp}/small.tif --method ${m} --out ${_tmp}/fused_${m}.png)
   set_tests_properties(cli_fuse_${m} PROPERTIES DEPENDS cli_scene_small)
 endforeach()
 set(_w ${CMAKE_SOURCE_DIR}/fusion/models/encoder_image.msvsw)

@@ -29,7 +29,7 @@ method = "pca"
 path = "$ref"
 [safety]
 # The simulated camera renders on a worker beside whatever else the test machine runs (under ASan,
-# ten times slower); its freshness is not what this test is about (tests/unit covers it).
+# ten times slower); its freshness is not what this test is about (tests/component covers it).
 frame_stale_ms = 5000
 [console]
 device = "stdio"

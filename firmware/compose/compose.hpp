@@ -5,8 +5,8 @@
 //   fusion:    ps | mean | pca | lb on a fixed worker pool in its thread class
 //   the loop:  ServoLoop over the above, with the reference stored across restarts
 //   operator:  the serial console, the candump tap and the telemetry CSV
-// Nothing starts here: run.cpp starts and stops the threads. `msvs sim` composes the 6-DoF
-// simulator's own, thread-free graph (sim_runner.cpp).
+// Nothing starts here: run.cpp starts and stops the threads. `msvs sim` (the 6-DoF simulator, no
+// robot, no threads but the fusion pool) takes its fusion from compose_sim_fusion below.
 #pragma once
 
 #include <cstdio>
@@ -18,6 +18,7 @@
 #include "can_worker.hpp"
 #include "config.hpp"
 #include "console.hpp"
+#include "fusion_factory.hpp"
 #include "msvs/drivers/sim_can_bus.hpp"
 #include "msvs/drivers/socketcan.hpp"
 #include "msvs/drivers/thread_pool.hpp"
@@ -60,5 +61,15 @@ struct RunGraph {
 
 // Builds the graph of `cfg` (validated by load_run_config). Errors name the key or file at fault.
 Result<std::unique_ptr<RunGraph>> compose_run(const RunConfig& cfg, const Clock& clock);
+
+// The fusion of one simulated run on its own worker pool, and the gradient encoders when asked for
+// (gradients "ae": lb only; "computed": the fused image's own gradients).
+struct SimFusion {
+  std::unique_ptr<Fusion> fusion;
+  std::unique_ptr<ThreadPool> pool;
+  std::unique_ptr<GradientEncoders> grad_ae;
+};
+Result<SimFusion> compose_sim_fusion(const std::string& method, const std::string& weights, const std::string& engine,
+                                     const std::string& gradients, int threads);
 
 }  // namespace msvs

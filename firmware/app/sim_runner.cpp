@@ -11,6 +11,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "compose.hpp"
 #include "fusion_factory.hpp"
 #include "msvs/control/servo_phases.hpp"
 #include "msvs/drivers/camera_sources.hpp"
@@ -200,32 +201,6 @@ Result<Scenario> make_scenario(const SimOptions& o) {
 
 namespace {
 
-// Fusion of one run on its own worker pool, and the gradient encoders when asked for.
-struct SimFusion {
-  std::unique_ptr<Fusion> fusion;
-  std::unique_ptr<ThreadPool> pool;
-  std::unique_ptr<GradientEncoders> grad_ae;
-};
-
-Result<SimFusion> make_sim_fusion(const SimOptions& o) {
-  SimFusion f;
-  auto fusion = compose_fusion(o.fusion, o.weights, o.engine);
-  if (!fusion) return fusion.error();
-  f.fusion = std::move(fusion.value());
-  f.pool = std::make_unique<ThreadPool>(o.threads);
-  f.fusion->set_parallel(f.pool.get());
-  if (o.gradients == "ae") {
-    if (o.fusion != "lb") return bad_input("sim: --gradients ae needs --fusion lb");
-    auto g = compose_gradient_encoders(o.weights, o.engine);
-    if (!g) return g.error();
-    f.grad_ae = std::move(g.value());
-    f.grad_ae->set_parallel(f.pool.get());
-  } else if (o.gradients != "computed") {
-    return bad_input("sim: --gradients must be ae or computed");
-  }
-  return f;
-}
-
 // Camera path: the rendered cube directly, or a transport behind hal/RawCamera read through the
 // camera service as the robot reads it: the simulated TOUCAN (the rendered cube re-mosaicked to a
 // raw 12-bit frame, frame health, demosaic) or the replay of recorded cube files.
@@ -391,7 +366,7 @@ class SimRun {
 
   // Fusion, law, camera path and the reference view.
   Status init() {
-    auto sf = make_sim_fusion(o_);
+    auto sf = compose_sim_fusion(o_.fusion, o_.weights, o_.engine, o_.gradients, o_.threads);
     if (!sf) return sf.error();
     f_ = std::move(sf.value());
     if (auto st = dvs_.configure(s_.dvs); !st) return st;

@@ -1,8 +1,8 @@
 // The servo loop: one cycle = capture -> fusion -> servo (DVS + base law + adaptive gain) -> command,
 // with the state machine, the safety supervisor and per-stage timing. It sees interfaces only (a
-// frame source, a base commander, a fusion stage, a clock); the composition (firmware/run.cpp)
+// frame source, a base commander, a fusion stage, a clock); the composition (firmware/compose/compose.cpp)
 // builds them from the config and owns the threads. No heap allocation per cycle once warmed up
-// (tests/unit/test_servo_loop.cpp counts operator new over many cycles).
+// (tests/component/test_servo_loop.cpp counts operator new over many cycles).
 //
 // States (transitions are logged):
 //   IDLE --ref capture--> REFERENCE --reference fused--> IDLE (or SERVOING with loop.autostart)

@@ -208,4 +208,24 @@ Result<std::unique_ptr<RunGraph>> compose_run(const RunConfig& cfg, const Clock&
   return g;
 }
 
+Result<SimFusion> compose_sim_fusion(const std::string& method, const std::string& weights, const std::string& engine,
+                                     const std::string& gradients, int threads) {
+  SimFusion f;
+  auto fusion = compose_fusion(method, weights, engine);
+  if (!fusion) return fusion.error();
+  f.fusion = std::move(fusion.value());
+  f.pool = std::make_unique<ThreadPool>(threads);
+  f.fusion->set_parallel(f.pool.get());
+  if (gradients == "ae") {
+    if (method != "lb") return bad_input("sim: --gradients ae needs --fusion lb");
+    auto g = compose_gradient_encoders(weights, engine);
+    if (!g) return g.error();
+    f.grad_ae = std::move(g.value());
+    f.grad_ae->set_parallel(f.pool.get());
+  } else if (gradients != "computed") {
+    return bad_input("sim: --gradients must be ae or computed");
+  }
+  return f;
+}
+
 }  // namespace msvs

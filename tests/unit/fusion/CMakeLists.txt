@@ -1,0 +1,11 @@
+# fusion/: weights, the float and fixed-point encoders, the classical fusions and filters.
+msvs_unit_test(test_weights test_weights.cpp)
+target_link_libraries(test_weights PRIVATE msvs_fusion)
+msvs_unit_test(test_encoder test_encoder.cpp)
+target_link_libraries(test_encoder PRIVATE msvs_fusion msvs_models)
+target_compile_definitions(test_encoder PRIVATE MSVS_MODELS_DIR="${PROJECT_SOURCE_DIR}/fusion/models")
+# (scenes from drivers are its test inputs)
+msvs_unit_test(test_fixed_encoder test_fixed_encoder.cpp)
+target_link_libraries(test_fixed_encoder PRIVATE msvs_drivers msvs_fusion msvs_models)
+msvs_unit_test(test_fusion test_fusion.cpp)
+target_link_libraries(test_fusion PRIVATE msvs_fusion)
