@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Debian's amd64 kernel for the vcan HIL VM, unpacked into .cache/hil/root without installing it
-# (verified-recipes: the kernel this machine runs has CONFIG_CAN unset). Version: what
+# (a host kernel may have CONFIG_CAN unset: docs/testing.md). Version: what
 # linux-image-amd64 points to in the archive.
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -265,7 +265,7 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
 }
 
 void add_sim_command(CLI::App& app, SimCli& c) {
-  auto* sim = app.add_subcommand("sim", "One simulated servoing run (contract.md: msvs sim)");
+  auto* sim = app.add_subcommand("sim", "One simulated servoing run");
   sim->add_option("--scenario", c.options.scenario, "default | visp")->check(CLI::IsMember({"default", "visp"}));
   sim->add_option("--scene", c.options.scene, "Scene family (vehicle, forest, rocks, field) or cube file");
   c.fusion_opt = sim->add_option("--fusion", c.options.fusion,
@@ -368,8 +368,8 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   run->add_option("--config", run_cli_opts.config, "TOML config file (see --check-config for every key)")->required();
   run->add_flag("--check-config", run_cli_opts.check_config, "Validate the config, print every key resolved, exit");
   run->add_option("--json", run_cli_opts.json, "Write a summary of the run as JSON");
-  auto* bench = app.add_subcommand("bench", "Benchmarks on this machine");
-  auto* bench_enc = bench->add_subcommand("encoder", "Time the fusion encoder (float and fixed-point; contract.md)");
+  auto* bench = app.add_subcommand("bench", "Benchmarks on the computer msvs runs on");
+  auto* bench_enc = bench->add_subcommand("encoder", "Time the fusion encoder (float and fixed-point)");
   bench->require_subcommand(1, 1);
   bench_enc->add_option("--size", bo.size, "Frame size S (S x S x 10)");
   bench_enc->add_option("--threads", bo.threads, "Worker threads");

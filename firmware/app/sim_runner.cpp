@@ -123,7 +123,7 @@ Result<Cube> load_scene(const std::string& scene, int default_size, double exten
 Result<Scenario> make_scenario(const SimOptions& o) {
   Scenario s;
   if (o.scenario == "visp") {
-    // ViSP's photometricVisualServoing example (contract.md): Klimt on a 0.60 x 0.43 m plane at
+    // ViSP's photometricVisualServoing example (docs/simulation.md): Klimt on a 0.60 x 0.43 m plane at
     // Z = 1 m, 320x240, px = py = 870; cdMo t = (0,0,1); cMo t = (0,0,1.2), theta-u (15,-5,20) deg.
     s.cam = {870, 870, 160, 120, 320, 240};
     const std::string tex = o.scene.empty() ? klimt_dir() + "/Klimt.pgm" : o.scene;

@@ -1,5 +1,6 @@
 // Fixed-point encoder: weight folding and quantisation at load, row-parallel integer kernels at run
-// time (fixed_kernels.inc). Scheme: inference-anchors.md §2-§3 (TFLite per-channel symmetric int8
+// time (fixed_kernels.inc). Scheme (docs/inference.md): the TensorFlow Lite 8-bit quantization
+// specification's per-channel symmetric int8
 // weights, fp32 requantisation as XNNPACK, LN constants folded into pw1, layer scale into pw2, GELU as
 // a 256-entry LUT as TFLite's int8 GELU).
 #include "msvs/fusion/fixed_encoder.hpp"

@@ -1,5 +1,5 @@
 # vcan hardware-in-the-loop: static programs that run inside a qemu VM booted with Debian's kernel
-# (this machine's kernel has no CAN), or natively where the host has vcan (run_hil.sh decides).
+# (a host kernel may have no CAN), or natively where the host has vcan (run_hil.sh decides).
 # (The emulated base, msvs-scout-emu, is a program of its own: tools/scout_emu.)
 add_executable(test_hil_can test_hil_can.cpp)
 target_link_libraries(test_hil_can PRIVATE msvs_drivers GTest::gtest_main msvs_warnings)
@@ -14,7 +14,7 @@ add_test(NAME hil_vcan
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_hil.sh ${CMAKE_CURRENT_BINARY_DIR} ${MSVS_HIL_CACHE}
                  $<TARGET_FILE:test_hil_can> $<TARGET_FILE:msvs-scout-emu>
                  $<TARGET_FILE:test_hil_loop> $<TARGET_FILE:msvs> ${CMAKE_CURRENT_SOURCE_DIR}/hil.toml)
-# RUN_SERIAL: the VM's two vCPUs are this machine's two cores; a parallel test would starve it.
+# RUN_SERIAL: the VM's emulation takes a host core; a parallel test would starve it.
 set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 1500 RUN_SERIAL TRUE)
 
 # V4L2 capture against the kernel's vivid driver in the same VM (run_v4l2.sh).

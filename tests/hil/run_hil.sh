@@ -3,7 +3,7 @@
 # Runs the vcan HIL scenarios. Where this host can have vcan0, natively; otherwise (as here: the
 # machine's kernel has no CAN) inside a qemu VM booted with Debian's kernel under TCG, with an
 # initramfs holding busybox-static, the can/can-raw/can-dev/vcan modules and the static test programs
-# (verified-recipes.md, "vcan in a virtual machine"). The VM reports over its serial console; the
+# (docs/testing.md, "The closed loop in a VM"). The VM reports over its serial console; the
 # candump log of the drive scenario comes back base64-encoded and is checked with can-utils' log2asc.
 set -euo pipefail
 bindir=$1 cache=$2 test_exe=$3 emu_exe=$4

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # run_v4l2.sh BINDIR KERNEL_CACHE TEST_EXE
 # The V4L2 transport against the kernel's vivid driver, inside the test VM (vm_lib.sh) with vivid and
-# its media modules (this machine has no vivid; its error injection must not touch a shared host).
+# its media modules (a host may have no vivid, and its error injection must not touch a shared host).
 set -euo pipefail
 bindir=$1 cache=$2 test_exe=$3
 source "$(dirname "$0")/vm_lib.sh"

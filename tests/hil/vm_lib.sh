@@ -1,5 +1,5 @@
 # vm_lib.sh: the test VM shared by run_hil.sh (vcan) and run_v4l2.sh (vivid). Debian's kernel under
-# qemu TCG (a KVM boot hung on this machine: verified-recipes.md), an initramfs with busybox-static,
+# qemu TCG (no KVM: software emulation, docs/testing.md), an initramfs with busybox-static,
 # the kernel modules a scenario needs and static test programs; the VM reports over its serial console
 # and ends with a line HIL-RC=<exit code>. Sourced, not run.
 

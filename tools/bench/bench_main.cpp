@@ -1,4 +1,4 @@
-// msvs-bench: host-only benchmarks over the same libraries as msvs (contract.md).
+// msvs-bench: host-only benchmarks over the same libraries as msvs (README, "Binaries").
 #include <CLI/CLI.hpp>
 
 #include "dvs_bench.hpp"

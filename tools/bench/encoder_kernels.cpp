@@ -106,7 +106,7 @@ double best_dot_rate() {
   for (int k = 0; k < 5; ++k) best = std::max(best, dot_rate<int16_pairs>());
   return best;
 }
-// The rate right now (best of three 2.6 ms probes): this VM's speed drifts with its neighbours by
+// The rate right now (best of three 2.6 ms probes): a virtual machine's speed drifts with its neighbours by
 // tens of percent within a minute, so x_bound compares each kernel run with a probe taken just
 // before it rather than with one peak taken at the start.
 double dot_rate_now() {

@@ -24,7 +24,7 @@ torch::Tensor T(const EncoderWeights& w, const std::string& n) {
   return torch::from_blob(const_cast<float*>(t.data.data()), shape).clone();
 }
 
-// The encoder in LibTorch's fastest form we found on this machine: every 1x1 layer as a Conv2d
+// The encoder in LibTorch's fastest form we found (docs/inference.md): every 1x1 layer as a Conv2d
 // (oneDNN) instead of Linear-after-permute (which calls Debian's reference BLAS), channels-last
 // memory format, LayerNorm over channels via permute + layer_norm.
 struct ConvForm {

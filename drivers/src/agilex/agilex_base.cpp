@@ -1,4 +1,4 @@
-// SCOUT MINI base state machine. Protocol facts: agilex-can-v2.md (detection rule from the SDK's
+// SCOUT MINI base state machine. Protocol facts: AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md (detection rule from the SDK's
 // protocol detector DET: 0x221 or 0x241 means V2, 0x151 means V1, never decide on 0x211; mode
 // select 0x421 confirmed by 0x211 byte 1; fault bits of 0x211 byte 4 as the SCOUT 2.0 manual).
 #include "msvs/drivers/agilex_base.hpp"

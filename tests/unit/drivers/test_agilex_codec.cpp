@@ -1,4 +1,4 @@
-// AgileX V2 codec against the byte examples and layouts of agilex-can-v2.md.
+// AgileX V2 codec against the byte examples and layouts of the SCOUT MINI user manual's CAN protocol V2 (docs/robot-link.md).
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -9,7 +9,7 @@
 namespace msvs {
 namespace {
 
-// A file of the vendor's structure (toucan-camera.md): the nominal T4 band table, and a crosstalk
+// A file of the vendor's structure (docs/camera.md): the nominal T4 band table, and a crosstalk
 // matrix of the described shape (diagonal rising towards the NIR, small negative off-diagonal terms;
 // the values are made up here).
 std::string vendor_xml(const std::string& centres = "430-470-520-570-620-670-720-770-820-870",

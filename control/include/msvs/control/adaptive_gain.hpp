@@ -1,4 +1,4 @@
-// ViSP's adaptive gain (vpAdaptiveGain, dvs-anchors.md 1.4):
+// ViSP's adaptive gain (vpAdaptiveGain, ViSP's documentation):
 //   lambda(x) = (l0 - linf) * exp(-(l0' / (l0 - linf)) * x) + linf
 // l0 = gain at x = 0, linf = gain at infinity, l0' = slope at 0; x is the infinity norm of the
 // velocity direction e1 (ViSP evaluates it on J^+ e, not on the raw feature error).

@@ -5,7 +5,7 @@
 // Frames: the base frame is REP-103 (x forward, y left, z up); the camera frame is the optical one
 // (z along the optical axis, x right, y down). The camera is mounted at bMc; a base twist
 // (v, 0, 0, 0, 0, omega) moves the camera with the twist J (v, omega), J = the vx and wz columns of
-// cVb = [cRb, -cRb [b_t_c]x; 0, cRb] (dvs-anchors.md: the velocity twist transform ViSP calls cVe).
+// cVb = [cRb, -cRb [b_t_c]x; 0, cRb] (the velocity twist transform, ViSP's vpVelocityTwistMatrix cVe).
 //
 // Law (the paper's robot law): Levenberg-Marquardt on the reduced interaction matrix L J, with J
 // the vx and wz columns:

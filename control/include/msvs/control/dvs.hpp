@@ -1,5 +1,5 @@
-// Photometric Direct Visual Servoing (Collewet & Marchand; ViSP's vpFeatureLuminance and LM law,
-// dvs-anchors.md 1.1-1.2 and 3.1), with planar depth. Pure: images in, twist out; no I/O, no clock.
+// Photometric Direct Visual Servoing (ViSP's vpFeatureLuminance and LM law; "Photometric visual servoing",
+// C. Collewet, E. Marchand, IEEE T-RO 2011), with planar depth. Pure: images in, twist out; no I/O, no clock.
 //
 // Feature: the fused image I (values in [0,1]); error e = I - I* over pixels inside the border that
 // are valid in both images. Interaction row per pixel (columns vx vy vz wx wy wz), with

@@ -8,8 +8,8 @@
 //   kFault     --clear_errors() and every cause gone--> kEnabling
 //
 // In every state but kReady the driver sends zero motion (once it knows the base speaks V2), at the
-// command rate: safety never relies on the base's own 500 ms command timeout (agilex-can-v2.md,
-// "Timeout behaviour"). Feedback is stale when a stream has been silent for `stale_periods` of its
+// command rate: safety never relies on the base's own 500 ms command timeout (the SCOUT MINI
+// user manual's CAN protocol section). Feedback is stale when a stream has been silent for `stale_periods` of its
 // period; next_deadline() includes those instants so a caller that sleeps until then reacts on time.
 #pragma once
 

@@ -1,5 +1,5 @@
 // AgileX CAN protocol V2 (SCOUT MINI and relatives) as a pure codec: typed messages <-> CAN frames.
-// Facts: agilex-can-v2.md (shared reference; facts restated here): 500 kbit/s, 11-bit IDs, big-endian
+// Facts (AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md): 500 kbit/s, 11-bit IDs, big-endian
 // fields, no checksum, rolling counters in byte 7. Where the sources disagree (fault bits of 0x211,
 // DLC of 0x421/0x441, version reply on 0x41A vs 0x4A1) the raw bytes are kept and both readings are
 // offered; nothing is thrown away on decode.
@@ -15,7 +15,7 @@
 
 namespace msvs::agilex {
 
-// Identifiers (agilex-can-v2.md, frame table).
+// Identifiers (the user manual's frame table).
 inline constexpr std::uint32_t kIdMotionCommand = 0x111;
 inline constexpr std::uint32_t kIdLightCommand = 0x121;
 inline constexpr std::uint32_t kIdSystemState = 0x211;
@@ -32,7 +32,7 @@ inline constexpr std::uint32_t kIdControlMode = 0x421;
 inline constexpr std::uint32_t kIdErrorClear = 0x441;
 inline constexpr std::uint32_t kIdV1MotionFeedback = 0x151;  // protocol V1 only (detection)
 
-// SCOUT MINI limits (agilex-can-v2.md "Physical parameters": SDK LIM 3.0 m/s, 2.5235 rad/s).
+// SCOUT MINI limits (the user manual's physical parameters; ugv_sdk's limits 3.0 m/s, 2.5235 rad/s).
 struct Limits {
   double max_linear_mps = 3.0;
   double max_angular_radps = 2.5235;

@@ -14,7 +14,7 @@
 
 namespace msvs {
 
-// TOUCAN nominal band table (toucan-camera.md, unit "Toucan-T4"): centres and FWHMs in nm.
+// TOUCAN nominal band table (SILIOS' TOUCAN documentation; docs/camera.md, unit "Toucan-T4"): centres and FWHMs in nm.
 inline constexpr std::array<double, 10> kToucanCentresNm = {430, 470, 520, 570, 620, 670, 720, 770, 820, 870};
 inline constexpr std::array<double, 10> kToucanFwhmNm = {55, 50, 45, 40, 35, 35, 35, 35, 30, 30};
 std::vector<BandInfo> toucan_bands();

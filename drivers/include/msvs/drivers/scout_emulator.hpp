@@ -1,4 +1,4 @@
-// Emulated AgileX SCOUT MINI: speaks protocol V2 as the base does (agilex-can-v2.md), pure like the
+// Emulated AgileX SCOUT MINI: speaks protocol V2 as the base does (AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md), pure like the
 // driver (frames and time in, frames out), so the same code runs in unit tests over a loopback bus
 // and as the static `msvs-scout-emu` peer on vcan in the HIL VM.
 //

@@ -1,5 +1,5 @@
-// Import of SILIOS' per-unit characteristics file (the XML the vendor ships with each camera, as in
-// toucan-camera.md): root <characteristicsCameraCMS>, <manufacturerSN>, <siliosSN>, <reference>,
+// Import of SILIOS' per-unit characteristics file (the XML the vendor ships with each camera, described in
+// docs/camera.md): root <characteristicsCameraCMS>, <manufacturerSN>, <siliosSN>, <reference>,
 // <filterCentering> and <filterFWHM> (per sensor channel, in nm, separated by '-'), and
 // <crosstalkCorrectionCoefficients> (C*C values, row by row, separated by '*'). The mosaic layout and
 // sensor size are not in the readable part of the vendor's files (its description file is

@@ -5,7 +5,7 @@
 // incomplete frame, so FrameHealth counts it as truncated and the loop sees "no fresh frame". Any
 // ioctl or poll error closes the device; the next configure() (CameraService calls it after every
 // transport error) reopens it and applies format, frame rate, exposure and gain again, as the TOUCAN's
-// vendor driver resets them on connect (toucan-camera.md).
+// vendor driver resets them on connect (SILIOS' TOUCAN documentation; docs/camera.md).
 //
 // Written on the kernel's UAPI (linux/videodev2.h) directly: libv4l2 would add format conversions we
 // must not have (a raw mosaic) and is a shared library, while the firmware links statically.

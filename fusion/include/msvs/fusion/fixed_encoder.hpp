@@ -1,5 +1,5 @@
 // Fixed-point engine for the encoder (integer arithmetic end to end between the quantised input and
-// the float output; inference-anchors.md §3 is the recipe):
+// the float output; docs/inference.md gives the scheme and its sources):
 //
 //   input x (normalised)   -> int16, scale s_in (calibrated)
 //   stem 3x3               int16 x int8 (per-output-channel symmetric) -> int32 -> requant -> int16 residual (s_a)

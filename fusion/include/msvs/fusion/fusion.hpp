@@ -49,7 +49,7 @@ class PcaFusion final : public Fusion {
   float offset_ = 0;
 };
 
-// Pixel Selection (our design; the prior method's exact rule is not public, dvs-anchors.md 4):
+// Pixel Selection (our design; the prior method's exact rule is not published):
 //  1. On the reference cube, each band's mean mu_c and standard deviation sigma_c (valid pixels) are
 //     measured once and held fixed; a frame's band is standardised as z_c = (x_c - mu_c) / sigma_c.
 //  2. In every frame, per band, the gradient magnitude |grad z_c| (7-tap derivative) averaged over

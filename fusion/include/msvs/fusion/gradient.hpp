@@ -1,5 +1,5 @@
 // Image derivatives of a fused image. The filter is ViSP's 7-tap antisymmetric derivative
-// (vpImageFilter::derivativeFilterX/Y, dvs-anchors.md 1.1) on the unsmoothed image:
+// (vpImageFilter::derivativeFilterX/Y in ViSP's sources) on the unsmoothed image:
 //   dI/du ~ [2047 (I(u+1) - I(u-1)) + 913 (I(u+2) - I(u-2)) + 112 (I(u+3) - I(u-3))] / 8418
 // Pixels closer than 3 to the border get 0.
 #pragma once

@@ -1,5 +1,5 @@
 // CAN bus interface (interface and value types only; SocketCAN lives in drivers/).
-// Shaped after libcanard's media layer and Zephyr's CAN API (style-anchors.md): a transmit with a
+// Shaped after libcanard's media layer (OpenCyphal/libcanard, canard.h) and Zephyr's CAN API: a transmit with a
 // deadline where a full queue is an outcome, not an error; a receive that carries the kernel's
 // timestamp; per-bus counters that a console can print.
 #pragma once

@@ -1,4 +1,4 @@
-// Errors as values (style-anchors.md rule 10: ros2_control return_type, F' Status). Every error
+// Errors as values (as ros2_control's hardware_interface::return_type and F Prime's Fw::Success). Every error
 // carries a message that names the file, frame, key or value at fault.
 #pragma once
 

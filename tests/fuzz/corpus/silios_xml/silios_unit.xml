@@ -1,5 +1,5 @@
 <?xml version="1.0"?>
-<!-- A made-up unit in the structure of SILIOS' per-unit characteristics file (toucan-camera.md):
+<!-- A made-up unit in the structure of SILIOS' per-unit characteristics file (docs/camera.md):
      the nominal T4 band table; the crosstalk values are invented for this test. -->
 <characteristicsCameraCMS>
 	<manufacturerSN>1000001</manufacturerSN>
