@@ -14,7 +14,7 @@ HOST_PKGS=(
   libtorch-dev
   qemu-system-x86 busybox-static can-utils cpio clang libclang-rt-14-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools libxml2-dev
-  systemd stress-ng python3
+  systemd stress-ng python3 mmdebstrap
 )
 # Target libraries for the static aarch64 build (multiarch).
 ARM_PKGS=(libtiff-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64)
@@ -50,3 +50,4 @@ fi
 
 bash scripts/fetch-data.sh
 bash scripts/fetch-kernel.sh
+bash scripts/build-vm-rootfs.sh

@@ -59,7 +59,8 @@ INIT
 }
 
 # vm_boot TIMEOUT_S: packs WORK/root (its /init written by the caller) and boots it; the console goes
-# to WORK/console.txt; sets vm_rc from the HIL-RC line.
+# to WORK/console.txt; sets vm_rc from the HIL-RC line. vm_mem (MB, default 512) and vm_append (more
+# kernel arguments) are optional.
 #
 # The VM runs on deterministic virtual time: one vCPU under qemu's instruction counting
 # (-icount shift=0: the guest clock advances 1 ns per guest instruction, a 1 GHz single-core
@@ -73,8 +74,8 @@ vm_boot() {
   (cd "$vm_work/root" && find . | cpio -o -H newc --quiet | gzip -1 >"$vm_work/initrd.gz")
   echo "${0##*/}: booting $vm_kernel under qemu (TCG)"
   # shellcheck disable=SC2086
-  timeout "$1" qemu-system-x86_64 -machine accel=tcg -cpu max -m 512 -nographic -no-reboot ${MSVS_VM_QEMU_ARGS:--smp 1 -icount shift=0,sleep=off} \
-    -kernel "$vm_kernel" -initrd "$vm_work/initrd.gz" -append "console=ttyS0 panic=-1 loglevel=3" \
+  timeout "$1" qemu-system-x86_64 -machine accel=tcg -cpu max -m "${vm_mem:-512}" -nographic -no-reboot ${MSVS_VM_QEMU_ARGS:--smp 1 -icount shift=0,sleep=off} \
+    -kernel "$vm_kernel" -initrd "$vm_work/initrd.gz" -append "console=ttyS0 panic=-1 loglevel=3 ${vm_append:-}" \
     </dev/null >"$vm_work/console.log" 2>&1 || true
   tr -d '\r' <"$vm_work/console.log" >"$vm_work/console.txt"
   vm_rc=$(sed -n 's/^HIL-RC=\([0-9]*\)$/\1/p' "$vm_work/console.txt" | tail -1)

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# A minimal Debian 12 root file system with systemd for the service tests (tests/systemd), built
+# with mmdebstrap from Debian's archive into .cache/hil/systemd-rootfs.tar. Network at set-up time
+# only: the tests read the cached tar. scripts/setup.sh runs it; a second run reuses the tar.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=.cache/hil/systemd-rootfs.tar
+[ -s "$out" ] && { echo "build-vm-rootfs: $out is there"; exit 0; }
+command -v mmdebstrap >/dev/null || { echo "build-vm-rootfs: mmdebstrap missing (apt-get install mmdebstrap)" >&2; exit 1; }
+mkdir -p .cache/hil
+mirror=${MSVS_DEBIAN_MIRROR:-http://deb.debian.org/debian}
+# systemd as init, udev, kmod and iproute2 for vcan, can-utils for candump, bash for the test driver.
+mmdebstrap --variant=apt --include=systemd,systemd-sysv,udev,kmod,iproute2,can-utils \
+  --dpkgopt='path-exclude=/usr/share/man/*' --dpkgopt='path-exclude=/usr/share/doc/*' \
+  --dpkgopt='path-exclude=/usr/share/locale/*' bookworm "$out.tmp" "$mirror"
+mv "$out.tmp" "$out"
+echo "build-vm-rootfs: wrote $out ($(du -h "$out" | cut -f1))"

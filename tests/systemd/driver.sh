@@ -1,0 +1,106 @@
+#!/bin/bash
+# Runs inside the systemd VM (unit msvs-systemd-test.service, after multi-user.target): the robot
+# service installed by `cmake --install`, started and checked through systemctl. One line per check
+# on the serial console ("SD: ok ..." or "SD: FAIL ..."), then HIL-RC=<failures> and power-off.
+set -u
+fails=0
+ok() { echo "SD: ok $*"; }
+bad() { echo "SD: FAIL $*"; fails=$((fails + 1)); }
+unit_prop() { systemctl show -p "$1" --value msvs; }
+
+conf=/usr/local/etc/msvs/msvs.toml
+t=/run/msvs-test
+mkdir -p $t
+ms_since() { echo $(( ($(date +%s%N) - $1) / 1000000 )); }
+wait_for() {  # wait_for SECONDS COMMAND...: true once COMMAND succeeds
+  local end=$(( $(date +%s) + $1 )); shift
+  until "$@"; do [ "$(date +%s)" -lt "$end" ] || return 1; sleep 0.5; done
+}
+
+# 1. Simulated hardware (the desk config): start, status, stop, a bad config.
+cp /opt/msvs-test/desk.toml $conf
+t0=$(date +%s%N)
+if systemctl start msvs; then ok "desk: systemctl start: active after $(ms_since $t0) ms"; else bad "desk: start failed"; fi
+status=$(unit_prop StatusText)
+case "$status" in
+  *IDLE*) ok "desk: StatusText carries the loop state: $status" ;;
+  *) bad "desk: StatusText without the loop state: '$status'" ;;
+esac
+systemctl stop msvs
+echo 'frobnicate = 1' >>$conf
+if systemctl start msvs 2>/dev/null; then bad "a bad config started"; else ok "a bad config fails the start (ExecStartPre)"; fi
+if journalctl -u msvs --no-pager | grep -q frobnicate; then ok "the journal names the bad key"; else bad "the journal does not name the bad key"; fi
+systemctl reset-failed msvs
+
+# 2. The robot's transports: vcan0 with the emulated base, the camera ring written by the emulator
+# under the service's own dynamic user (as msvs-camera.service does).
+for m in can can-raw can-dev vcan; do insmod /opt/msvs-test/mod/$m.ko || bad "insmod $m"; done
+ip link add dev vcan0 type vcan && ip link set vcan0 up || bad "vcan0"
+mkfifo $t/emu.in
+exec 3<>$t/emu.in  # the emulator ends when its stdin closes: the driver holds it open
+candump -L vcan0 >$t/can.log &
+dump=$!
+cp /opt/msvs-test/robot.toml $conf
+# READY=1 needs the loop, CAN and camera threads all making progress: with the base answering on
+# vcan0 but no camera ring yet, the start must fail (TimeoutStartSec) rather than report ready.
+systemctl stop scout-emu 2>/dev/null
+systemd-run --quiet --unit=scout-emu-nocam -p DynamicUser=yes -p User=msvs -p StandardInput=file:$t/emu.in \
+  -p StandardOutput=journal /opt/msvs-test/msvs-scout-emu --iface vcan0 || bad "emulator start"
+t0=$(date +%s%N)
+if systemctl start msvs 2>/dev/null; then
+  bad "started (READY=1) without a camera"
+  systemctl stop msvs
+else
+  ok "no camera: the start fails after $(ms_since $t0) ms, READY=1 never sent ($(unit_prop StatusText))"
+fi
+systemctl reset-failed msvs
+systemctl stop scout-emu-nocam
+systemd-run --quiet --unit=scout-emu -p DynamicUser=yes -p User=msvs -p StandardInput=file:$t/emu.in \
+  -p StandardOutput=journal /opt/msvs-test/msvs-scout-emu --iface vcan0 --world /opt/msvs-test/robot.toml \
+  --ring msvs-camera || bad "emulator start"
+wait_for 20 test -e /dev/shm/msvs-camera || bad "the emulator's camera ring did not appear"
+t0=$(date +%s%N)
+if systemctl start msvs; then
+  ok "robot: start on vcan0 and the ring (hardened unit): active after $(ms_since $t0) ms"
+else
+  bad "robot: start failed"
+  journalctl -u msvs --no-pager | tail -15 | sed 's/^/SD: journal: /'
+fi
+echo "SD: robot: StatusText $(unit_prop StatusText)"
+
+# Watchdog: the stopped process sends no WATCHDOG=1; systemd kills it after WatchdogSec and
+# restarts it.
+n0=$(unit_prop NRestarts)
+pid=$(unit_prop MainPID)
+t0=$(date +%s%N)
+kill -STOP "$pid"
+restarted() { [ "$(unit_prop NRestarts)" -gt "$n0" ] && [ "$(systemctl is-active msvs)" = active ]; }
+if wait_for 60 restarted; then ok "watchdog: a stopped msvs was killed and restarted in $(ms_since $t0) ms"; else bad "watchdog: no restart (NRestarts $(unit_prop NRestarts))"; fi
+
+# A crash: SIGKILL, restarted by Restart=on-failure.
+n0=$(unit_prop NRestarts)
+kill -9 "$(unit_prop MainPID)"
+if wait_for 60 restarted; then ok "kill -9: restarted"; else bad "kill -9: no restart"; fi
+
+# Stop: exit 0 within TimeoutStopSec.
+t0=$(date +%s%N)
+systemctl stop msvs
+result=$(unit_prop Result)
+code=$(unit_prop ExecMainStatus)
+ms=$(ms_since $t0)
+if [ "$result" = success ] && [ "$code" = 0 ]; then ok "robot: systemctl stop: exit 0 in $ms ms"; else bad "robot: stop: result $result, exit $code"; fi
+
+# Every motion command the base got (0x111: linear and angular speed in bytes 0-3) was zero: the
+# service was never asked to move, through start, watchdog kill, crash and stop.
+sleep 1
+kill "$dump" 2>/dev/null
+n=$(grep -c ' vcan0 111#' $t/can.log || true)
+moving=$(grep ' vcan0 111#' $t/can.log | grep -vc ' vcan0 111#00000000' || true)
+if [ "$n" -gt 0 ] && [ "$moving" = 0 ]; then ok "the base got $n motion commands, all zero"; else bad "motion commands: $n, non-zero: $moving"; fi
+
+score=$(systemd-analyze security msvs 2>/dev/null | sed -n 's/.*Overall exposure level for msvs.service: \([0-9.]*\).*/\1/p')
+echo "SD: security exposure ${score:-unknown}"
+
+echo "HIL-RC=$fails"
+sync
+echo o >/proc/sysrq-trigger
