@@ -3,6 +3,9 @@
 # service installed by `cmake --install`, started and checked through systemctl. One line per check
 # on the serial console ("SD: ok ..." or "SD: FAIL ..."), then HIL-RC=<failures> and power-off.
 set -u
+# Opening the console pty makes it this session's controlling terminal: when msvs dies (the watchdog,
+# kill -9) its master side hangs up, which must not end the driver.
+trap '' HUP
 fails=0
 ok() { echo "SD: ok $*"; }
 bad() { echo "SD: FAIL $*"; fails=$((fails + 1)); }
@@ -68,6 +71,15 @@ else
 fi
 echo "SD: robot: StatusText $(unit_prop StatusText)"
 
+# The operator captures the reference on the console: the service stores it (reference.path).
+ref=/var/lib/msvs/reference.msvsref
+console() {  # console LINE: one line to the service's console pty (kept open on fd 4)
+  [ -e /var/lib/msvs/console ] && exec 4<>/var/lib/msvs/console && echo "$1" >&4
+}
+wait_for 20 test -e /var/lib/msvs/console || bad "no console pty link"
+console "ref capture" || bad "console: cannot write"
+if wait_for 60 test -s $ref; then ok "ref capture on the console: the reference is stored"; else bad "no reference stored"; fi
+
 # Watchdog: the stopped process sends no WATCHDOG=1; systemd kills it after WatchdogSec and
 # restarts it.
 n0=$(unit_prop NRestarts)
@@ -77,10 +89,28 @@ kill -STOP "$pid"
 restarted() { [ "$(unit_prop NRestarts)" -gt "$n0" ] && [ "$(systemctl is-active msvs)" = active ]; }
 if wait_for 60 restarted; then ok "watchdog: a stopped msvs was killed and restarted in $(ms_since $t0) ms"; else bad "watchdog: no restart (NRestarts $(unit_prop NRestarts))"; fi
 
-# A crash: SIGKILL, restarted by Restart=on-failure.
+# A crash while the robot was carried away: SIGKILL, restarted by Restart=on-failure with the
+# stored reference, and `start` on the console servos back to the same goal.
+echo "teleport -0.1 0.02 3" >&3
 n0=$(unit_prop NRestarts)
 kill -9 "$(unit_prop MainPID)"
 if wait_for 60 restarted; then ok "kill -9: restarted"; else bad "kill -9: no restart"; fi
+if journalctl -u msvs --no-pager | grep -q "reference loaded from $ref"; then ok "the restarted service loaded the stored reference"; else bad "the stored reference was not loaded"; fi
+zero_until=$(wc -l <$t/can.log)
+sleep 2
+wait_for 20 test -e /var/lib/msvs/console && console "start" || bad "console: start"
+t0=$(date +%s%N)
+converged() { case "$(unit_prop StatusText)" in CONVERGED*) return 0 ;; *) return 1 ;; esac; }
+if wait_for 300 converged; then ok "start: CONVERGED in $(ms_since $t0) ms"; else bad "start: not converged ($(unit_prop StatusText))"; fi
+echo pose >&3
+sleep 1
+pose=$(journalctl -u scout-emu -o cat --no-pager | grep '^pose ' | tail -1)
+echo "SD: emulated base: $pose"
+if echo "$pose" | awk '{x=$2; y=$3; yaw=$4; exit !(x*x < 1e-4 && y*y < 1e-4 && yaw*yaw < (0.5*3.14159/180)^2)}'; then
+  ok "back at the goal within 1 cm and 0.5 degrees of ground truth"
+else
+  bad "not at the goal: $pose"
+fi
 
 # Stop: exit 0 within TimeoutStopSec.
 t0=$(date +%s%N)
@@ -90,13 +120,19 @@ code=$(unit_prop ExecMainStatus)
 ms=$(ms_since $t0)
 if [ "$result" = success ] && [ "$code" = 0 ]; then ok "robot: systemctl stop: exit 0 in $ms ms"; else bad "robot: stop: result $result, exit $code"; fi
 
-# Every motion command the base got (0x111: linear and angular speed in bytes 0-3) was zero: the
-# service was never asked to move, through start, watchdog kill, crash and stop.
+# Every motion command the base got (0x111: linear and angular speed in bytes 0-3) until `start`
+# was zero: through start-up, the capture, the watchdog kill and the crash; and the last ones,
+# after `systemctl stop`, too.
 sleep 1
 kill "$dump" 2>/dev/null
-n=$(grep -c ' vcan0 111#' $t/can.log || true)
-moving=$(grep ' vcan0 111#' $t/can.log | grep -vc ' vcan0 111#00000000' || true)
-if [ "$n" -gt 0 ] && [ "$moving" = 0 ]; then ok "the base got $n motion commands, all zero"; else bad "motion commands: $n, non-zero: $moving"; fi
+n=$(head -n "$zero_until" $t/can.log | grep -c ' vcan0 111#' || true)
+moving=$(head -n "$zero_until" $t/can.log | grep ' vcan0 111#' | grep -vc ' vcan0 111#00000000' || true)
+if [ "$n" -gt 0 ] && [ "$moving" = 0 ]; then ok "before start the base got $n motion commands, all zero"; else bad "before start: $n motion commands, $moving non-zero"; fi
+servo=$(tail -n +"$((zero_until + 1))" $t/can.log | grep -c ' vcan0 111#[0-9A-F]*' || true)
+moved=$(tail -n +"$((zero_until + 1))" $t/can.log | grep ' vcan0 111#' | grep -vc ' vcan0 111#00000000' || true)
+last=$(grep ' vcan0 111#' $t/can.log | tail -1)
+echo "SD: servoing: $servo commands, $moved non-zero; the last: ${last##* }"
+case "$last" in *" vcan0 111#00000000"*) ok "the last command, after stop, is zero" ;; *) bad "the last command is not zero: $last" ;; esac
 
 score=$(systemd-analyze security msvs 2>/dev/null | sed -n 's/.*Overall exposure level for msvs.service: \([0-9.]*\).*/\1/p')
 echo "SD: security exposure ${score:-unknown}"
