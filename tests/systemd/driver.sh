@@ -70,6 +70,15 @@ else
   journalctl -u msvs --no-pager | tail -15 | sed 's/^/SD: journal: /'
 fi
 echo "SD: robot: StatusText $(unit_prop StatusText)"
+# The unit's capabilities (CAP_SYS_NICE, CAP_IPC_LOCK) and system call filter still allow the
+# real-time classes and the locked memory the config asks for.
+threads=$(journalctl -u msvs -o cat --no-pager | grep 'msvs run: threads:' | tail -1)
+echo "SD: $threads"
+case "$threads" in
+  *"can SCHED_FIFO"*"loop SCHED_FIFO"*) ok "the hardened unit runs the CAN and loop threads SCHED_FIFO" ;;
+  *) bad "no SCHED_FIFO under the unit: $threads" ;;
+esac
+if journalctl -u msvs -o cat --no-pager | grep -q 'mlockall failed'; then bad "mlockall failed under the unit"; else ok "memory locked"; fi
 
 # The operator captures the reference on the console: the service stores it (reference.path).
 ref=/var/lib/msvs/reference.msvsref
