@@ -5,13 +5,16 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=.cache/hil/systemd-rootfs.tar
-[ -s "$out" ] && { echo "build-vm-rootfs: $out is there"; exit 0; }
+[ -f "$out" ] && [ -s "$out" ] && { echo "build-vm-rootfs: $out is there"; exit 0; }
+rm -rf "$out" "$out.part.tar"  # a directory left by an older version of this script, or a partial tar
 command -v mmdebstrap >/dev/null || { echo "build-vm-rootfs: mmdebstrap missing (apt-get install mmdebstrap)" >&2; exit 1; }
 mkdir -p .cache/hil
 mirror=${MSVS_DEBIAN_MIRROR:-http://deb.debian.org/debian}
 # systemd as init, udev, kmod and iproute2 for vcan, can-utils for candump, bash for the test driver.
-mmdebstrap --variant=apt --include=systemd,systemd-sysv,udev,kmod,iproute2,can-utils \
+# --format=tar: mmdebstrap otherwise picks the format from the name (a ".tmp" name is a directory).
+mmdebstrap --variant=apt --format=tar --include=systemd,systemd-sysv,udev,kmod,iproute2,can-utils \
   --dpkgopt='path-exclude=/usr/share/man/*' --dpkgopt='path-exclude=/usr/share/doc/*' \
-  --dpkgopt='path-exclude=/usr/share/locale/*' bookworm "$out.tmp" "$mirror"
-mv "$out.tmp" "$out"
+  --dpkgopt='path-exclude=/usr/share/locale/*' bookworm "$out.part.tar" "$mirror"
+[ -f "$out.part.tar" ] || { echo "build-vm-rootfs: mmdebstrap wrote no tar" >&2; exit 1; }
+mv "$out.part.tar" "$out"
 echo "build-vm-rootfs: wrote $out ($(du -h "$out" | cut -f1))"
