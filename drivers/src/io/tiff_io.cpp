@@ -72,6 +72,16 @@ struct TiffGeometry {
   [[nodiscard]] std::size_t px_bytes() const { return separate ? bytes : bytes * spp; }
 };
 
+// One pixel's samples at p: the plane's own band (separate planes) or every band in turn.
+template <class Put>
+void put_pixel(const TiffGeometry& g, int plane, std::size_t pixel, const unsigned char* p, Put& put) {
+  if (g.separate) {
+    put(plane, pixel, p);
+  } else {
+    for (int c = 0; c < g.spp; ++c) put(c, pixel, p + static_cast<std::size_t>(c) * g.bytes);
+  }
+}
+
 // Every tile, each sample handed to put(band, pixel, bytes).
 template <class Put>
 Status read_tiles(TIFF* tif, const std::string& path, const TiffGeometry& g, Put& put) {
@@ -90,13 +100,8 @@ Status read_tiles(TIFF* tif, const std::string& path, const TiffGeometry& g, Put
           return tiff_error(path, "truncated or corrupt tile at x=" + std::to_string(x0) + " y=" + std::to_string(y0));
         for (std::uint32_t y = y0; y < std::min(g.height, y0 + th); ++y)
           for (std::uint32_t x = x0; x < std::min(g.width, x0 + tw); ++x) {
-            const unsigned char* p = buf.data() + ((y - y0) * tw + (x - x0)) * px_bytes;
-            const std::size_t pixel = static_cast<std::size_t>(y) * g.width + x;
-            if (g.separate) {
-              put(s, pixel, p);
-            } else {
-              for (int c = 0; c < g.spp; ++c) put(c, pixel, p + static_cast<std::size_t>(c) * g.bytes);
-            }
+            put_pixel(g, s, static_cast<std::size_t>(y) * g.width + x,
+                      buf.data() + ((y - y0) * tw + (x - x0)) * px_bytes, put);
           }
       }
   return ok_status();
@@ -116,13 +121,7 @@ Status read_scanlines(TIFF* tif, const std::string& path, const TiffGeometry& g,
         return tiff_error(path, "truncated or corrupt data at row " + std::to_string(y) +
                                     (g.separate ? ", sample " + std::to_string(s) : std::string()));
       for (std::uint32_t x = 0; x < g.width; ++x) {
-        const unsigned char* p = buf.data() + x * px_bytes;
-        const std::size_t pixel = static_cast<std::size_t>(y) * g.width + x;
-        if (g.separate) {
-          put(s, pixel, p);
-        } else {
-          for (int c = 0; c < g.spp; ++c) put(c, pixel, p + static_cast<std::size_t>(c) * g.bytes);
-        }
+        put_pixel(g, s, static_cast<std::size_t>(y) * g.width + x, buf.data() + x * px_bytes, put);
       }
     }
   return ok_status();
