@@ -18,6 +18,13 @@ add_library(msvs_png INTERFACE)
 target_include_directories(msvs_png SYSTEM INTERFACE ${PNG_INCLUDE_DIRS})
 target_link_libraries(msvs_png INTERFACE ${PNG_STATIC_LDFLAGS})
 
+# zstd compresses MCAP chunks; zlib's crc32 is MCAP's checksum (zlib comes with libpng's line).
+pkg_check_modules(ZSTD REQUIRED libzstd)
+pkg_check_modules(ZLIB REQUIRED zlib)
+add_library(msvs_zstd INTERFACE)
+target_include_directories(msvs_zstd SYSTEM INTERFACE ${ZSTD_INCLUDE_DIRS} ${ZLIB_INCLUDE_DIRS})
+target_link_libraries(msvs_zstd INTERFACE ${ZSTD_STATIC_LDFLAGS} ${ZLIB_STATIC_LDFLAGS})
+
 # Header-only command-line and config parsers (firmware only).
 find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp NO_CMAKE_FIND_ROOT_PATH REQUIRED)
 add_library(msvs_cli11 INTERFACE)

@@ -3,6 +3,7 @@
 #   src/linux   Linux back ends: SocketCAN, the shared-memory camera ring, V4L2, the thread pool
 #   src/agilex  the AgileX CAN protocol V2 codec and the SCOUT MINI base driver
 #   src/toucan  the TOUCAN camera pipeline: mosaic, calibration, frame health, camera sources
+#   src/telemetry  the MCAP writer and recorder, the Foxglove WebSocket server
 #   src/sim     simulated hardware: scenes, the virtual camera, the wall world, the emulated base
 #               and its in-process CAN bus
 add_library(msvs_drivers STATIC
@@ -23,9 +24,12 @@ add_library(msvs_drivers STATIC
   src/sim/sim_camera.cpp
   src/sim/scout_emulator.cpp
   src/sim/wall_world.cpp
-  src/sim/sim_can_bus.cpp)
+  src/sim/sim_can_bus.cpp
+  src/telemetry/mcap.cpp
+  src/telemetry/mcap_recorder.cpp
+  src/telemetry/foxglove_ws.cpp)
 target_include_directories(msvs_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(msvs_drivers PUBLIC msvs_hal Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png msvs_toml msvs_eigen)
+target_link_libraries(msvs_drivers PUBLIC msvs_hal Threads::Threads PRIVATE msvs_warnings msvs_tiff msvs_png msvs_toml msvs_eigen msvs_zstd)
 
 # The vendor characteristics import (host tools only: libxml2 is a shared library).
 if(NOT CMAKE_CROSSCOMPILING)

@@ -20,7 +20,7 @@ add_library(msvs_app STATIC
   app/commands.cpp app/run.cpp app/sim_runner.cpp app/encoder_bench.cpp
   compose/compose.cpp compose/fusion_factory.cpp
   loop/servo_loop.cpp
-  runtime/can_worker.cpp runtime/camera_worker.cpp runtime/thread_class.cpp runtime/reference_store.cpp
+  runtime/can_worker.cpp runtime/camera_worker.cpp runtime/thread_class.cpp runtime/reference_store.cpp runtime/telemetry.cpp
   console/console.cpp console/console_verbs.cpp
   config/config.cpp
   service/health.cpp)

@@ -42,6 +42,9 @@ def blank_literals(text):
             j = n if j < 0 else j + len(end)
             out.append("".join(ch if ch == "\n" else " " for ch in text[i:j]))
             i = j
+        elif c == "'" and i > 0 and text[i - 1].isdigit():
+            out.append(c)  # a digit separator (1'000'000), not a character literal
+            i += 1
         elif c in "\"'":
             j = i + 1
             while j < n and text[j] != c and text[j] != "\n":

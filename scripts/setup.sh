@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 HOST_PKGS=(
   cmake g++ make pkg-config file git
-  libeigen3-dev libtiff-dev libpng-dev zlib1g-dev
+  libeigen3-dev libtiff-dev libpng-dev zlib1g-dev libzstd-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
   libopencv-dev libvisp-dev visp-images-data
@@ -17,7 +17,7 @@ HOST_PKGS=(
   systemd stress-ng python3 mmdebstrap
 )
 # Target libraries for the static aarch64 build (multiarch).
-ARM_PKGS=(libtiff-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64)
+ARM_PKGS=(libtiff-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64 libzstd-dev:arm64)
 
 SUDO=""
 if [ "$(id -u)" != 0 ]; then SUDO=sudo; fi
@@ -46,6 +46,19 @@ if [ -n "$need_host" ] || [ -n "$need_arm" ]; then
   # --no-remove: a multiarch install must never take host packages away.
   # shellcheck disable=SC2086
   [ -z "$need_arm" ] || DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends --no-remove $need_arm
+fi
+
+# Node.js runs the telemetry tests' independent readers (npm @mcap/core, @foxglove/ws-protocol):
+# Debian's nodejs and npm unless a Node.js is installed already.
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+  echo "setup: installing nodejs npm"
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends nodejs npm
+fi
+# The pinned packages (tests/telemetry/package-lock.json), kept in tests/telemetry/node_modules and
+# reused offline once installed.
+if [ ! -f tests/telemetry/node_modules/.package-lock.json ] ||
+  [ tests/telemetry/package-lock.json -nt tests/telemetry/node_modules/.package-lock.json ]; then
+  npm ci --prefix tests/telemetry --no-audit --no-fund --ignore-scripts --loglevel=error
 fi
 
 bash scripts/fetch-data.sh

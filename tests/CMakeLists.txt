@@ -26,11 +26,14 @@ file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 if(MSVS_FUZZ)
   add_subdirectory(fuzz)
 endif()
-# Tiers: unit/<layer>, component, cli (the binaries' command lines), hil (the VM), stress, soak,
-# fuzz, camera (docs/testing.md).
+# Tiers: unit/<layer>, component, cli (the binaries' command lines), telemetry (read by npm's
+# MCAP and Foxglove clients), hil (the VM), stress, soak, fuzz, camera (docs/testing.md).
 add_subdirectory(unit)
 add_subdirectory(component)
 add_subdirectory(cli)
+if(NOT CMAKE_CROSSCOMPILING)
+  add_subdirectory(telemetry)
+endif()
 if(MSVS_HIL)
   add_subdirectory(hil)
   add_subdirectory(systemd)

@@ -4,6 +4,7 @@
 #include "encoder_bench.hpp"
 #include "msvs/fusion/fixed_encoder.hpp"
 
+#include <time.h>
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
@@ -14,14 +15,19 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <memory>
+#include <numbers>
 #include <sstream>
 
 #include "fusion_factory.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/image_io.hpp"
+#include "msvs/drivers/mcap.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs_version.hpp"
+#include "servo_loop.hpp"
 #include "sim_runner.hpp"
+#include "telemetry.hpp"
 
 namespace msvs {
 namespace {
@@ -210,6 +216,108 @@ int cmd_fuse(const FuseOpts& o) {
 
 }  // namespace
 
+// msvs sim --record: the telemetry channel model over simulated time (docs/telemetry.md): one
+// /msvs/telemetry message per iteration, the fused image, the reference once, the camera's pose in
+// the desired camera's frame on /msvs/odom, the phase switches on /msvs/log.
+class SimRecording {
+ public:
+  Status open(const std::string& path, const SimOptions& o) {
+    TelemetryOptions t;
+    t.record = path;
+    t.image_decimate = 1;
+    t.frame_id = "camera";
+    t.metadata["msvs"] = {{"version", MSVS_VERSION}, {"command", "msvs sim"}};
+    t.metadata["sim"] = {{"scenario", o.scenario},
+                         {"scene", o.scene},
+                         {"fusion", o.fusion},
+                         {"law", o.law},
+                         {"camera", o.camera},
+                         {"seed", std::to_string(o.seed)},
+                         {"noise_var", std::to_string(o.noise_var)}};
+    timespec rt{};
+    ::clock_gettime(CLOCK_REALTIME, &rt);
+    t0_ = static_cast<std::int64_t>(rt.tv_sec) * 1'000'000'000 + rt.tv_nsec;
+    pub_ = std::make_unique<TelemetryPublisher>();
+    return pub_->open(t, t0_);
+  }
+  void iteration(const SimIteration& it) {
+    if (!pub_) return;
+    const auto t = static_cast<std::int64_t>(std::llround(it.t_s * 1e9));
+    TelemetryRow row{};
+    row.t_ns = t;
+    row.cycle = static_cast<std::uint64_t>(it.iteration);
+    row.state = static_cast<int>(LoopState::kServoing);
+    row.iteration = it.iteration;
+    row.rmse = it.rmse;
+    // The 6-DoF run on the 2-DoF schema: goal = the ground-truth error (x, y, rotation about the
+    // optical axis); command = the camera twist along and about the optical axis (vz, wz).
+    row.gx = it.t_err.x();
+    row.gy = it.t_err.y();
+    row.gyaw = it.tu_err.z() * std::numbers::pi / 180;
+    row.v = it.velocity(2);
+    row.w = it.velocity(5);
+    row.boost = 1;
+    row.dt = 0;
+    row.ms[kStageCapture] = it.render_ms;
+    row.ms[kStageFusion] = it.fusion_ms;
+    row.ms[kStageServo] = it.control_ms;
+    std::snprintf(row.phase, sizeof row.phase, "%s", it.phase);
+    pub_->row(row);
+    if (it.reference != nullptr && !sent_reference_) {
+      pub_->image(kChReference, to_vector(*it.reference), it.reference->width(), it.reference->height(), t);
+      sent_reference_ = true;
+    }
+    if (it.fused != nullptr) pub_->image(kChFusedImage, to_vector(*it.fused), it.fused->width(), it.fused->height(), t);
+    if (std::isfinite(it.translation_error_m)) {
+      const Eigen::Vector3d tu = it.tu_err * std::numbers::pi / 180;
+      const double a = tu.norm();
+      const Eigen::Quaterniond q(a > 0 ? Eigen::AngleAxisd(a, tu / a) : Eigen::AngleAxisd::Identity());
+      pub_->pose(t, "desired_camera", it.t_err.x(), it.t_err.y(), it.t_err.z(), q.x(), q.y(), q.z(), q.w());
+    }
+    if (it.switched) {
+      LogLine l{t, 2, {}};
+      std::snprintf(l.text, sizeof l.text, "iteration %d: phase -> %s (%s)", it.iteration, it.phase, it.why);
+      pub_->log(l);
+    }
+    last_t_ = t;
+  }
+  Status close(const SimResult* r) {
+    if (!pub_) return ok_status();
+    if (r != nullptr) {
+      LogLine l{last_t_, 2, {}};
+      std::snprintf(l.text, sizeof l.text, "%s after %d iterations (%s)", r->converged ? "converged" : "stopped",
+                    r->iterations, r->stop_reason.c_str());
+      pub_->log(l);
+    }
+    return pub_->close();
+  }
+
+ private:
+  const std::vector<float>& to_vector(const Image& im) {
+    px_.assign(im.data(), im.data() + im.size());
+    return px_;
+  }
+  std::unique_ptr<TelemetryPublisher> pub_;
+  std::vector<float> px_;
+  std::int64_t t0_ = 0, last_t_ = 0;
+  bool sent_reference_ = false;
+};
+
+int cmd_mcap_recover(const std::string& in, const std::string& out) {
+  auto r = mcap::recover(in, out);
+  if (!r) {
+    std::cerr << "msvs mcap recover: " << r.error().message << "\n";
+    return exit_code(r.error());
+  }
+  const mcap::RecoverReport& p = r.value();
+  std::printf("msvs mcap recover: %s: %llu messages in %llu chunks, %llu channels; %s; %llu bytes dropped -> %s\n",
+              in.c_str(), static_cast<unsigned long long>(p.messages), static_cast<unsigned long long>(p.chunks),
+              static_cast<unsigned long long>(p.channels),
+              p.had_data_end ? "the file was complete" : ("stopped: " + p.stop_reason).c_str(),
+              static_cast<unsigned long long>(p.dropped_bytes), out.c_str());
+  return 0;
+}
+
 int cmd_sim(const SimCli& c, const CliExtensions& ext) {
   SimOptions o = c.options;
   // The visp scenario's texture has one band: the 10-band model does not apply to it.
@@ -229,7 +337,12 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
     std::cerr << ext.program << ": --plot draws figures: use msvs-lab sim --plot (msvs draws no plots)\n";
     return 2;
   }
+  SimRecording rec;
+  if (!c.record.empty()) {
+    if (auto st = rec.open(c.record, o); !st) return fail(st.error());
+  }
   const SimProgress progress = [&](const SimIteration& it) {
+    rec.iteration(it);
     if (c.quiet) return;
     if (it.switched)
       std::printf("iter %4d  phase -> %s (%s)%s  |t| %.6f m  |r| %.5f deg\n", it.iteration, it.phase, it.why,
@@ -240,6 +353,7 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
                   it.sse_255, it.rmse, it.translation_error_m, it.rotation_error_deg, it.fusion_ms, it.control_ms);
   };
   auto r = run_sim(o, progress);
+  if (Status st = rec.close(r ? &r.value() : nullptr); !st) return fail(st.error());
   if (!r) return fail(r.error());
   const SimResult& res = r.value();
   if (!c.json.empty() && !write_text_file(c.json, sim_json(res) + "\n"))
@@ -321,6 +435,7 @@ void add_sim_command(CLI::App& app, SimCli& c) {
       ->check(CLI::Range(1.0, 8.0));
   sim->add_option("--json", c.json, "Write the result as JSON");
   sim->add_option("--csv", c.csv, "Write one row per iteration");
+  sim->add_option("--record", c.record, "Record the run to an MCAP file (docs/telemetry.md)");
   sim->add_option("--plot", c.plot, "Convergence figure (msvs-lab only)");
   sim->add_option("--progress-every", c.progress_every, "Print progress every N iterations")
       ->check(CLI::PositiveNumber);
@@ -368,6 +483,14 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   run->add_option("--config", run_cli_opts.config, "TOML config file (see --check-config for every key)")->required();
   run->add_flag("--check-config", run_cli_opts.check_config, "Validate the config, print every key resolved, exit");
   run->add_option("--json", run_cli_opts.json, "Write a summary of the run as JSON");
+  run->add_option("--record", run_cli_opts.record, "Record every telemetry channel to an MCAP file (telemetry.record)");
+  std::string mcap_in, mcap_out;
+  auto* mcap = app.add_subcommand("mcap", "MCAP recordings");
+  auto* mcap_recover = mcap->add_subcommand(
+      "recover", "Read a cut recording (killed process, full disk) up to its last complete chunk; write a whole file");
+  mcap->require_subcommand(1, 1);
+  mcap_recover->add_option("in", mcap_in, "The cut .mcap file")->required();
+  mcap_recover->add_option("out", mcap_out, "The complete .mcap to write")->required();
   auto* bench = app.add_subcommand("bench", "Benchmarks on the computer msvs runs on");
   auto* bench_enc = bench->add_subcommand("encoder", "Time the fusion encoder (float and fixed-point)");
   bench->require_subcommand(1, 1);
@@ -398,6 +521,7 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   }
   if (app.got_subcommand("sim")) return cmd_sim(sim_cli, ext);
   if (app.got_subcommand("run")) return cmd_run(run_cli_opts);
+  if (*mcap_recover) return cmd_mcap_recover(mcap_in, mcap_out);
   if (ext.run_commands) {
     if (const int rc = ext.run_commands(app); rc >= 0) return rc;
   }

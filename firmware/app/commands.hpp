@@ -19,7 +19,7 @@ namespace msvs {
 // Parsed `sim` options (strings parsed after CLI11 so errors name the option).
 struct SimCli {
   SimOptions options;
-  std::string init, size, json, csv, plot;
+  std::string init, size, json, csv, plot, record;
   int progress_every = 10;
   CLI::Option* fusion_opt = nullptr;
   bool quiet = false;

@@ -120,8 +120,10 @@ class RunConsoleTarget final : public ConsoleTarget {
 // its file) and the telemetry rows.
 void drain_operator_rings(RunGraph& g, StoredReference& captured) {
   LogLine l;
-  while (g.loop->log_ring().pop(l))
+  while (g.loop->log_ring().pop(l)) {
     std::fprintf(stderr, "msvs: [%s] %.3f %s\n", level_name(l.level), static_cast<double>(l.t_ns) * 1e-9, l.text);
+    if (g.pub) g.pub->log(l);
+  }
   if (g.candump) {
     CanRx f;
     while (g.can->tap().pop(f)) g.candump->write(f);
@@ -134,12 +136,27 @@ void drain_operator_rings(RunGraph& g, StoredReference& captured) {
       std::fprintf(stderr, "msvs run: error: %s (the reference stays in memory)\n", st.error().message.c_str());
   }
   TelemetryRow t;
-  while (g.loop->telemetry_ring().pop(t))
+  while (g.loop->telemetry_ring().pop(t)) {
+    if (g.pub) g.pub->row(t);
     if (g.telemetry != nullptr)
       std::fprintf(g.telemetry, "%.6f,%llu,%s,%d,%.6f,%.6f,%.6f,%.6f,%.5f,%.5f,%.3f,%.4f,%.3f,%.3f,%.3f,%.3f,%.3f,%u\n",
                    static_cast<double>(t.t_ns) * 1e-9, static_cast<unsigned long long>(t.cycle),
                    to_string(static_cast<LoopState>(t.state)), t.iteration, t.rmse, t.gx, t.gy, t.gyaw, t.v, t.w,
                    t.boost, t.dt, t.ms[0], t.ms[1], t.ms[2], t.ms[3], t.ms[4], t.safety);
+  }
+}
+
+// The images the loop handed out, and (telemetry.status_hz) the base's and the camera's status.
+void publish_telemetry(RunGraph& g, std::int64_t now, std::int64_t& next_status, std::vector<float>& px) {
+  if (!g.pub) return;
+  int w = 0, h = 0;
+  std::int64_t t = 0;
+  if (g.loop->fused_tap().take(px, w, h, t)) g.pub->image(kChFusedImage, px, w, h, t);
+  if (g.loop->reference_tap().take(px, w, h, t)) g.pub->image(kChReference, px, w, h, t > 0 ? t : now);
+  if (now < next_status) return;
+  next_status = now + 1'000'000'000 / g.cfg.telemetry_status_hz;
+  g.pub->base(g.can->telemetry(), now);
+  g.pub->camera(g.cam->telemetry(), now);
 }
 
 // Operator thread: console, drains, health and sd_notify, until `stop` (then one last drain).
@@ -150,17 +167,22 @@ void run_operator(RunGraph& g, const Clock& clock, const std::atomic<bool>& stop
   HealthMonitor health(wd != nullptr ? std::atoll(wd) : 0, clock.now_ns());
   StoredReference captured;
   std::vector<std::string> notes;
+  std::vector<float> px;
+  std::int64_t next_status = 0;
+  // Telemetry wants the images at the loop's rate: a shorter poll when it is on.
+  const int poll_ms = g.pub ? 20 : 50;
   for (;;) {
     const bool stopping = stop.load();
     if (g.console.is_open()) {
-      g.console.poll_once(stopping ? 0 : 50, handle);
+      g.console.poll_once(stopping ? 0 : poll_ms, handle);
     } else if (!stopping) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      std::this_thread::sleep_for(std::chrono::milliseconds(poll_ms));
     }
     drain_operator_rings(g, captured);
+    const std::int64_t now = clock.now_ns();
+    publish_telemetry(g, now, next_status, px);
     if (stopping) break;
     // Health: every stage's thread makes progress and the camera delivers.
-    const std::int64_t now = clock.now_ns();
     notes.clear();
     if (health.check_due(now)) {
       LoopStatus s;
@@ -187,6 +209,11 @@ void report_run(const RunGraph& g, const RunCli& cli, LoopState final_state, con
     truth = fmt("; truth x %+.1f mm y %+.1f mm yaw %+.2f deg", 1000 * t.x_m, 1000 * t.y_m, t.yaw_rad * 180 / M_PI);
   }
   const StagePerf& fp = p.stage[kStageFusion];
+  const TelemetryCounters tc = g.pub ? g.pub->counters() : TelemetryCounters{};
+  if (g.pub)
+    std::fprintf(stderr, "msvs run: telemetry: %llu messages, recorded %llu, dropped %llu (record) %llu (live)\n",
+                 static_cast<unsigned long long>(tc.published), static_cast<unsigned long long>(tc.record_written),
+                 static_cast<unsigned long long>(tc.record_dropped), static_cast<unsigned long long>(tc.live_dropped));
   std::fprintf(stderr, "msvs run: %s after %llu cycles (%d iterations), %llu slips, fusion mean %.1f ms%s%s\n",
                to_string(final_state), static_cast<unsigned long long>(p.cycles), s.iteration,
                static_cast<unsigned long long>(rate.slips), fp.count ? fp.sum_ms / static_cast<double>(fp.count) : 0.0,
@@ -205,7 +232,9 @@ void report_run(const RunGraph& g, const RunCli& cli, LoopState final_state, con
   j << "}, \"overruns\": {";
   for (int k = 0; k < kStageCount; ++k)
     j << (k ? ", " : "") << "\"" << stage_name(k) << "\": " << p.stage[static_cast<std::size_t>(k)].overruns;
-  j << "}, \"truth_translation_error_m\": " << (te < 0 ? std::string("null") : std::to_string(te))
+  j << "}, \"telemetry\": {\"published\": " << tc.published << ", \"recorded\": " << tc.record_written
+    << ", \"record_dropped\": " << tc.record_dropped << ", \"live_dropped\": " << tc.live_dropped << "}";
+  j << ", \"truth_translation_error_m\": " << (te < 0 ? std::string("null") : std::to_string(te))
     << ", \"truth_rotation_error_deg\": " << (re < 0 ? std::string("null") : std::to_string(re)) << "}\n";
 }
 
@@ -217,7 +246,8 @@ int cmd_run(const RunCli& cli) {
     std::fprintf(stderr, "msvs run: %s\n", loaded.error().message.c_str());
     return 2;
   }
-  const RunConfig& cfg = loaded.value();
+  RunConfig& cfg = loaded.value();
+  if (!cli.record.empty()) cfg.telemetry_record = cli.record;
   if (cli.check_config) {
     std::printf("%s", dump_run_config(cfg).c_str());
     std::fprintf(stderr, "msvs run: %s: configuration valid\n", cli.config.c_str());
@@ -283,6 +313,12 @@ int cmd_run(const RunCli& cli) {
   g.cam->stop();
   op_stop = true;
   op_thread.join();
+  if (g.pub) {
+    if (Status st = g.pub->close(); !st)
+      std::fprintf(stderr, "msvs run: error: telemetry: %s\n", st.error().message.c_str());
+    else if (!g.cfg.telemetry_record.empty())
+      std::fprintf(stderr, "msvs run: recorded %s\n", g.cfg.telemetry_record.c_str());
+  }
 
   report_run(g, cli, final_state, rate, sig);
   if (g.cfg.loop_exit_on_converged && final_state != LoopState::kConverged)

@@ -17,6 +17,7 @@ struct RunCli {
   std::string config;
   bool check_config = false;  // validate, print the resolved config, exit
   std::string json;           // summary of the run (sim: with ground truth)
+  std::string record;         // MCAP file (overrides telemetry.record)
 };
 
 // Exit code per the contract: 0 ok (stopped or converged), 1 ended without converging when asked to

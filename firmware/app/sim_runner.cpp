@@ -525,8 +525,14 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
   it.rmse = step.rmse;
   it.pixels = step.pixels;
   it.velocity = step.velocity;
+  it.t_s = k * s_.dt;
   r.history.push_back(it);
-  if (progress) progress(it);
+  if (progress) {
+    SimIteration live = it;
+    live.fused = &fused_;
+    live.reference = &ref_fused_;
+    progress(live);
+  }
   if (!st.ok()) {
     r.stop_reason = st.error().message;
     return true;

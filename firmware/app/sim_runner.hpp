@@ -73,6 +73,11 @@ struct SimIteration {
   bool switched = false;      // the phase was entered this iteration
   const char* why = "";       // ... because
   double zncc = -1;           // registration or tracking score (REGISTER, TRACK)
+  double t_s = 0;             // simulated time (iteration x the law's period)
+  // During the progress callback only (null in SimResult::history): this iteration's fused image and
+  // the fused reference (telemetry, msvs sim --record).
+  const Image* fused = nullptr;
+  const Image* reference = nullptr;
 };
 
 struct SimResult {

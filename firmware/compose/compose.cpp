@@ -1,5 +1,6 @@
 #include "compose.hpp"
 
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -11,6 +12,7 @@
 #include "msvs/drivers/shm_ring.hpp"
 #include "msvs/drivers/toucan.hpp"
 #include "msvs/drivers/v4l2_camera.hpp"
+#include "msvs_version.hpp"
 #include "reference_store.hpp"
 
 namespace msvs {
@@ -149,6 +151,10 @@ Status compose_loop(RunGraph& g, const Clock& clock) {
                                      cfg.camera_max_saturated, clock, cfg.camera_transport == "sim");
   g.loop = std::make_unique<ServoLoop>(cfg, *g.cam, *g.can, *g.fusion);
   if (auto st = g.loop->init(); !st) return st;
+  if (!cfg.telemetry_record.empty() || !cfg.telemetry_ws.empty()) {  // before a stored reference is installed
+    g.loop->fused_tap().configure(cfg.telemetry_image_decimate);
+    g.loop->reference_tap().configure(cfg.telemetry_image_decimate);
+  }
   if (SimulatedCanBus* sb = g.simbus.get()) {
     g.loop->capture_pose = [sb](double& x, double& y, double& yaw) {
       const agilex::GroundTruth t = sb->truth();
@@ -195,6 +201,37 @@ Status compose_operator(RunGraph& g) {
   return ok_status();
 }
 
+// The MCAP recorder and the live view (telemetry.*), with the run's metadata: the version, the
+// resolved config, and the camera calibration as an attachment.
+Status compose_telemetry(RunGraph& g, const Clock& clock) {
+  const RunConfig& cfg = g.cfg;
+  if (cfg.telemetry_record.empty() && cfg.telemetry_ws.empty()) return ok_status();
+  TelemetryOptions o;
+  o.record = cfg.telemetry_record;
+  o.ws = cfg.telemetry_ws;
+  o.ws_allow_remote = cfg.telemetry_ws_allow_remote;
+  o.ws_client_queue_bytes = static_cast<std::size_t>(cfg.telemetry_ws_client_queue_kb) * 1024;
+  o.image_decimate = cfg.telemetry_image_decimate;
+  o.metadata["msvs"] = {{"version", MSVS_VERSION}, {"command", "msvs run"}, {"can", g.bus->name()}};
+  o.metadata["config"] = {{"toml", dump_run_config(cfg)}};
+  const Intrinsics k = run_intrinsics(cfg);
+  o.attachments.push_back({"camera_calibration.toml", "application/toml",
+                           format_toucan_calibration(g.cal) +
+                               "\n# intrinsics of the fused image\n[intrinsics]\npx = " + std::to_string(k.px) +
+                               "\npy = " + std::to_string(k.py) + "\nu0 = " + std::to_string(k.u0) +
+                               "\nv0 = " + std::to_string(k.v0) + "\nwidth = " + std::to_string(k.width) +
+                               "\nheight = " + std::to_string(k.height) + "\n"});
+  timespec rt{};
+  ::clock_gettime(CLOCK_REALTIME, &rt);
+  const std::int64_t offset = static_cast<std::int64_t>(rt.tv_sec) * 1'000'000'000 + rt.tv_nsec - clock.now_ns();
+  g.pub = std::make_unique<TelemetryPublisher>();
+  if (Status st = g.pub->open(o, offset); !st) return st;
+  if (g.pub->live_port() != 0)
+    std::fprintf(stderr, "msvs run: live view on ws://%s:%d (Foxglove WebSocket)\n",
+                 cfg.telemetry_ws.substr(0, cfg.telemetry_ws.rfind(':')).c_str(), g.pub->live_port());
+  return ok_status();
+}
+
 }  // namespace
 
 Result<std::unique_ptr<RunGraph>> compose_run(const RunConfig& cfg, const Clock& clock) {
@@ -205,6 +242,7 @@ Result<std::unique_ptr<RunGraph>> compose_run(const RunConfig& cfg, const Clock&
   if (auto st = compose_fusion_pool(*g); !st) return st.error();
   if (auto st = compose_loop(*g, clock); !st) return st.error();
   if (auto st = compose_operator(*g); !st) return st.error();
+  if (auto st = compose_telemetry(*g, clock); !st) return st.error();
   return g;
 }
 

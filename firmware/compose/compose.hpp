@@ -4,7 +4,8 @@
 //              replayed files, behind the frame-health pipeline (CameraWorker)
 //   fusion:    ps | mean | pca | lb on a fixed worker pool in its thread class
 //   the loop:  ServoLoop over the above, with the reference stored across restarts
-//   operator:  the serial console, the candump tap and the telemetry CSV
+//   operator:  the serial console, the candump tap, the telemetry CSV, the MCAP recorder and the
+//              Foxglove live view
 // Nothing starts here: run.cpp starts and stops the threads. `msvs sim` (the 6-DoF simulator, no
 // robot, no threads but the fusion pool) takes its fusion from compose_sim_fusion below.
 #pragma once
@@ -25,6 +26,7 @@
 #include "msvs/drivers/wall_world.hpp"
 #include "msvs/hal/status.hpp"
 #include "servo_loop.hpp"
+#include "telemetry.hpp"
 #include "thread_class.hpp"
 
 namespace msvs {
@@ -52,6 +54,7 @@ struct RunGraph {
   Console console;
   std::unique_ptr<CandumpWriter> candump;
   std::FILE* telemetry = nullptr;
+  std::unique_ptr<TelemetryPublisher> pub;  // MCAP recorder and live view (telemetry.*)
 
   RunGraph() = default;
   RunGraph(const RunGraph&) = delete;

@@ -236,12 +236,30 @@ std::vector<Binding> log_bindings() {
   };
 }
 
+std::vector<Binding> telemetry_bindings() {
+  using C = RunConfig;
+  return {
+      text("telemetry.record", &C::telemetry_record, {}, false,
+           "MCAP recording of every channel (docs/telemetry.md), written by its own thread (\"\": none)"),
+      text("telemetry.ws", &C::telemetry_ws, {}, false,
+           "Foxglove WebSocket live view, host:port, e.g. \"127.0.0.1:8765\" (\"\": none)"),
+      flag("telemetry.ws_allow_remote", &C::telemetry_ws_allow_remote, false,
+           "allow a telemetry.ws address other than loopback"),
+      integer("telemetry.ws_client_queue_kb", &C::telemetry_ws_client_queue_kb, "KiB", 16, 1 << 20, false,
+              "a live client's send queue; beyond it (a slow or stalled client) messages are dropped, counted"),
+      integer("telemetry.image_decimate", &C::telemetry_image_decimate, "", 1, 16, false,
+              "box decimation of the published fused and reference images"),
+      integer("telemetry.status_hz", &C::telemetry_status_hz, "Hz", 1, 50, false,
+              "rate of the base and camera status messages"),
+  };
+}
+
 const std::vector<Binding>& bindings() {
   static const std::vector<Binding> b = [] {
     std::vector<Binding> all;
-    for (auto* section :
-         {&loop_bindings, &can_bindings, &camera_bindings, &mount_bindings, &world_bindings, &fusion_bindings,
-          &servo_bindings, &safety_bindings, &reference_bindings, &console_bindings, &log_bindings}) {
+    for (auto* section : {&loop_bindings, &can_bindings, &camera_bindings, &mount_bindings, &world_bindings,
+                          &fusion_bindings, &servo_bindings, &safety_bindings, &reference_bindings, &console_bindings,
+                          &log_bindings, &telemetry_bindings}) {
       auto part = section();
       all.insert(all.end(), std::make_move_iterator(part.begin()), std::make_move_iterator(part.end()));
     }

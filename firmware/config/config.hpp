@@ -119,6 +119,13 @@ struct RunConfig {
   std::string log_level = "info";  // error | warn | info | debug
   std::string log_telemetry_csv;   // one row per cycle, written by the console/log thread
   std::string log_candump;         // every CAN frame, candump -l format (the CAN thread's tap)
+  // [telemetry] (firmware/runtime/telemetry.hpp)
+  std::string telemetry_record;  // MCAP file; "": none
+  std::string telemetry_ws;      // Foxglove WebSocket host:port; "": no live view
+  bool telemetry_ws_allow_remote = false;
+  int telemetry_image_decimate = 2;
+  int telemetry_status_hz = 5;  // /msvs/base and /msvs/camera
+  int telemetry_ws_client_queue_kb = 4096;
 };
 
 enum class ParamType { kDouble, kInt, kBool, kString, kStringList };

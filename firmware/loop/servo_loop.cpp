@@ -320,6 +320,7 @@ Status ServoLoop::use_reference() {
   if (auto st = tracker_.set_reference(ci); !st) return st;
   if (auto st = registrar_.set_reference(ci, &valid_); !st) return st;
   ref_ready_ = true;
+  reference_tap_.offer(fused_.view(), state_since_);
   return ok_status();
 }
 
@@ -712,10 +713,11 @@ void ServoLoop::cycle(const Clock& clock) {
   time_stage(kStageCommand, ms_between(t3, t4));
   time_stage(kStageCycle, ms_between(t0, t4));
   ++perf_.cycles;
-  publish(t0, t4, base, causes);
+  publish(t0, t4, base, causes, have_image);
 }
 
-void ServoLoop::publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& base, std::uint32_t causes) {
+void ServoLoop::publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& base, std::uint32_t causes,
+                        bool have_image) {
   TelemetryRow row{};
   row.t_ns = t0;
   row.cycle = perf_.cycles;
@@ -731,7 +733,19 @@ void ServoLoop::publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& ba
   row.dt = pub_dt_;
   for (int s = 0; s < kStageCount; ++s) row.ms[s] = perf_.stage[static_cast<std::size_t>(s)].last_ms;
   row.safety = causes;
+  row.v_sent = base.v_sent;
+  row.w_sent = base.w_sent;
+  row.v_measured = base.v_measured;
+  row.w_measured = base.w_measured;
+  row.odom_valid = base.odom_valid;
+  row.odom_x = base.odom_x;
+  row.odom_y = base.odom_y;
+  row.odom_yaw = base.odom_yaw;
+  row.slips = perf_.slips;
+  row.frame_sequence = frame_seq_;
+  std::snprintf(row.phase, sizeof row.phase, "%s", docking_ ? to_string(dock_.phase()) : "");
   (void)telemetry_.push(row);
+  if (have_image) fused_tap_.offer(fused_.view(), t0);
 
   std::unique_lock<std::mutex> l(status_m_, std::try_to_lock);
   if (!l.owns_lock()) return;

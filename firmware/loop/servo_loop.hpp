@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "config.hpp"
+#include "image_tap.hpp"
 #include "msvs/control/base_servo.hpp"
 #include "msvs/control/convergence.hpp"
 #include "msvs/control/dock_estimate.hpp"
@@ -138,6 +139,12 @@ struct TelemetryRow {
   double rmse, gx, gy, gyaw, v, w, boost, dt;
   double ms[kStageCount];
   std::uint32_t safety;
+  // The base as the cycle saw it, and the loop's counters (MCAP / live telemetry).
+  double v_sent, w_sent, v_measured, w_measured;
+  bool odom_valid;
+  double odom_x, odom_y, odom_yaw;
+  std::uint64_t slips, frame_sequence;
+  char phase[16];  // the docking phase ("" when not docking)
 };
 
 struct LogLine {
@@ -181,6 +188,10 @@ class ServoLoop {
 
   SpscRing<LogLine, 256>& log_ring() { return log_; }
   SpscRing<TelemetryRow, 1024>& telemetry_ring() { return telemetry_; }
+  // The fused image of each servoing frame and the reference, decimated, for telemetry (off until
+  // configured: telemetry.image_decimate).
+  ImageTap& fused_tap() { return fused_tap_; }
+  ImageTap& reference_tap() { return reference_tap_; }
 
  private:
   void apply_requests(std::int64_t now);
@@ -210,8 +221,8 @@ class ServoLoop {
                     bool& have_image);
   std::uint32_t supervise(std::int64_t t0, std::int64_t t2, const BaseSnapshot& base, bool have_image,
                           bool waiting_now);
-  void publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& base,
-               std::uint32_t causes);  // the blurred fused image, or the fused one
+  void publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& base, std::uint32_t causes, bool have_image);
+  // the blurred fused image, or the fused one
   // The first servoing frame (and each frame of a search): registers it and, when the base is far
   // from the goal, starts docking. False when the registration was refused.
   bool register_start(ConstImageView ci);
@@ -294,6 +305,7 @@ class ServoLoop {
 
   SpscRing<LogLine, 256> log_;
   SpscRing<TelemetryRow, 1024> telemetry_;
+  ImageTap fused_tap_, reference_tap_;
 };
 
 // Fixed-rate driver of a loop on absolute deadlines: wakes at start + k period, runs one cycle, and

@@ -15,6 +15,15 @@
 
 namespace msvs {
 
+// Frame health for telemetry (/msvs/camera).
+struct CameraTelemetry {
+  FrameHealthCounters health{};
+  bool connected = false;
+  std::uint64_t transport_errors = 0;
+  std::string last_error;
+  std::int64_t last_frame_ns = -1;
+};
+
 class CameraWorker final : public FrameSource {
  public:
   // `pace`: grab at the configured frame rate (a simulated camera that would otherwise free-run).
@@ -45,6 +54,10 @@ class CameraWorker final : public FrameSource {
   [[nodiscard]] std::int64_t last_frame_ns() const { return last_ns_.load(); }
   // Frame-health counters and the transport's state (console `camera`).
   [[nodiscard]] std::string report() const;
+  [[nodiscard]] CameraTelemetry telemetry() const {
+    std::lock_guard<std::mutex> l(m_);
+    return {h_, st_.connected, st_.transport_errors, st_.last_error, last_ns_.load()};
+  }
 
  private:
   static constexpr int kFresh = 4;

@@ -75,6 +75,31 @@ std::string CanWorker::report() const {
   return o.str();
 }
 
+BaseTelemetry CanWorker::telemetry() const {
+  BaseTelemetry t;
+  t.bus = bus_.stats();
+  std::lock_guard<std::mutex> l(m_);
+  const agilex::BaseFeedback& fb = base_.feedback();
+  const agilex::BaseCounters& c = base_.counters();
+  t.state = agilex::to_string(base_.state());
+  t.faults = base_.faults();
+  t.fault_names = agilex::fault_names(base_.faults());
+  t.have_system = fb.have_system;
+  t.battery_v = fb.system.battery_v;
+  t.control_mode = fb.system.control_mode;
+  t.vehicle_state = fb.system.vehicle_state;
+  t.v_measured = fb.motion.linear_mps;
+  t.w_measured = fb.motion.angular_radps;
+  t.v_sent = base_.last_sent().linear_mps;
+  t.w_sent = base_.last_sent().angular_radps;
+  t.decoded = c.decoded;
+  t.unknown_id = c.unknown_id;
+  t.bad_dlc = c.bad_dlc;
+  t.bad_format = c.bad_format;
+  t.fault_entries = c.fault_entries;
+  return t;
+}
+
 void CanWorker::run() {
   while (!stop_) {
     // What is already queued first (up to a bound, so a flood cannot hold the commands back): a

@@ -20,6 +20,19 @@
 
 namespace msvs {
 
+// The base and its bus for telemetry (/msvs/base).
+struct BaseTelemetry {
+  const char* state = "unknown";
+  std::uint32_t faults = 0;
+  std::string fault_names;
+  bool have_system = false;
+  double battery_v = 0;
+  int control_mode = 0, vehicle_state = 0;
+  double v_measured = 0, w_measured = 0, v_sent = 0, w_sent = 0;
+  CanStats bus{};
+  std::uint64_t decoded = 0, unknown_id = 0, bad_dlc = 0, bad_format = 0, fault_entries = 0;
+};
+
 class CanWorker final : public BaseCommander {
  public:
   CanWorker(CanBus& bus, const agilex::BaseConfig& cfg, const Clock& clock) : bus_(bus), base_(cfg), clock_(clock) {
@@ -49,6 +62,7 @@ class CanWorker final : public BaseCommander {
   [[nodiscard]] const std::string& error() const { return err_; }
   // Bus and driver counters, the base's state and the last twist sent and measured (console `can`).
   [[nodiscard]] std::string report() const;
+  [[nodiscard]] BaseTelemetry telemetry() const;
 
  private:
   void run();

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# MCAP recording of `msvs run` on firmware/config/sim.toml, read by the official TypeScript reader.
+#   run_mcap.sh MSVS SIM_TOML WORKDIR term   5 s, then SIGTERM: a complete file (check_mcap.mjs)
+#   run_mcap.sh MSVS SIM_TOML WORKDIR kill   5 s, then SIGKILL: a cut file, streamed and recovered
+set -euo pipefail
+msvs=$1 sim=$2 work=$3 mode=$4
+here=$(cd "$(dirname "$0")" && pwd)
+command -v node >/dev/null || { echo "FAIL: node not found (scripts/setup.sh installs it)"; exit 1; }
+[ -d "$here/node_modules/@mcap/core" ] || { echo "FAIL: $here/node_modules missing (scripts/setup.sh runs npm ci)"; exit 1; }
+rm -rf "$work" && mkdir -p "$work"
+# The desk simulation as shipped, with the CSV beside the recording.
+{ cat "$sim"; printf '\n[log]\ntelemetry_csv = "%s/telemetry.csv"\n' "$work"; } >"$work/run.toml"
+"$msvs" run --config "$work/run.toml" --record "$work/run.mcap" --json "$work/run.json" >"$work/msvs.log" 2>&1 &
+pid=$!
+sleep 5
+if [ "$mode" = kill ]; then
+  kill -KILL $pid
+  wait $pid 2>/dev/null || true
+  echo "killed msvs after 5 s: $(stat -c %s "$work/run.mcap") bytes recorded"
+  "$msvs" mcap recover "$work/run.mcap" "$work/recovered.mcap"
+  node "$here/check_mcap_cut.mjs" "$work/run.mcap" "$work/recovered.mcap" "$work/telemetry.csv"
+else
+  kill -TERM $pid
+  rc=0
+  wait $pid || rc=$?
+  # 1: stopped before CONVERGED with loop.exit_on_converged (the contract's exit code); not a failure here.
+  [ $rc -le 1 ] || { cat "$work/msvs.log"; echo "FAIL: msvs run exited $rc"; exit 1; }
+  grep -q '"record_dropped": 0' "$work/run.json" || { cat "$work/run.json"; echo "FAIL: recorder dropped messages"; exit 1; }
+  node "$here/check_mcap.mjs" "$work/run.mcap" "$work/telemetry.csv"
+fi
+echo "PASS"
