@@ -226,6 +226,8 @@ Status compose_telemetry(RunGraph& g, const Clock& clock) {
   const std::int64_t offset = static_cast<std::int64_t>(rt.tv_sec) * 1'000'000'000 + rt.tv_nsec - clock.now_ns();
   g.pub = std::make_unique<TelemetryPublisher>();
   if (Status st = g.pub->open(o, offset); !st) return st;
+  if (!g.pub->previous_recording().empty())
+    std::fprintf(stderr, "msvs run: the previous recording is kept as %s\n", g.pub->previous_recording().c_str());
   if (g.pub->live_port() != 0)
     std::fprintf(stderr, "msvs run: live view on ws://%s:%d (Foxglove WebSocket)\n",
                  cfg.telemetry_ws.substr(0, cfg.telemetry_ws.rfind(':')).c_str(), g.pub->live_port());

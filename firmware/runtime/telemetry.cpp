@@ -2,7 +2,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 
 namespace msvs {
@@ -129,6 +133,17 @@ Status TelemetryPublisher::open(const TelemetryOptions& opt, std::int64_t wall_o
   offset_ = wall_offset_ns;
   const std::vector<TelemetryChannel> channels = telemetry_channels();
   if (!opt.record.empty()) {
+    // A restarted service must not overwrite the recording of the run that crashed: the previous
+    // file is kept, one generation (FILE.mcap -> FILE.prev.mcap; msvs mcap recover finishes it).
+    if (::access(opt.record.c_str(), F_OK) == 0) {
+      const std::string stem = opt.record.size() > 5 && opt.record.ends_with(".mcap")
+                                   ? opt.record.substr(0, opt.record.size() - 5)
+                                   : opt.record;
+      previous_ = stem + ".prev.mcap";
+      if (std::rename(opt.record.c_str(), previous_.c_str()) != 0)
+        return runtime_error("telemetry.record: cannot keep the previous " + opt.record + " as " + previous_ + ": " +
+                             std::strerror(errno));
+    }
     rec_ = std::make_unique<McapRecorder>();
     if (Status st = rec_->open(opt.record, channels, RecorderOptions{}, opt.metadata, opt.attachments, wall(0)); !st)
       return Error{st.error().kind, "telemetry.record: " + st.error().message};

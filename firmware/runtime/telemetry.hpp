@@ -59,6 +59,8 @@ class TelemetryPublisher {
   Status open(const TelemetryOptions& opt, std::int64_t wall_offset_ns);
   [[nodiscard]] bool active() const { return !sinks_.empty(); }
   [[nodiscard]] int live_port() const { return ws_ ? ws_->port() : 0; }
+  // The recording found at telemetry.record and kept (renamed) at open; "" when there was none.
+  [[nodiscard]] const std::string& previous_recording() const { return previous_; }
 
   void row(const TelemetryRow& r);
   void log(const LogLine& l);
@@ -84,6 +86,7 @@ class TelemetryPublisher {
   std::vector<TelemetrySink*> sinks_;
   std::uint64_t published_ = 0;
   std::vector<std::uint8_t> bytes_;
+  std::string previous_;
 };
 
 }  // namespace msvs

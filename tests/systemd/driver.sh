@@ -106,6 +106,11 @@ kill -9 "$(unit_prop MainPID)"
 if wait_for 60 restarted; then ok "kill -9: restarted"; else bad "kill -9: no restart"; fi
 if journalctl -u msvs --no-pager | grep -q "reference loaded from $ref"; then ok "the restarted service loaded the stored reference"; else bad "the stored reference was not loaded"; fi
 zero_until=$(wc -l <$t/can.log)
+# The killed run's recording was kept, cut; msvs mcap recover reads its complete chunks.
+rec=$(/usr/local/bin/msvs mcap recover /var/lib/msvs/run.prev.mcap $t/prev.mcap 2>&1 || true)
+echo "SD: $rec"
+case "$rec" in *"stopped: "*) n=$(echo "$rec" | sed -n 's/.*: \([0-9]*\) messages.*/\1/p'); if [ "${n:-0}" -gt 0 ]; then ok "the killed run's recording was kept and recovers $n messages"; else bad "the killed run's recording holds no message"; fi ;;
+  *) bad "the killed run's recording: $rec" ;; esac
 sleep 2
 wait_for 20 test -e /var/lib/msvs/console && console "start" || bad "console: start"
 t0=$(date +%s%N)
@@ -120,6 +125,11 @@ if echo "$pose" | awk '{x=$2; y=$3; yaw=$4; exit !(x*x < 1e-4 && y*y < 1e-4 && y
 else
   bad "not at the goal: $pose"
 fi
+
+# The live view under the hardened unit (AF_INET on loopback only): a WebSocket upgrade with the
+# Foxglove subprotocol is answered 101.
+live=$(timeout 5 bash -c 'exec 5<>/dev/tcp/127.0.0.1/8765; printf "GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n" >&5; head -1 <&5' 2>&1 || true)
+case "$live" in *"101 Switching Protocols"*) ok "live view: the upgrade is answered 101 under the hardened unit" ;; *) bad "live view: $live" ;; esac
 
 # Stop: exit 0 within TimeoutStopSec.
 t0=$(date +%s%N)
@@ -142,6 +152,10 @@ moved=$(tail -n +"$((zero_until + 1))" $t/can.log | grep ' vcan0 111#' | grep -v
 last=$(grep ' vcan0 111#' $t/can.log | tail -1)
 echo "SD: servoing: $servo commands, $moved non-zero; the last: ${last##* }"
 case "$last" in *" vcan0 111#00000000"*) ok "the last command, after stop, is zero" ;; *) bad "the last command is not zero: $last" ;; esac
+# The stopped run's recording is complete (its summary written at stop).
+rec=$(/usr/local/bin/msvs mcap recover /var/lib/msvs/run.mcap $t/run.mcap 2>&1 || true)
+echo "SD: $rec"
+case "$rec" in *"the file was complete"*) ok "the stopped run's recording is complete" ;; *) bad "the stopped run's recording: $rec" ;; esac
 
 score=$(systemd-analyze security msvs 2>/dev/null | sed -n 's/.*Overall exposure level for msvs.service: \([0-9.]*\).*/\1/p')
 echo "SD: security exposure ${score:-unknown}"

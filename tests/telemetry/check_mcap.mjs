@@ -71,3 +71,22 @@ const rows = readCsv(csv);
 check(Math.abs(telemetry.length - rows.length) <= 1, `telemetry messages ${telemetry.length} = CSV rows ${rows.length} (+/- 1)`);
 const compared = compareWithCsv(telemetry, rows);
 check(compared >= rows.length - 1, `${compared} telemetry messages equal their CSV rows`);
+
+// The layout in docs/foxglove: every topic it shows is recorded, every plotted field is present.
+const layout = JSON.parse(readFileSync(new URL("../../docs/foxglove/msvs-layout.json", import.meta.url), "utf8"));
+const sample = { "/msvs/telemetry": telemetry.at(-1) };
+for await (const m of reader.readMessages({ topics: ["/msvs/base"] })) sample["/msvs/base"] = json(m.data);
+let refs = 0;
+for (const [id, cfg] of Object.entries(layout.configById)) {
+  const topics = [cfg.imageMode?.imageTopic, cfg.topicToRender, cfg.topicPath].filter(Boolean);
+  for (const t of topics) if (!CHANNELS[t]) fail(`layout ${id}: topic ${t} is not a channel`);
+  for (const p of cfg.paths ?? []) {
+    const [topic, ...field] = p.value.split(".");
+    let v = sample[topic];
+    for (const f of field) v = v?.[f];
+    if (v === undefined) fail(`layout ${id}: ${p.value} is not in the recorded messages`);
+    refs++;
+  }
+  refs += topics.length;
+}
+check(refs > 10, `docs/foxglove/msvs-layout.json: ${refs} topics and fields, all recorded`);
