@@ -91,6 +91,16 @@ class RunConsoleTarget final : public ConsoleTarget {
   Status post_param(const std::string& k, const std::string& v) override { return g_.loop->post_param(k, v); }
   [[nodiscard]] std::string can_report() const override { return g_.can->report(); }
   [[nodiscard]] std::string camera_report() const override { return g_.cam->report(); }
+  [[nodiscard]] std::string telemetry_report() const override {
+    if (!g_.pub) return "telemetry: off (telemetry.record, telemetry.ws)";
+    const TelemetryCounters c = g_.pub->counters();
+    return fmt("telemetry: %llu messages; record %s: %llu written, %llu dropped; live %s: %llu clients, %llu dropped",
+               static_cast<unsigned long long>(c.published),
+               g_.cfg.telemetry_record.empty() ? "off" : g_.cfg.telemetry_record.c_str(),
+               static_cast<unsigned long long>(c.record_written), static_cast<unsigned long long>(c.record_dropped),
+               g_.cfg.telemetry_ws.empty() ? "off" : g_.cfg.telemetry_ws.c_str(),
+               static_cast<unsigned long long>(c.live_clients), static_cast<unsigned long long>(c.live_dropped));
+  }
   [[nodiscard]] std::string truth() const override {
     if (!g_.simbus) return "";
     const agilex::GroundTruth t = g_.simbus->truth();

@@ -20,6 +20,8 @@ class ConsoleTarget {
   virtual Status post_param(const std::string& key, const std::string& value) = 0;
   [[nodiscard]] virtual std::string can_report() const = 0;
   [[nodiscard]] virtual std::string camera_report() const = 0;
+  // The MCAP recorder's and the live view's counters (docs/telemetry.md).
+  [[nodiscard]] virtual std::string telemetry_report() const { return "telemetry: off"; }
   // The simulated world's true pose ("" on real hardware).
   [[nodiscard]] virtual std::string truth() const { return ""; }
   [[nodiscard]] virtual std::string version() const = 0;

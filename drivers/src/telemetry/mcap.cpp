@@ -351,6 +351,8 @@ Status Writer::close() {
 
 namespace {
 
+constexpr std::uint64_t kMaxChunkBytes = 256ull << 20;
+
 // Bounds-checked little-endian reader over one record's body.
 struct In {
   const std::uint8_t* p;
@@ -471,13 +473,17 @@ Status Copier::chunk(const std::uint8_t* body, std::size_t n, std::string& why) 
   const std::string comp = in.str();
   const auto csize = in.le<std::uint64_t>();
   if (!in.ok || csize != n - in.at) return bad_input(why = "malformed chunk header");
-  if (usize > (1ull << 32)) return bad_input(why = "chunk of " + std::to_string(usize) + " bytes");
+  // Checked before anything is allocated: a size the chunk's own zstd frame does not declare, or
+  // beyond what a recorder writes (chunks close at a few MiB), is a corrupt chunk.
+  if (usize > kMaxChunkBytes) return bad_input(why = "chunk of " + std::to_string(usize) + " bytes");
+  if (comp == "zstd" && ZSTD_getFrameContentSize(body + in.at, static_cast<std::size_t>(csize)) != usize)
+    return bad_input(why = "chunk size does not match its zstd frame");
+  if (comp.empty() && csize != usize) return bad_input(why = "uncompressed chunk size mismatch");
   std::vector<std::uint8_t> raw(static_cast<std::size_t>(usize));
   if (comp == "zstd") {
     const std::size_t k = ZSTD_decompress(raw.data(), raw.size(), body + in.at, static_cast<std::size_t>(csize));
     if (ZSTD_isError(k) != 0u || k != usize) return bad_input(why = "chunk does not decompress (zstd)");
   } else if (comp.empty()) {
-    if (csize != usize) return bad_input(why = "uncompressed chunk size mismatch");
     std::memcpy(raw.data(), body + in.at, raw.size());
   } else {
     return bad_input(why = "chunk compression '" + comp + "' not supported");

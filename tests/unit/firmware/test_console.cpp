@@ -97,6 +97,8 @@ TEST(ConsoleVerbs, EveryVerbAnswersAndHelpComesFromTheTable) {
   EXPECT_EQ(console_dispatch(t, "version"), "msvs test");
   EXPECT_EQ(console_dispatch(t, "can stats"), "bus fake");
   EXPECT_EQ(console_dispatch(t, "camera stats"), "camera fake");
+  EXPECT_EQ(console_dispatch(t, "telemetry stats"), "telemetry: off");
+  EXPECT_NE(console_dispatch(t, "telemetry").find("usage: telemetry stats"), std::string::npos);
   EXPECT_EQ(console_dispatch(t, "can"), "error: usage: can stats");
   EXPECT_EQ(console_dispatch(t, "ref"), "error: usage: ref capture");
   for (const char* c : {"start", "stop", "estop", "clear", "ref capture"})
