@@ -1,6 +1,7 @@
 # Implementations of hal interfaces, by kind (the public headers stay in include/msvs/drivers):
 #   src/io      file formats: TIFF, ENVI, PNG, PNM, sample quantisation, SILIOS' unit XML
-#   src/linux   Linux back ends: SocketCAN, the shared-memory camera ring, V4L2, the thread pool
+#   src/linux   Linux back ends: SocketCAN, the shared-memory camera ring, V4L2, the thread pool, the
+#               ROS 2 bridge link's protocol
 #   src/agilex  the AgileX CAN protocol V2 codec and the SCOUT MINI base driver
 #   src/toucan  the TOUCAN camera pipeline: mosaic, calibration, frame health, camera sources
 #   src/telemetry  the MCAP writer and recorder, the Foxglove WebSocket server
@@ -16,6 +17,7 @@ add_library(msvs_drivers STATIC
   src/linux/socketcan.cpp
   src/linux/v4l2_camera.cpp
   src/linux/shm_ring.cpp
+  src/linux/bridge_link.cpp
   src/agilex/agilex_v2.cpp
   src/agilex/agilex_base.cpp
   src/toucan/toucan.cpp

@@ -21,6 +21,7 @@ add_library(msvs_app STATIC
   compose/compose.cpp compose/fusion_factory.cpp
   loop/servo_loop.cpp
   runtime/can_worker.cpp runtime/camera_worker.cpp runtime/thread_class.cpp runtime/reference_store.cpp runtime/telemetry.cpp
+  runtime/bridge_server.cpp
   console/console.cpp console/console_verbs.cpp
   config/config.cpp
   service/health.cpp)

@@ -91,6 +91,9 @@ class RunConsoleTarget final : public ConsoleTarget {
   Status post_param(const std::string& k, const std::string& v) override { return g_.loop->post_param(k, v); }
   [[nodiscard]] std::string can_report() const override { return g_.can->report(); }
   [[nodiscard]] std::string camera_report() const override { return g_.cam->report(); }
+  [[nodiscard]] std::string bridge_report() const override {
+    return g_.bridge ? g_.bridge->report() : "bridge: off (bridge.socket)";
+  }
   [[nodiscard]] std::string telemetry_report() const override {
     if (!g_.pub) return "telemetry: off (telemetry.record, telemetry.ws)";
     const TelemetryCounters c = g_.pub->counters();
@@ -244,6 +247,16 @@ void report_run(const RunGraph& g, const RunCli& cli, LoopState final_state, con
     j << (k ? ", " : "") << "\"" << stage_name(k) << "\": " << p.stage[static_cast<std::size_t>(k)].overruns;
   j << "}, \"telemetry\": {\"published\": " << tc.published << ", \"recorded\": " << tc.record_written
     << ", \"record_dropped\": " << tc.record_dropped << ", \"live_dropped\": " << tc.live_dropped << "}";
+  if (g.bridge) {
+    const BridgeCounters b = g.bridge->counters();
+    const CanWorker::TeleopCounters t = g.can->teleop_counters();
+    j << ", \"bridge\": {\"connections\": " << b.connections << ", \"refused\": " << b.refused
+      << ", \"disconnects\": " << b.disconnects << ", \"received\": " << b.received
+      << ", \"malformed\": " << b.malformed << ", \"flooded\": " << b.flooded << ", \"cmd_vel\": " << b.cmd_vel
+      << ", \"cmd_vel_ignored\": " << b.cmd_vel_ignored << ", \"commands\": " << b.commands
+      << ", \"states_sent\": " << b.states_sent << ", \"teleop_accepted\": " << t.accepted
+      << ", \"teleop_refused\": " << t.refused << ", \"teleop_expired\": " << t.expired << "}";
+  }
   j << ", \"truth_translation_error_m\": " << (te < 0 ? std::string("null") : std::to_string(te))
     << ", \"truth_rotation_error_deg\": " << (re < 0 ? std::string("null") : std::to_string(re)) << "}\n";
 }
@@ -282,6 +295,15 @@ int cmd_run(const RunCli& cli) {
 
   g.can->start(g.can_cls);
   g.cam->start();
+  if (g.bridge) {
+    if (Status st = g.bridge->start(); !st) {
+      std::fprintf(stderr, "msvs run: %s\n", st.error().message.c_str());
+      g.can->stop();
+      g.cam->stop();
+      return exit_code(st.error());
+    }
+    std::fprintf(stderr, "msvs run: bridge link on %s\n", g.cfg.bridge_socket.c_str());
+  }
   std::atomic<bool> stop{false}, loop_done{false}, op_stop{false};
   RateStats rate{};
   std::thread loop_thread([&] {
@@ -313,6 +335,7 @@ int cmd_run(const RunCli& cli) {
     }
   }
   sd_notify_send("STOPPING=1");
+  if (g.bridge) g.bridge->stop();  // no teleoperation from here on
   stop = true;
   loop_thread.join();
   const LoopState final_state = g.loop->state();

@@ -245,6 +245,10 @@ Result<std::unique_ptr<RunGraph>> compose_run(const RunConfig& cfg, const Clock&
   if (auto st = compose_loop(*g, clock); !st) return st.error();
   if (auto st = compose_operator(*g); !st) return st.error();
   if (auto st = compose_telemetry(*g, clock); !st) return st.error();
+  if (!cfg.bridge_socket.empty())
+    g->bridge = std::make_unique<BridgeServer>(
+        BridgeOptions{cfg.bridge_socket, cfg.bridge_state_hz, cfg.bridge_cmd_vel_timeout_ms, cfg.bridge_max_rate_hz},
+        *g->can, *g->loop, clock);
   return g;
 }
 

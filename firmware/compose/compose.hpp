@@ -15,6 +15,7 @@
 #include <mutex>
 #include <string>
 
+#include "bridge_server.hpp"
 #include "camera_worker.hpp"
 #include "can_worker.hpp"
 #include "config.hpp"
@@ -55,6 +56,7 @@ struct RunGraph {
   std::unique_ptr<CandumpWriter> candump;
   std::FILE* telemetry = nullptr;
   std::unique_ptr<TelemetryPublisher> pub;  // MCAP recorder and live view (telemetry.*)
+  std::unique_ptr<BridgeServer> bridge;     // the ROS 2 bridge's link (bridge.socket)
 
   RunGraph() = default;
   RunGraph(const RunGraph&) = delete;

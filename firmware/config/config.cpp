@@ -254,12 +254,25 @@ std::vector<Binding> telemetry_bindings() {
   };
 }
 
+std::vector<Binding> bridge_bindings() {
+  using C = RunConfig;
+  return {
+      text("bridge.socket", &C::bridge_socket, {}, false,
+           "Unix socket of the ROS 2 bridge link (docs/ros2-bridge.md), e.g. \"/run/msvs/bridge.sock\" (\"\": none)"),
+      integer("bridge.state_hz", &C::bridge_state_hz, "Hz", 1, 200, false, "odometry and status sent to the bridge"),
+      integer("bridge.cmd_vel_timeout_ms", &C::bridge_cmd_vel_timeout_ms, "ms", 50, 5000, false,
+              "a teleoperation twist (cmd_vel) is zero this long after it came (IDLE only)"),
+      integer("bridge.max_rate_hz", &C::bridge_max_rate_hz, "Hz", 1, 1000, false,
+              "cmd_vel beyond this rate is a flood: dropped and counted"),
+  };
+}
+
 const std::vector<Binding>& bindings() {
   static const std::vector<Binding> b = [] {
     std::vector<Binding> all;
     for (auto* section : {&loop_bindings, &can_bindings, &camera_bindings, &mount_bindings, &world_bindings,
                           &fusion_bindings, &servo_bindings, &safety_bindings, &reference_bindings, &console_bindings,
-                          &log_bindings, &telemetry_bindings}) {
+                          &log_bindings, &telemetry_bindings, &bridge_bindings}) {
       auto part = section();
       all.insert(all.end(), std::make_move_iterator(part.begin()), std::make_move_iterator(part.end()));
     }

@@ -126,6 +126,11 @@ struct RunConfig {
   int telemetry_image_decimate = 2;
   int telemetry_status_hz = 5;  // /msvs/base and /msvs/camera
   int telemetry_ws_client_queue_kb = 4096;
+  // [bridge] (firmware/runtime/bridge_server.hpp, docs/ros2-bridge.md)
+  std::string bridge_socket;  // Unix socket path; "": no bridge
+  int bridge_state_hz = 50;
+  int bridge_cmd_vel_timeout_ms = 500;
+  int bridge_max_rate_hz = 200;
 };
 
 enum class ParamType { kDouble, kInt, kBool, kString, kStringList };

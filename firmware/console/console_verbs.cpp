@@ -136,6 +136,10 @@ const std::vector<ConsoleVerb>& console_verbs() {
        [](ConsoleTarget& t, const std::string& a, const std::string&) {
          return a == "stats" ? t.telemetry_report() : std::string("error: usage: telemetry stats");
        }},
+      {"bridge", "bridge stats             ROS 2 bridge link: connection, messages, errors, teleoperation",
+       [](ConsoleTarget& t, const std::string& a, const std::string&) {
+         return a == "stats" ? t.bridge_report() : std::string("error: usage: bridge stats");
+       }},
       {"log", "log level [LEVEL]        error | warn | info | debug", log_level},
       {"version", "version", [](ConsoleTarget& t, const std::string&, const std::string&) { return t.version(); }},
       {"sim", "sim busoff | sim teleport X Y YAW_DEG   simulated hardware: inject a bus-off, carry the base",

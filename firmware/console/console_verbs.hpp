@@ -22,6 +22,8 @@ class ConsoleTarget {
   [[nodiscard]] virtual std::string camera_report() const = 0;
   // The MCAP recorder's and the live view's counters (docs/telemetry.md).
   [[nodiscard]] virtual std::string telemetry_report() const { return "telemetry: off"; }
+  // The ROS 2 bridge link's counters and the teleoperation state (docs/ros2-bridge.md).
+  [[nodiscard]] virtual std::string bridge_report() const { return "bridge: off"; }
   // The simulated world's true pose ("" on real hardware).
   [[nodiscard]] virtual std::string truth() const { return ""; }
   [[nodiscard]] virtual std::string version() const = 0;

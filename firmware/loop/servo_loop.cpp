@@ -708,6 +708,7 @@ void ServoLoop::cycle(const Clock& clock) {
   time_stage(kStageServo, ms_between(t2, t3));
 
   // Command: hand the twist to the CAN thread (it sends 0x111 at 50 Hz).
+  base_.allow_teleop(state_ == LoopState::kIdle && !estop_, t3);
   base_.command(cmd_.v, cmd_.w, t3);
   const std::int64_t t4 = clock.now_ns();
   time_stage(kStageCommand, ms_between(t3, t4));
@@ -766,6 +767,7 @@ void ServoLoop::publish(std::int64_t t0, std::int64_t t4, const BaseSnapshot& ba
   s.frame_sequence = frame_seq_;
   s.frame_age_ns = last_good_frame_ < 0 ? -1 : t4 - last_good_frame_;
   s.docking = docking_;
+  s.teleop_allowed = state_ == LoopState::kIdle && !estop_;
   s.dock_phase = docking_ ? to_string(dock_.phase()) : "";
   std::memcpy(s.fault_text, fault_text_.data(), sizeof s.fault_text);
   pub_perf_ = perf_;

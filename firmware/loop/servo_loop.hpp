@@ -83,6 +83,12 @@ class BaseCommander {
   virtual void command(double v_mps, double w_radps, std::int64_t now_ns) = 0;
   [[nodiscard]] virtual BaseSnapshot snapshot(std::int64_t now_ns) const = 0;
   virtual void clear_errors(std::int64_t now_ns) = 0;
+  // Teleoperation (the ROS 2 bridge's /cmd_vel, docs/ros2-bridge.md) reaches the base only while the
+  // loop allows it: it says so every cycle (IDLE, no e-stop). Default: no teleoperation.
+  virtual void allow_teleop(bool allowed, std::int64_t now_ns) {
+    (void)allowed;
+    (void)now_ns;
+  }
   // The dead-reckoned pose (the snapshot's odometry frame) at a past time, monotonic ns; nullopt
   // when the base keeps no history or t is outside it. The loop refers a pose measured on a frame to
   // the frame's exposure time with it (odom_history.hpp).
@@ -127,6 +133,7 @@ struct LoopStatus {
   std::uint64_t frame_sequence = 0;
   std::int64_t frame_age_ns = -1;
   bool docking = false;
+  bool teleop_allowed = false;  // IDLE without e-stop: the bridge's /cmd_vel reaches the base
   const char* dock_phase = "";
   char fault_text[120] = {};
 };

@@ -29,7 +29,46 @@ void CanWorker::stop() {
 
 void CanWorker::command(double v, double w, std::int64_t now) {
   std::lock_guard<std::mutex> l(m_);
+  // IDLE with a live teleoperation twist: the loop's zero yields to it until it expires.
+  if (now < teleop_allowed_until_ && teleop_until_ > now) return;
   base_.set_command(v, w, now);
+}
+
+void CanWorker::allow_teleop(bool allowed, std::int64_t now) {
+  std::lock_guard<std::mutex> l(m_);
+  if (!allowed && teleop_until_ > 0) {  // leaving IDLE: the teleoperation twist ends now
+    teleop_until_ = 0;
+    base_.set_command(0, 0, now);
+  }
+  // The permission lapses unless renewed: a loop that stops cycling stops teleoperation too.
+  teleop_allowed_until_ = allowed ? now + base_.config().command_max_age_ns : 0;
+}
+
+bool CanWorker::teleop(double v, double w, std::int64_t now, std::int64_t expires) {
+  std::lock_guard<std::mutex> l(m_);
+  if (now >= teleop_allowed_until_) {
+    ++teleop_.refused;
+    return false;
+  }
+  teleop_until_ = expires;
+  base_.set_command(v, w, now);
+  ++teleop_.accepted;
+  return true;
+}
+
+void CanWorker::teleop_end(std::int64_t now) {
+  std::lock_guard<std::mutex> l(m_);
+  if (teleop_until_ == 0) return;
+  teleop_until_ = 0;
+  base_.set_command(0, 0, now);
+}
+
+CanWorker::TeleopCounters CanWorker::teleop_counters() const {
+  std::lock_guard<std::mutex> l(m_);
+  TeleopCounters c = teleop_;
+  c.allowed = teleop_allowed_until_ > 0;
+  c.active = teleop_until_ > 0;
+  return c;
 }
 
 BaseSnapshot CanWorker::snapshot(std::int64_t) const {
@@ -111,10 +150,17 @@ void CanWorker::run() {
     {
       std::lock_guard<std::mutex> l(m_);
       const std::int64_t now = clock_.now_ns();
+      // The teleoperation source went silent, or the loop stopped allowing it.
+      if (teleop_until_ > 0 && (now >= teleop_until_ || now >= teleop_allowed_until_)) {
+        teleop_until_ = 0;
+        base_.set_command(0, 0, now);
+        ++teleop_.expired;
+      }
       out_.clear();
       base_.poll(now, out_);
       base_.on_bus(bus_.stats(), now);
       wake = std::min(base_.next_deadline(), now + 20'000'000);
+      if (teleop_until_ > 0) wake = std::min(wake, teleop_until_);
     }
     for (const CanFrame& f : out_) {
       auto r = bus_.send(f, clock_.now_ns() + 5'000'000);

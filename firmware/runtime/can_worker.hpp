@@ -51,6 +51,16 @@ class CanWorker final : public BaseCommander {
   [[nodiscard]] const std::string& sched() const { return sched_; }
 
   void command(double v, double w, std::int64_t now) override;
+  void allow_teleop(bool allowed, std::int64_t now) override;
+  // A teleoperation twist, valid until `expires_ns`: sent at once when the loop allows it (IDLE),
+  // refused (false) otherwise. The CAN thread zeroes it at expiry; teleop_end() at once.
+  bool teleop(double v, double w, std::int64_t now_ns, std::int64_t expires_ns);
+  void teleop_end(std::int64_t now_ns);
+  struct TeleopCounters {
+    std::uint64_t accepted = 0, refused = 0, expired = 0;
+    bool allowed = false, active = false;
+  };
+  [[nodiscard]] TeleopCounters teleop_counters() const;
   [[nodiscard]] BaseSnapshot snapshot(std::int64_t) const override;
   void clear_errors(std::int64_t now) override;
   [[nodiscard]] std::optional<OdomSample> odometry_at(std::int64_t t) const override;
@@ -86,6 +96,11 @@ class CanWorker final : public BaseCommander {
   std::atomic<bool> started_{false};
   bool tap_on_ = false;
   SpscRing<CanRx, 4096> tap_;
+  // Teleoperation, under m_: allowed by the loop until (renewed every cycle), the twist's expiry
+  // (0: none active).
+  std::int64_t teleop_allowed_until_ = 0;
+  std::int64_t teleop_until_ = 0;
+  TeleopCounters teleop_{};
 };
 
 }  // namespace msvs
