@@ -29,6 +29,7 @@ else()
   set(_hil_default OFF)
 endif()
 option(MSVS_HIL "Build the vcan hardware-in-the-loop tests (label hil)" ${_hil_default})
+option(MSVS_ROS2_BRIDGE "Build msvs-ros2-bridge and its DDS tests (host builds without sanitizers)" ON)
 option(MSVS_HOST_TOOLS "Build msvs-lab / msvs-bench / msvs-train when their libraries exist" ON)
 # libFuzzer targets (tests/fuzz; preset fuzz): every library built with coverage instrumentation.
 option(MSVS_FUZZ "Build the libFuzzer targets (clang)" OFF)

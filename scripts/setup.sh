@@ -15,6 +15,8 @@ HOST_PKGS=(
   qemu-system-x86 busybox-static can-utils cpio clang libclang-rt-14-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools libxml2-dev
   systemd stress-ng python3 mmdebstrap
+  cyclonedds-dev cyclonedds-tools rosidl-cmake python3-rosidl rosidl-tools
+  libfastrtps-dev libfastcdr-dev fastddsgen default-jre-headless
 )
 # Target libraries for the static aarch64 build (multiarch).
 ARM_PKGS=(libtiff-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64 libzstd-dev:arm64)

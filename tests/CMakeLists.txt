@@ -27,12 +27,16 @@ if(MSVS_FUZZ)
   add_subdirectory(fuzz)
 endif()
 # Tiers: unit/<layer>, component, cli (the binaries' command lines), telemetry (read by npm's
-# MCAP and Foxglove clients), hil (the VM), stress, soak, fuzz, camera (docs/testing.md).
+# MCAP and Foxglove clients), ros2 (the bridge against Cyclone DDS and Fast DDS peers), hil (the VM),
+# stress, soak, fuzz, camera (docs/testing.md).
 add_subdirectory(unit)
 add_subdirectory(component)
 add_subdirectory(cli)
 if(NOT CMAKE_CROSSCOMPILING)
   add_subdirectory(telemetry)
+endif()
+if(TARGET msvs-ros2-bridge)
+  add_subdirectory(ros2)
 endif()
 if(MSVS_HIL)
   add_subdirectory(hil)

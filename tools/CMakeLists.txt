@@ -7,9 +7,13 @@
 #   train/         msvs-train: trains the autoencoders (LibTorch)
 #   scout_emu/     msvs-scout-emu: the emulated SCOUT MINI on a CAN interface (static; HIL VM)
 #   aravis_bridge/ msvs-aravis-bridge: a GenICam camera into the firmware's shared-memory ring
+#   ros2_bridge/   msvs-ros2-bridge: the scout_ros2 contract on ROS 2's DDS wire (Cyclone DDS)
 add_subdirectory(scout_emu)
 if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
   add_subdirectory(aravis_bridge)
+  if(MSVS_ROS2_BRIDGE)
+    add_subdirectory(ros2_bridge)
+  endif()
 endif()
 if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
   # Here, not in torch/: LibTorch's imported targets are visible to the folder that found them and

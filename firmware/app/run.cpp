@@ -164,8 +164,9 @@ void publish_telemetry(RunGraph& g, std::int64_t now, std::int64_t& next_status,
   if (!g.pub) return;
   int w = 0, h = 0;
   std::int64_t t = 0;
-  if (g.loop->fused_tap().take(px, w, h, t)) g.pub->image(kChFusedImage, px, w, h, t);
-  if (g.loop->reference_tap().take(px, w, h, t)) g.pub->image(kChReference, px, w, h, t > 0 ? t : now);
+  if (g.loop->fused_tap().take(g.fused_seen, px, w, h, t)) g.pub->image(kChFusedImage, px, w, h, t);
+  if (g.loop->reference_tap().take(g.reference_seen, px, w, h, t))
+    g.pub->image(kChReference, px, w, h, t > 0 ? t : now);
   if (now < next_status) return;
   next_status = now + 1'000'000'000 / g.cfg.telemetry_status_hz;
   g.pub->base(g.can->telemetry(), now);
@@ -254,8 +255,9 @@ void report_run(const RunGraph& g, const RunCli& cli, LoopState final_state, con
       << ", \"disconnects\": " << b.disconnects << ", \"received\": " << b.received
       << ", \"malformed\": " << b.malformed << ", \"flooded\": " << b.flooded << ", \"cmd_vel\": " << b.cmd_vel
       << ", \"cmd_vel_ignored\": " << b.cmd_vel_ignored << ", \"commands\": " << b.commands
-      << ", \"states_sent\": " << b.states_sent << ", \"teleop_accepted\": " << t.accepted
-      << ", \"teleop_refused\": " << t.refused << ", \"teleop_expired\": " << t.expired << "}";
+      << ", \"states_sent\": " << b.states_sent << ", \"images_sent\": " << b.images_sent
+      << ", \"teleop_accepted\": " << t.accepted << ", \"teleop_refused\": " << t.refused
+      << ", \"teleop_expired\": " << t.expired << "}";
   }
   j << ", \"truth_translation_error_m\": " << (te < 0 ? std::string("null") : std::to_string(te))
     << ", \"truth_rotation_error_deg\": " << (re < 0 ? std::string("null") : std::to_string(re)) << "}\n";

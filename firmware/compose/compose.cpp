@@ -154,6 +154,8 @@ Status compose_loop(RunGraph& g, const Clock& clock) {
   if (!cfg.telemetry_record.empty() || !cfg.telemetry_ws.empty()) {  // before a stored reference is installed
     g.loop->fused_tap().configure(cfg.telemetry_image_decimate);
     g.loop->reference_tap().configure(cfg.telemetry_image_decimate);
+  } else if (!cfg.bridge_socket.empty() && cfg.bridge_image_hz > 0) {
+    g.loop->fused_tap().configure(cfg.telemetry_image_decimate);  // the bridge's /msvs/fused_image
   }
   if (SimulatedCanBus* sb = g.simbus.get()) {
     g.loop->capture_pose = [sb](double& x, double& y, double& yaw) {
@@ -247,7 +249,8 @@ Result<std::unique_ptr<RunGraph>> compose_run(const RunConfig& cfg, const Clock&
   if (auto st = compose_telemetry(*g, clock); !st) return st.error();
   if (!cfg.bridge_socket.empty())
     g->bridge = std::make_unique<BridgeServer>(
-        BridgeOptions{cfg.bridge_socket, cfg.bridge_state_hz, cfg.bridge_cmd_vel_timeout_ms, cfg.bridge_max_rate_hz},
+        BridgeOptions{cfg.bridge_socket, cfg.bridge_state_hz, cfg.bridge_cmd_vel_timeout_ms, cfg.bridge_max_rate_hz,
+                      cfg.bridge_image_hz},
         *g->can, *g->loop, clock);
   return g;
 }

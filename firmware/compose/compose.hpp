@@ -55,8 +55,9 @@ struct RunGraph {
   Console console;
   std::unique_ptr<CandumpWriter> candump;
   std::FILE* telemetry = nullptr;
-  std::unique_ptr<TelemetryPublisher> pub;  // MCAP recorder and live view (telemetry.*)
-  std::unique_ptr<BridgeServer> bridge;     // the ROS 2 bridge's link (bridge.socket)
+  std::unique_ptr<TelemetryPublisher> pub;           // MCAP recorder and live view (telemetry.*)
+  std::unique_ptr<BridgeServer> bridge;              // the ROS 2 bridge's link (bridge.socket)
+  std::uint64_t fused_seen = 0, reference_seen = 0;  // the telemetry publisher's image-tap cursors
 
   RunGraph() = default;
   RunGraph(const RunGraph&) = delete;

@@ -264,6 +264,8 @@ std::vector<Binding> bridge_bindings() {
               "a teleoperation twist (cmd_vel) is zero this long after it came (IDLE only)"),
       integer("bridge.max_rate_hz", &C::bridge_max_rate_hz, "Hz", 1, 1000, false,
               "cmd_vel beyond this rate is a flood: dropped and counted"),
+      integer("bridge.image_hz", &C::bridge_image_hz, "Hz", 0, 30, false,
+              "the fused image sent to the bridge (/msvs/fused_image), decimated by telemetry.image_decimate; 0: none"),
   };
 }
 

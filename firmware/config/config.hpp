@@ -131,6 +131,7 @@ struct RunConfig {
   int bridge_state_hz = 50;
   int bridge_cmd_vel_timeout_ms = 500;
   int bridge_max_rate_hz = 200;
+  int bridge_image_hz = 5;  // the fused image to the bridge (telemetry.image_decimate); 0: none
 };
 
 enum class ParamType { kDouble, kInt, kBool, kString, kStringList };

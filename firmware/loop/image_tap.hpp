@@ -1,6 +1,7 @@
-// The loop's image hand-out to telemetry: the loop offers an image (box-decimated by `factor` into a
-// buffer sized once), a consumer thread takes the newest. The loop only try-locks: a consumer holding
-// the lock costs the loop one image, counted, never a wait.
+// The loop's image hand-out to telemetry and the ROS 2 bridge link: the loop offers an image
+// (box-decimated by `factor` into a buffer sized once), each consumer thread takes the newest it has
+// not seen, through its own cursor. The loop only try-locks: a consumer holding the lock costs the
+// loop one image, counted, never a wait.
 #pragma once
 
 #include <atomic>
@@ -41,11 +42,11 @@ class ImageTap {
     ++seq_;
   }
 
-  // The newest image not taken yet: false when there is none.
-  bool take(std::vector<float>& out, int& w, int& h, std::int64_t& t_ns) {
+  // The newest image this consumer (`cursor`, 0 at first) has not taken yet: false when there is none.
+  bool take(std::uint64_t& cursor, std::vector<float>& out, int& w, int& h, std::int64_t& t_ns) {
     std::lock_guard<std::mutex> l(m_);
-    if (seq_ == taken_) return false;
-    taken_ = seq_;
+    if (seq_ == cursor) return false;
+    cursor = seq_;
     out = buf_;
     w = w_;
     h = h_;
@@ -60,7 +61,7 @@ class ImageTap {
   std::vector<float> buf_;
   int w_ = 0, h_ = 0;
   std::int64_t t_ns_ = 0;
-  std::uint64_t seq_ = 0, taken_ = 0;
+  std::uint64_t seq_ = 0;
   std::atomic<std::uint64_t> busy_{0};
 };
 

@@ -6,7 +6,9 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <sstream>
 #include <vector>
@@ -76,7 +78,8 @@ std::string BridgeServer::report() const {
   o << "bridge " << opt_.socket << ": " << (c.connected ? "connected" : "not connected") << ", connections "
     << c.connections << " refused " << c.refused << " disconnects " << c.disconnects << "; received " << c.received
     << " malformed " << c.malformed << " flooded " << c.flooded << "; cmd_vel " << c.cmd_vel << " ignored (not IDLE) "
-    << c.cmd_vel_ignored << " commands " << c.commands << "; states sent " << c.states_sent << "\n"
+    << c.cmd_vel_ignored << " commands " << c.commands << "; states sent " << c.states_sent << " images sent "
+    << c.images_sent << "\n"
     << "teleop: " << (t.allowed ? "allowed (IDLE)" : "not allowed") << (t.active ? ", active" : "") << "; accepted "
     << t.accepted << " refused " << t.refused << " expired (timeout) " << t.expired;
   if (!c.last_error.empty()) o << "\nlast error: " << c.last_error;
@@ -122,6 +125,25 @@ link::State BridgeServer::state_message() const {
   m.vehicle_state = static_cast<std::uint8_t>(bt.vehicle_state);
   m.teleop_active = can_.teleop_counters().active;
   return m;
+}
+
+bool BridgeServer::image_message(link::ImageMono8& out) {
+  int w = 0, h = 0;
+  std::int64_t t = 0;
+  if (!loop_.fused_tap().take(image_seen_, image_px_, w, h, t)) return false;
+  int k = 1;
+  while (static_cast<std::size_t>(w / k) * static_cast<std::size_t>(h / k) + 64 > link::kMaxMessageBytes) k *= 2;
+  out.width = static_cast<std::uint16_t>(w / k);
+  out.height = static_cast<std::uint16_t>(h / k);
+  out.stamp_ns = unix_now_ns();
+  out.data.resize(static_cast<std::size_t>(out.width) * out.height);
+  for (int y = 0; y < out.height; ++y)
+    for (int x = 0; x < out.width; ++x) {
+      const float v = image_px_[static_cast<std::size_t>(y * k * w + x * k)];
+      const float c = std::isfinite(v) ? std::min(1.0F, std::max(0.0F, v)) : 0.0F;
+      out.data[static_cast<std::size_t>(y * out.width + x)] = static_cast<std::uint8_t>(std::lround(255.0F * c));
+    }
+  return true;
 }
 
 bool BridgeServer::on_message(int fd, const std::uint8_t* p, std::size_t n, bool& greeted, std::int64_t& window_start,
@@ -182,7 +204,9 @@ bool BridgeServer::on_message(int fd, const std::uint8_t* p, std::size_t n, bool
 void BridgeServer::serve(int fd) {
   std::vector<std::uint8_t> buf(link::kMaxMessageBytes + 1);
   const std::int64_t period = 1'000'000'000 / std::max(1, opt_.state_hz);
-  std::int64_t next_state = clock_.now_ns(), window_start = 0;
+  const std::int64_t image_period = opt_.image_hz > 0 ? 1'000'000'000 / opt_.image_hz : 0;
+  std::int64_t next_state = clock_.now_ns(), next_image = next_state, window_start = 0;
+  link::ImageMono8 img;
   int window_count = 0;
   bool greeted = false;
   while (!stop_) {
@@ -193,6 +217,13 @@ void BridgeServer::serve(int fd) {
         ++c_.states_sent;
       }
       next_state = std::max(next_state + period, now);
+    }
+    if (greeted && image_period > 0 && now >= next_image) {
+      next_image = now + image_period;
+      if (image_message(img) && send(fd, img)) {
+        std::lock_guard<std::mutex> l(m_);
+        ++c_.images_sent;
+      }
     }
     pollfd pf[2] = {{fd, POLLIN, 0}, {listen_fd_, POLLIN, 0}};
     const int wait_ms = static_cast<int>(std::max<std::int64_t>(1, (next_state - clock_.now_ns()) / 1'000'000));

@@ -1,7 +1,8 @@
 // msvs' end of the link to its ROS 2 bridge (docs/ros2-bridge.md; the protocol is
 // msvs/drivers/bridge_link.hpp): one bridge at a time on a Unix SOCK_SEQPACKET socket
 // (bridge.socket), served by its own thread.
-//   - It sends the base's odometry and status and the loop's state at bridge.state_hz.
+//   - It sends the base's odometry and status and the loop's state at bridge.state_hz, and the
+//     fused image (mono8, decimated) at bridge.image_hz.
 //   - A cmd_vel becomes a teleoperation twist valid for bridge.cmd_vel_timeout_ms, which the base
 //     obeys only while the loop is IDLE (CanWorker::teleop); more than bridge.max_rate_hz of them is
 //     a flood: the excess is dropped and counted.
@@ -26,12 +27,13 @@ struct BridgeOptions {
   int state_hz = 50;
   int cmd_vel_timeout_ms = 500;
   int max_rate_hz = 200;
+  int image_hz = 5;  // the loop's fused tap, mono8; 0: none
 };
 
 struct BridgeCounters {
   std::uint64_t connections = 0, refused = 0, disconnects = 0;
   std::uint64_t received = 0, malformed = 0, flooded = 0;
-  std::uint64_t cmd_vel = 0, cmd_vel_ignored = 0, commands = 0, states_sent = 0, send_errors = 0;
+  std::uint64_t cmd_vel = 0, cmd_vel_ignored = 0, commands = 0, states_sent = 0, images_sent = 0, send_errors = 0;
   bool connected = false;
   std::string last_error;
 };
@@ -59,6 +61,8 @@ class BridgeServer {
                   int& window_count);
   bool send(int fd, const link::Message& m);
   link::State state_message() const;
+  // The newest fused image not sent yet, mono8, halved until it fits a link message.
+  bool image_message(link::ImageMono8& out);
 
   BridgeOptions opt_;
   CanWorker& can_;
@@ -69,6 +73,8 @@ class BridgeServer {
   mutable std::mutex m_;
   BridgeCounters c_;
   std::thread th_;
+  std::uint64_t image_seen_ = 0;  // the bridge thread's fused-tap cursor
+  std::vector<float> image_px_;
 };
 
 }  // namespace msvs
