@@ -19,7 +19,7 @@ HOST_PKGS=(
   libfastrtps-dev libfastcdr-dev fastddsgen default-jre-headless
 )
 # Target libraries for the static aarch64 build (multiarch).
-ARM_PKGS=(libtiff-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64 libzstd-dev:arm64)
+ARM_PKGS=(libtiff-dev:arm64 libpng-dev:arm64 zlib1g-dev:arm64 libzstd-dev:arm64 cyclonedds-dev:arm64)
 
 SUDO=""
 if [ "$(id -u)" != 0 ]; then SUDO=sudo; fi

@@ -11,9 +11,9 @@
 add_subdirectory(scout_emu)
 if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
   add_subdirectory(aravis_bridge)
-  if(MSVS_ROS2_BRIDGE)
-    add_subdirectory(ros2_bridge)
-  endif()
+endif()
+if(MSVS_ROS2_BRIDGE AND MSVS_SANITIZE STREQUAL "")
+  add_subdirectory(ros2_bridge)  # host and aarch64 (Debian's multiarch Cyclone DDS)
 endif()
 if(MSVS_HOST_TOOLS AND NOT CMAKE_CROSSCOMPILING)
   # Here, not in torch/: LibTorch's imported targets are visible to the folder that found them and

@@ -171,6 +171,7 @@ void publish_telemetry(RunGraph& g, std::int64_t now, std::int64_t& next_status,
   next_status = now + 1'000'000'000 / g.cfg.telemetry_status_hz;
   g.pub->base(g.can->telemetry(), now);
   g.pub->camera(g.cam->telemetry(), now);
+  if (g.bridge) g.pub->bridge(g.bridge->counters(), g.can->teleop_counters(), now);
 }
 
 // Operator thread: console, drains, health and sd_notify, until `stop` (then one last drain).

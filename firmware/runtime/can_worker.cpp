@@ -28,14 +28,14 @@ void CanWorker::stop() {
 }
 
 void CanWorker::command(double v, double w, std::int64_t now) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   // IDLE with a live teleoperation twist: the loop's zero yields to it until it expires.
   if (now < teleop_allowed_until_ && teleop_until_ > now) return;
   base_.set_command(v, w, now);
 }
 
 void CanWorker::allow_teleop(bool allowed, std::int64_t now) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   if (!allowed && teleop_until_ > 0) {  // leaving IDLE: the teleoperation twist ends now
     teleop_until_ = 0;
     base_.set_command(0, 0, now);
@@ -45,7 +45,7 @@ void CanWorker::allow_teleop(bool allowed, std::int64_t now) {
 }
 
 bool CanWorker::teleop(double v, double w, std::int64_t now, std::int64_t expires) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   if (now >= teleop_allowed_until_) {
     ++teleop_.refused;
     return false;
@@ -57,14 +57,14 @@ bool CanWorker::teleop(double v, double w, std::int64_t now, std::int64_t expire
 }
 
 void CanWorker::teleop_end(std::int64_t now) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   if (teleop_until_ == 0) return;
   teleop_until_ = 0;
   base_.set_command(0, 0, now);
 }
 
 CanWorker::TeleopCounters CanWorker::teleop_counters() const {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   TeleopCounters c = teleop_;
   c.allowed = teleop_allowed_until_ > 0;
   c.active = teleop_until_ > 0;
@@ -72,7 +72,7 @@ CanWorker::TeleopCounters CanWorker::teleop_counters() const {
 }
 
 BaseSnapshot CanWorker::snapshot(std::int64_t) const {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   BaseSnapshot s;
   s.ready = base_.state() == agilex::BaseState::kReady;
   s.state = agilex::to_string(base_.state());
@@ -89,18 +89,18 @@ BaseSnapshot CanWorker::snapshot(std::int64_t) const {
 }
 
 void CanWorker::clear_errors(std::int64_t now) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   base_.clear_errors(now);
 }
 
 std::optional<OdomSample> CanWorker::odometry_at(std::int64_t t) const {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   return history_.at(t);
 }
 
 std::string CanWorker::report() const {
   const CanStats s = bus_.stats();
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   const agilex::BaseCounters& c = base_.counters();
   std::ostringstream o;
   o << "bus " << bus_.name() << ": tx " << s.tx << " tx_full " << s.tx_full << " rx " << s.rx << " errors " << s.errors
@@ -117,7 +117,7 @@ std::string CanWorker::report() const {
 BaseTelemetry CanWorker::telemetry() const {
   BaseTelemetry t;
   t.bus = bus_.stats();
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   const agilex::BaseFeedback& fb = base_.feedback();
   const agilex::BaseCounters& c = base_.counters();
   t.state = agilex::to_string(base_.state());
@@ -148,7 +148,7 @@ void CanWorker::run() {
     }
     std::int64_t wake = 0;
     {
-      std::lock_guard<std::mutex> l(m_);
+      std::lock_guard<PiMutex> l(m_);
       const std::int64_t now = clock_.now_ns();
       // The teleoperation source went silent, or the loop stopped allowing it.
       if (teleop_until_ > 0 && (now >= teleop_until_ || now >= teleop_allowed_until_)) {
@@ -172,7 +172,7 @@ void CanWorker::run() {
     beat_.fetch_add(1);
   }
   // Leaving: the last word on the bus is a zero command.
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   base_.set_command(0, 0, clock_.now_ns());
   out_.clear();
   base_.poll(clock_.now_ns() + base_.config().command_period_ns, out_);
@@ -189,7 +189,7 @@ bool CanWorker::take(std::int64_t deadline) {
   }
   if (!rx->has_value()) return false;
   if (tap_on_) tap_.push(**rx);
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   base_.on_frame(**rx);
   if ((*rx)->frame.id == agilex::kIdMotionState && !(*rx)->frame.error) integrate((*rx)->mono_time_ns);
   return true;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "msvs/drivers/agilex_base.hpp"
+#include "msvs/drivers/pi_mutex.hpp"
 #include "msvs/hal/can.hpp"
 #include "odom_history.hpp"
 #include "servo_loop.hpp"
@@ -86,7 +87,7 @@ class CanWorker final : public BaseCommander {
   CanBus& bus_;
   agilex::ScoutMiniBase base_;
   const Clock& clock_;
-  mutable std::mutex m_;
+  mutable PiMutex m_;  // shared with the SCHED_FIFO CAN thread
   std::vector<CanFrame> out_;
   std::thread t_;
   std::atomic<bool> stop_{false};

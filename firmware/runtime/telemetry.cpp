@@ -108,6 +108,27 @@ std::string camera_schema() {
                         {"frame_age_ms", {{"type", "number"}}}});
 }
 
+std::string bridge_schema() {
+  const json integer = {{"type", "integer"}};
+  return object_schema("msvs.BridgeStatus", "The ROS 2 bridge link (bridge.socket): counters and teleoperation",
+                       {{"timestamp", json::parse(kTimeSchema)},
+                        {"connected", {{"type", "boolean"}}},
+                        {"connections", integer},
+                        {"refused", integer},
+                        {"disconnects", integer},
+                        {"received", integer},
+                        {"malformed", integer},
+                        {"flooded", integer},
+                        {"cmd_vel", integer},
+                        {"cmd_vel_ignored", integer},
+                        {"commands", integer},
+                        {"states_sent", integer},
+                        {"images_sent", integer},
+                        {"send_errors", integer},
+                        {"last_error", {{"type", "string"}}},
+                        {"teleop", {{"type", "object"}}}});
+}
+
 json stamp(std::int64_t t) {
   const std::int64_t s = t >= 0 ? t / 1'000'000'000 : 0;
   return {{"sec", s}, {"nsec", t >= 0 ? t % 1'000'000'000 : 0}};
@@ -125,7 +146,8 @@ std::vector<TelemetryChannel> telemetry_channels() {
           ch(kChBase, "/msvs/base", "msvs.BaseStatus", base_schema()),
           ch(kChCamera, "/msvs/camera", "msvs.CameraStatus", camera_schema()),
           ch(kChOdom, "/msvs/odom", "foxglove.PoseInFrame", pose_in_frame_schema()),
-          ch(kChLog, "/msvs/log", "foxglove.Log", log_schema())};
+          ch(kChLog, "/msvs/log", "foxglove.Log", log_schema()),
+          ch(kChBridge, "/msvs/bridge", "msvs.BridgeStatus", bridge_schema())};
 }
 
 Status TelemetryPublisher::open(const TelemetryOptions& opt, std::int64_t wall_offset_ns) {
@@ -157,7 +179,7 @@ Status TelemetryPublisher::open(const TelemetryOptions& opt, std::int64_t wall_o
     wo.client_queue_bytes = opt.ws_client_queue_bytes;
     if (auto it = opt.metadata.find("msvs"); it != opt.metadata.end() && it->second.count("version") != 0u)
       wo.name = "msvs " + it->second.at("version");
-    if (Status st = ws_->start(wo, channels, {kChReference, kChBase, kChCamera}); !st) return st;
+    if (Status st = ws_->start(wo, channels, {kChReference, kChBase, kChCamera, kChBridge}); !st) return st;
     sinks_.push_back(ws_.get());
   }
   return ok_status();
@@ -274,6 +296,33 @@ void TelemetryPublisher::base(const BaseTelemetry& b, std::int64_t t_ns) {
                     {"bad_format", b.bad_format},
                     {"fault_entries", b.fault_entries}}}};
   send(kChBase, t, j.dump());
+}
+
+void TelemetryPublisher::bridge(const BridgeCounters& b, const CanWorker::TeleopCounters& tc, std::int64_t t_ns) {
+  if (sinks_.empty()) return;
+  const std::int64_t t = wall(t_ns);
+  const json j = {{"timestamp", stamp(t)},
+                  {"connected", b.connected},
+                  {"connections", b.connections},
+                  {"refused", b.refused},
+                  {"disconnects", b.disconnects},
+                  {"received", b.received},
+                  {"malformed", b.malformed},
+                  {"flooded", b.flooded},
+                  {"cmd_vel", b.cmd_vel},
+                  {"cmd_vel_ignored", b.cmd_vel_ignored},
+                  {"commands", b.commands},
+                  {"states_sent", b.states_sent},
+                  {"images_sent", b.images_sent},
+                  {"send_errors", b.send_errors},
+                  {"last_error", b.last_error},
+                  {"teleop",
+                   {{"allowed", tc.allowed},
+                    {"active", tc.active},
+                    {"accepted", tc.accepted},
+                    {"refused", tc.refused},
+                    {"expired", tc.expired}}}};
+  send(kChBridge, t, j.dump());
 }
 
 void TelemetryPublisher::camera(const CameraTelemetry& c, std::int64_t t_ns) {

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "bridge_server.hpp"
 #include "camera_worker.hpp"
 #include "can_worker.hpp"
 #include "msvs/drivers/foxglove_ws.hpp"
@@ -31,6 +32,7 @@ enum TelemetryChannelId : std::uint16_t {
   kChCamera,
   kChOdom,
   kChLog,
+  kChBridge,
 };
 
 // Every channel with its schema (JSON messages, JSON schemas).
@@ -71,6 +73,8 @@ class TelemetryPublisher {
             double qw);
   void base(const BaseTelemetry& b, std::int64_t t_ns);
   void camera(const CameraTelemetry& c, std::int64_t t_ns);
+  // /msvs/bridge: the ROS 2 bridge link's counters and the teleoperation they led to.
+  void bridge(const BridgeCounters& b, const CanWorker::TeleopCounters& t, std::int64_t t_ns);
   [[nodiscard]] TelemetryCounters counters() const;
   // Writes the recording's summary. Returns the recorder's first error.
   Status close();

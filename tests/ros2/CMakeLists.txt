@@ -2,6 +2,21 @@
 # bridge process, and ROS 2 peers built from the bridge's own IDL: one on Cyclone DDS, one on Fast
 # DDS (fastddsgen + libfastrtps), loopback only. RUN_SERIAL: they time the base's response.
 set(MSVS_TEST_TIER ros2)
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+# Bad parameters are refused by name, before any DDS or link set-up.
+add_test(NAME ros2_bridge_bad_param COMMAND msvs-ros2-bridge -p odom_frmae:=odom)
+set_tests_properties(ros2_bridge_bad_param PROPERTIES LABELS ros2 PASS_REGULAR_EXPRESSION "-p odom_frmae: unknown parameter")
+# The bridge comes up (a DDS participant on loopback, its writers and readers) and waits for msvs,
+# naming why it cannot reach it; on aarch64 it runs under qemu-aarch64 with Debian's arm64 Cyclone DDS.
+add_test(NAME ros2_bridge_waits_for_msvs
+         COMMAND timeout -s INT 8 ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:msvs-ros2-bridge> --domain 71
+                 --socket ${CMAKE_CURRENT_BINARY_DIR}/tmp/absent.sock)
+set_tests_properties(ros2_bridge_waits_for_msvs PROPERTIES LABELS ros2 TIMEOUT 60
+  ENVIRONMENT "CYCLONEDDS_URI=<CycloneDDS><Domain><General><Interfaces><NetworkInterface address=\"127.0.0.1\"/></Interfaces></General></Domain></CycloneDDS>"
+  PASS_REGULAR_EXPRESSION "waiting for msvs at [^\n]*absent.sock [(]No such file or directory[)].*stopped; link connects 0")
+if(CMAKE_CROSSCOMPILING)
+  return()  # the peers below spawn msvs and the bridge as host processes
+endif()
 set(_ros2_defs MSVS_BIN="$<TARGET_FILE:msvs>" MSVS_ROS2_BRIDGE_BIN="$<TARGET_FILE:msvs-ros2-bridge>"
                MSVS_SIM_TOML="${PROJECT_SOURCE_DIR}/firmware/config/sim.toml")
 
@@ -29,7 +44,6 @@ target_link_libraries(test_ros2_fastdds PRIVATE GTest::gtest_main msvs_ros2_type
 target_compile_definitions(test_ros2_fastdds PRIVATE ${_ros2_defs} MSVS_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
 add_dependencies(test_ros2_fastdds msvs msvs-ros2-bridge)
 
-file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 foreach(t test_ros2_cyclone test_ros2_fastdds)
   gtest_discover_tests(${t} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS ros2 RUN_SERIAL TRUE TIMEOUT 120)
 endforeach()
@@ -40,7 +54,3 @@ if(SYSTEMD_ANALYZE)
            COMMAND ${SYSTEMD_ANALYZE} verify ${CMAKE_BINARY_DIR}/tools/ros2_bridge/test-unit/msvs-ros2-bridge.service)
   set_tests_properties(ros2_bridge_unit_verify PROPERTIES LABELS ros2)
 endif()
-# Bad parameters are refused by name, before any DDS or link set-up.
-add_test(NAME ros2_bridge_bad_param COMMAND $<TARGET_FILE:msvs-ros2-bridge> -p odom_frmae:=odom)
-set_tests_properties(ros2_bridge_bad_param PROPERTIES LABELS ros2 WILL_FAIL FALSE
-                     PASS_REGULAR_EXPRESSION "-p odom_frmae: unknown parameter")

@@ -80,6 +80,19 @@ case "$threads" in
 esac
 if journalctl -u msvs -o cat --no-pager | grep -q 'mlockall failed'; then bad "mlockall failed under the unit"; else ok "memory locked"; fi
 
+# The ROS 2 bridge's unit: the same dynamic user as msvs, so the link socket msvs keeps in its
+# RuntimeDirectory (/run/msvs/bridge.sock, mode 0600) opens for it; DDS comes up under its hardening.
+bridge_links() { journalctl -u msvs-ros2-bridge -o cat --no-pager | grep -c 'connected to msvs at /run/msvs/bridge.sock'; }
+linked() { [ "$(bridge_links)" -ge "$1" ]; }
+if systemctl start msvs-ros2-bridge && wait_for 30 linked 1; then
+  ok "msvs-ros2-bridge.service: DDS up, linked to msvs over /run/msvs/bridge.sock"
+else
+  bad "msvs-ros2-bridge.service: no link ($(systemctl is-active msvs-ros2-bridge))"
+  journalctl -u msvs-ros2-bridge --no-pager | tail -8 | sed 's/^/SD: journal: /'
+  journalctl -u msvs -o cat --no-pager | grep -i bridge | tail -4 | sed 's/^/SD: msvs journal: /'
+  ls -la /run/msvs 2>&1 | sed 's/^/SD: /'
+fi
+
 # The operator captures the reference on the console: the service stores it (reference.path).
 ref=/var/lib/msvs/reference.msvsref
 console() {  # console LINE: one line to the service's console pty (kept open on fd 4)
@@ -111,6 +124,8 @@ rec=$(/usr/local/bin/msvs mcap recover /var/lib/msvs/run.prev.mcap $t/prev.mcap 
 echo "SD: $rec"
 case "$rec" in *"stopped: "*) n=$(echo "$rec" | sed -n 's/.*: \([0-9]*\) messages.*/\1/p'); if [ "${n:-0}" -gt 0 ]; then ok "the killed run's recording was kept and recovers $n messages"; else bad "the killed run's recording holds no message"; fi ;;
   *) bad "the killed run's recording: $rec" ;; esac
+# The bridge found msvs again after each restart (RuntimeDirectoryPreserve=restart keeps /run/msvs).
+if wait_for 30 linked 3; then ok "the bridge relinked after the watchdog and kill -9 restarts"; else bad "the bridge linked $(bridge_links) times, not 3"; fi
 sleep 2
 wait_for 20 test -e /var/lib/msvs/console && console "start" || bad "console: start"
 t0=$(date +%s%N)

@@ -72,6 +72,16 @@ check(Math.abs(telemetry.length - rows.length) <= 1, `telemetry messages ${telem
 const compared = compareWithCsv(telemetry, rows);
 check(compared >= rows.length - 1, `${compared} telemetry messages equal their CSV rows`);
 
+// The bridge link's counters (run_mcap.sh sends one malformed message on bridge.socket).
+let bridge = null, bridgeMsgs = 0;
+for await (const m of reader.readMessages({ topics: ["/msvs/bridge"] })) {
+  bridge = json(m.data);
+  bridgeMsgs++;
+}
+check(bridgeMsgs >= 3, `${bridgeMsgs} /msvs/bridge status messages`);
+check(bridge.connections >= 1 && bridge.malformed >= 1 && bridge.connected === false && bridge.teleop.active === false,
+  `/msvs/bridge counts the garbage: connections ${bridge?.connections}, malformed ${bridge?.malformed} (${bridge?.last_error})`);
+
 // The layout in docs/foxglove: every topic it shows is recorded, every plotted field is present.
 const layout = JSON.parse(readFileSync(new URL("../../docs/foxglove/msvs-layout.json", import.meta.url), "utf8"));
 const sample = { "/msvs/telemetry": telemetry.at(-1) };

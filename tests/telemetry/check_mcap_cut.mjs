@@ -2,7 +2,7 @@
 // A recording cut by SIGKILL: the streaming reader recovers the messages of every complete chunk
 // without error, and the file msvs mcap recover wrote is complete (indexed reader) with the same.
 import { readFileSync } from "node:fs";
-import { check, checkImage, checkMagic, compareWithCsv, fail, indexedReader, json, readCsv, streamRecords } from "./mcap_lib.mjs";
+import { CHANNELS, check, checkImage, checkMagic, compareWithCsv, fail, indexedReader, json, readCsv, streamRecords } from "./mcap_lib.mjs";
 
 const [cut, recovered, csv] = process.argv.slice(2);
 const cbuf = new Uint8Array(readFileSync(cut));
@@ -15,7 +15,7 @@ try {
 }
 check(!cutStream.done, "the cut file has no footer (the process was killed)");
 const channels = new Map(cutStream.records.filter((r) => r.type === "Channel").map((c) => [c.id, c.topic]));
-check(channels.size === 7, "streaming reader: the 7 channels");
+check(channels.size === Object.keys(CHANNELS).length, `streaming reader: the ${channels.size} channels`);
 const cutMsgs = cutStream.records.filter((r) => r.type === "Message");
 check(cutMsgs.length > 0, `streaming reader recovers ${cutMsgs.length} messages from the cut file`);
 

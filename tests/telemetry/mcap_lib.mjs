@@ -18,6 +18,7 @@ export const CHANNELS = {
   "/msvs/camera": "msvs.CameraStatus",
   "/msvs/odom": "foxglove.PoseInFrame",
   "/msvs/log": "foxglove.Log",
+  "/msvs/bridge": "msvs.BridgeStatus",
 };
 
 export function fail(msg) {

@@ -9,9 +9,29 @@ command -v node >/dev/null || { echo "FAIL: node not found (scripts/setup.sh ins
 [ -d "$here/node_modules/@mcap/core" ] || { echo "FAIL: $here/node_modules missing (scripts/setup.sh runs npm ci)"; exit 1; }
 rm -rf "$work" && mkdir -p "$work"
 # The desk simulation as shipped, with the CSV beside the recording.
-{ cat "$sim"; printf '\n[log]\ntelemetry_csv = "%s/telemetry.csv"\n' "$work"; } >"$work/run.toml"
+# The ROS 2 bridge's link too: a client sends one malformed message, which /msvs/bridge must count.
+{ cat "$sim"; printf '\n[log]\ntelemetry_csv = "%s/telemetry.csv"\n' "$work"
+  printf '\n[bridge]\nsocket = "%s/bridge.sock"\n' "$work"; } >"$work/run.toml"
 "$msvs" run --config "$work/run.toml" --record "$work/run.mcap" --json "$work/run.json" >"$work/msvs.log" 2>&1 &
 pid=$!
+/usr/bin/python3 - "$work/bridge.sock" <<'PY'
+import socket, sys, time
+for _ in range(100):  # msvs binds the socket once its graph is up
+    try:
+        s = socket.socket(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        s.connect(sys.argv[1])
+        break
+    except OSError:
+        time.sleep(0.05)
+else:
+    sys.exit("FAIL: no bridge socket")
+s.send(b"garbage, not MSVB")
+s.settimeout(2)
+try:
+    s.recv(64)  # msvs hangs up on it
+except OSError:
+    pass
+PY
 sleep 5
 if [ "$mode" = kill ]; then
   kill -KILL $pid

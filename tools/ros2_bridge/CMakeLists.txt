@@ -1,7 +1,13 @@
 # msvs-ros2-bridge (docs/ros2-bridge.md): host, dynamic (Cyclone DDS is a shared library).
 # The ROS 2 types: msg/<pkg>/msg/*.msg -> msg2dds_idl.py (Debian's rosidl parser) -> one IDL file in
 # ROS 2's DDS form -> Cyclone's idlc (C). tests/ros2 feeds the same IDL to Fast DDS' fastddsgen.
-find_package(CycloneDDS REQUIRED)
+if(CMAKE_CROSSCOMPILING)
+  # The target's package (cyclonedds-dev:arm64), found outside the find root the toolchain sets.
+  find_package(CycloneDDS REQUIRED CONFIG PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake NO_DEFAULT_PATH
+               NO_CMAKE_FIND_ROOT_PATH)
+else()
+  find_package(CycloneDDS REQUIRED)
+endif()
 find_program(MSVS_IDLC idlc REQUIRED)
 # Debian's interpreter, where python3-rosidl is installed (not a pyenv or venv python on PATH).
 find_program(MSVS_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)

@@ -6,6 +6,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -263,9 +264,14 @@ int Ros2Bridge::connect_link() {
   const int fd = ::socket(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0);
   if (fd < 0) return -1;
   if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    const int e = errno;
+    if (e != last_connect_errno_)  // each new reason once, not every retry
+      std::fprintf(stderr, "msvs-ros2-bridge: waiting for msvs at %s (%s)\n", p_.socket.c_str(), std::strerror(e));
+    last_connect_errno_ = e;
     ::close(fd);
     return -1;
   }
+  last_connect_errno_ = 0;
   const auto hello = link::encode(link::Hello{link::kVersion, link::kVersion, "msvs-ros2-bridge"});
   pollfd pf{fd, POLLIN, 0};
   std::vector<std::uint8_t> b(link::kMaxMessageBytes);
@@ -314,16 +320,12 @@ void Ros2Bridge::serve(int fd, const std::atomic<bool>& stop) {
 }
 
 void Ros2Bridge::run(const std::atomic<bool>& stop) {
-  bool said_waiting = false;
   while (!stop) {
     const int fd = connect_link();
     if (fd < 0) {
-      if (!said_waiting) std::fprintf(stderr, "msvs-ros2-bridge: waiting for msvs at %s\n", p_.socket.c_str());
-      said_waiting = true;
       for (int t = 0; t < p_.reconnect_ms && !stop; t += 50) std::this_thread::sleep_for(std::chrono::milliseconds(50));
       continue;
     }
-    said_waiting = false;
     std::fprintf(stderr, "msvs-ros2-bridge: connected to msvs at %s\n", p_.socket.c_str());
     {
       std::lock_guard<std::mutex> l(m_);

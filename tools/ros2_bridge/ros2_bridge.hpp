@@ -69,6 +69,7 @@ class Ros2Bridge {
   mutable std::mutex m_;  // the link socket (listeners send on it) and the stats
   int fd_ = -1;
   std::uint32_t next_id_ = 1;
+  int last_connect_errno_ = -1;  // the bridge's thread only
   BridgeStats st_;
 };
 

@@ -25,7 +25,7 @@ void SimulatedCanBus::step_locked(std::int64_t now) {
 }
 
 Result<SendOutcome> SimulatedCanBus::send(const CanFrame& frame, std::int64_t) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   const std::int64_t now = clock_.now_ns();
   step_locked(now);
   emu_.on_frame(frame, now);
@@ -37,7 +37,7 @@ Result<std::optional<CanRx>> SimulatedCanBus::receive(std::int64_t deadline) {
   for (;;) {
     std::int64_t wake = 0;
     {
-      std::lock_guard<std::mutex> l(m_);
+      std::lock_guard<PiMutex> l(m_);
       const std::int64_t now = clock_.now_ns();
       step_locked(now);
       if (!to_host_.empty()) {
@@ -59,27 +59,27 @@ Result<std::optional<CanRx>> SimulatedCanBus::receive(std::int64_t deadline) {
 Status SimulatedCanBus::set_filters(std::span<const CanFilter>) { return ok_status(); }
 
 CanStats SimulatedCanBus::stats() const {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   return stats_;
 }
 
 agilex::GroundTruth SimulatedCanBus::truth() const {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   return emu_.truth();
 }
 
 void SimulatedCanBus::teleport(double x, double y, double yaw) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   emu_.teleport(x, y, yaw);
 }
 
 void SimulatedCanBus::set_faults(const agilex::EmulatorFaults& f) {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   emu_.faults() = f;
 }
 
 void SimulatedCanBus::inject_bus_off() {
-  std::lock_guard<std::mutex> l(m_);
+  std::lock_guard<PiMutex> l(m_);
   CanFrame e;
   e.error = true;
   e.id = CAN_ERR_BUSOFF;

@@ -8,6 +8,7 @@
 #include <deque>
 #include <mutex>
 
+#include "msvs/drivers/pi_mutex.hpp"
 #include "msvs/drivers/scout_emulator.hpp"
 #include "msvs/hal/can.hpp"
 
@@ -33,7 +34,7 @@ class SimulatedCanBus final : public CanBus {
  private:
   void step_locked(std::int64_t now);
   const Clock& clock_;
-  mutable std::mutex m_;
+  mutable PiMutex m_;  // shared with the SCHED_FIFO CAN thread
   agilex::ScoutMiniEmulator emu_;
   std::deque<CanFrame> to_host_;
   std::vector<CanFrame> scratch_;
