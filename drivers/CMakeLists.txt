@@ -22,6 +22,7 @@ add_library(msvs_drivers STATIC
   src/agilex/agilex_base.cpp
   src/toucan/toucan.cpp
   src/toucan/camera_sources.cpp
+  src/sim/illumination.cpp
   src/sim/scene.cpp
   src/sim/sim_camera.cpp
   src/sim/scout_emulator.cpp

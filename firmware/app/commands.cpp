@@ -433,6 +433,14 @@ void add_sim_command(CLI::App& app, SimCli& c) {
   sim->add_option("--plane-extent", c.options.plane_extent,
                   "default scenario: the plane (0.8 m) and its scene enlarged by this factor around the same centre")
       ->check(CLI::Range(1.0, 8.0));
+  sim->add_option("--illum-ref", c.options.illum_ref,
+                  "Light of the reference capture, e.g. 6500K, overcast, cct=4000,exposure=0.5,shadow=0.3@0 "
+                  "(docs/illumination.md; default: equal energy)");
+  sim->add_option("--illum", c.options.illum, "Light of the run (default: the reference's)");
+  sim->add_option("--photometric", c.options.photometric,
+                  "The law's photometric compensation: none (brightness constancy), normalised (a gain and bias per "
+                  "frame) or local (a gain and bias field: shadows)")
+      ->check(CLI::IsMember({"none", "normalised", "local"}));
   sim->add_option("--json", c.json, "Write the result as JSON");
   sim->add_option("--csv", c.csv, "Write one row per iteration");
   sim->add_option("--record", c.record, "Record the run to an MCAP file (docs/telemetry.md)");

@@ -362,7 +362,8 @@ namespace {
 // (capture, fusion, the phase controller or the photometric law, the stopping rules, the motion).
 class SimRun {
  public:
-  SimRun(const SimOptions& o, Scenario& s) : o_(o), s_(s), cam_(s.cam, &s.target), blur_(static_cast<float>(s.blur)) {}
+  SimRun(const SimOptions& o, Scenario& s, const Illumination& ref, const Illumination& run)
+      : o_(o), s_(s), cam_(s.cam, &s.target), blur_(static_cast<float>(s.blur)), illum_ref_(ref), illum_run_(run) {}
 
   // Fusion, law, camera path and the reference view.
   Status init() {
@@ -371,6 +372,7 @@ class SimRun {
     f_ = std::move(sf.value());
     if (auto st = dvs_.configure(s_.dvs); !st) return st;
     cam_.set_noise(NoiseSpec{o_.noise_mean, o_.noise_var, o_.seed});
+    cam_.set_illumination(illum_ref_);  // the reference's light; the run's after set_reference()
     cam_.set_bit_depth(s_.bit_depth);
     cam_.set_supersampling(o_.supersampling > 0 ? o_.supersampling : s_.supersampling);
     auto path = SimCameraPath::create(o_, s_, cam_);
@@ -423,9 +425,10 @@ class SimRun {
   std::unique_ptr<PhaseController> phases_;
   Cube cube_;
   Mask valid_, law_valid_, ref_law_valid_, ref_valid_;
-  Image fused_, gu_, gv_, smooth_, tmp_, ref_ctrl_, ref_fused_;
+  Image fused_, gu_, gv_, smooth_, tmp_, ref_ctrl_, ref_fused_, compensated_;
   std::vector<std::uint8_t> erode_tmp_;
   float blur_;
+  Illumination illum_ref_, illum_run_;  // the light of the reference capture and of the run
   int support_ = 0;
   int dvs_k_ = 0;            // DVS iterations (its damping schedule counts from the hand-over)
   std::vector<Vec6> steps_;  // applied displacement per iteration (m, rad), for the drift rule
@@ -456,6 +459,7 @@ Status SimRun::set_reference() {
   if (!made) return made.error();
   phases_ = std::move(made.value());
   cam_.set_pose(s_.cMo_init);
+  cam_.set_illumination(illum_run_);
   steps_.reserve(static_cast<std::size_t>(s_.max_iters) + 1);
   return ok_status();
 }
@@ -520,8 +524,18 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
   const Status st = control(ci, ps, step);
   it.control_ms = ms_since(t0);
   // The stopping rule looks at the fused image itself, not at its smoothed copy.
-  it.sse_255 = blur_ > 0 ? photometric_sse_255(fused_.view(), ref_fused_.view(), &valid_, &ref_valid_, s_.dvs.border)
-                         : step.sse_255;
+  // Photometric compensation: the rule sees the fused image under the law's gain and bias.
+  ConstImageView stop_view = fused_.view();
+  if (blur_ > 0 && s_.dvs.photometric == Photometric::kNormalised) {
+    compensated_ = fused_;
+    const auto a = static_cast<float>(step.photometric_gain), b = static_cast<float>(step.photometric_bias);
+    for (std::size_t i = 0; i < compensated_.size(); ++i) compensated_.data()[i] = a * compensated_.data()[i] + b;
+    stop_view = compensated_.view();
+  }
+  // A gain and bias field (kLocal): the law's own error on its compensated control image.
+  it.sse_255 = blur_ > 0 && s_.dvs.photometric != Photometric::kLocal
+                   ? photometric_sse_255(stop_view, ref_fused_.view(), &valid_, &ref_valid_, s_.dvs.border)
+                   : step.sse_255;
   it.rmse = step.rmse;
   it.pixels = step.pixels;
   it.velocity = step.velocity;
@@ -577,9 +591,17 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
 Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   if (!valid_law(o.law)) return bad_input("sim: unknown law '" + o.law + "' (visp, paper, esm)");
   if (o.noise_var < 0) return bad_input("sim: --noise-var must be >= 0");
+  auto il_ref = parse_illumination(o.illum_ref);
+  if (!il_ref) return Error{il_ref.error().kind, "sim: --illum-ref: " + il_ref.error().message};
+  auto il_run = parse_illumination(o.illum.empty() ? o.illum_ref : o.illum);
+  if (!il_run) return Error{il_run.error().kind, "sim: --illum: " + il_run.error().message};
+  if (o.photometric != "none" && o.photometric != "normalised" && o.photometric != "local")
+    return bad_input("sim: --photometric '" + o.photometric + "' (none, normalised, local)");
   auto sc = make_scenario(o);
   if (!sc) return sc.error();
-  SimRun run(o, sc.value());
+  if (o.photometric == "normalised") sc.value().dvs.photometric = Photometric::kNormalised;
+  if (o.photometric == "local") sc.value().dvs.photometric = Photometric::kLocal;
+  SimRun run(o, sc.value(), il_ref.value(), il_run.value());
   if (auto st = run.init(); !st) return st.error();
   SimResult r;
   run.describe(r);

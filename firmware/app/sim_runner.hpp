@@ -32,6 +32,11 @@ struct SimOptions {
   double noise_mean = 0;
   double noise_var = 0;
   std::uint64_t seed = 1;
+  // The light of the reference capture and of the run (drivers/illumination.hpp specs; "": equal
+  // energy; an empty run light is the reference's), and the law's photometric compensation
+  // (none | normalised, control/dvs.hpp).
+  std::string illum_ref, illum;
+  std::string photometric = "none";
   std::optional<std::array<double, 6>> init;  // tx ty tz (m) rx ry rz (deg, theta-u): cdMc
   int max_iters = 0;                          // 0: the scenario's
   int width = 0, height = 0;                  // 0: the scenario's

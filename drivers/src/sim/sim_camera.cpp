@@ -56,6 +56,11 @@ void add_noise(Cube& cube, double mean, double variance, GaussianRng& rng) {
     d[j] = std::clamp(d[j] + static_cast<float>(mean + sd * rng.normal()), 0.0F, 1.0F);
 }
 
+void SimCamera::set_illumination(const Illumination& il) {
+  illum_ = il;
+  gains_ = {};
+}
+
 void SimCamera::set_noise(const NoiseSpec& n) {
   noise_ = n;
   rng_ = GaussianRng(n.seed);
@@ -103,6 +108,22 @@ void SimCamera::render(Cube& out, Mask& valid) {
   const std::size_t oplane = out.plane_size();
   const int ss = ss_;
   const float wss = 1.0F / static_cast<float>(ss * ss);
+  // Illumination (msvs/drivers/illumination.hpp): per-band gains of the lit and the shaded target,
+  // the shadow a soft half-plane in object metres.
+  const bool lit = !illum_.neutral();
+  if (lit && gains_.lit.size() != static_cast<std::size_t>(nb)) gains_ = band_gains(illum_, tex.band_info());
+  const double ang = illum_.shadow_angle_deg * std::acos(-1.0) / 180.0;
+  const double nx = std::cos(ang), ny = std::sin(ang);
+  const double edge = (0.5 - illum_.shadow_coverage) * target_->width_m;
+  const double soft = illum_.shadow_softness_m;
+  auto shade_at = [&](double tx, double ty) {
+    if (illum_.shadow_coverage <= 0) return 0.0F;
+    const double X = (tx + 0.5) / sx - target_->width_m / 2, Y = (ty + 0.5) / sy - target_->height_m / 2;
+    const double d = (nx * X + ny * Y - edge) / soft;  // signed distance in penumbra widths
+    const double t = std::clamp(d + 0.5, 0.0, 1.0);
+    return static_cast<float>(t * t * (3 - 2 * t));  // smoothstep across the penumbra
+  };
+  const double r2max = cam_.u0 * cam_.u0 + cam_.v0 * cam_.v0;
   for (int v = 0; v < H; ++v) {
     for (int u = 0; u < W; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(W) + static_cast<std::size_t>(u);
@@ -129,16 +150,26 @@ void SimCamera::render(Cube& out, Mask& valid) {
           const auto fy = static_cast<float>(ty - y0);
           const std::size_t k =
               static_cast<std::size_t>(y0) * static_cast<std::size_t>(tw) + static_cast<std::size_t>(x0);
+          const float shade = lit ? shade_at(tx, ty) : 0.0F;
           for (int c = 0; c < nb; ++c) {
             const float* p = tdata + static_cast<std::size_t>(c) * tplane + k;
             const float top = p[0] + fx * (p[1] - p[0]);
             const float bot = p[tw] + fx * (p[tw + 1] - p[tw]);
-            odata[static_cast<std::size_t>(c) * oplane + i] += wss * (top + fy * (bot - top));
+            const float gain =
+                lit ? gains_.lit[static_cast<std::size_t>(c)] -
+                          shade * (gains_.lit[static_cast<std::size_t>(c)] - gains_.shade[static_cast<std::size_t>(c)])
+                    : 1.0F;
+            odata[static_cast<std::size_t>(c) * oplane + i] += wss * gain * (top + fy * (bot - top));
           }
         }
       valid.data()[i] = ok ? 1 : 0;
       if (!ok)
         for (int c = 0; c < nb; ++c) odata[static_cast<std::size_t>(c) * oplane + i] = 0.0F;
+      if (ok && illum_.vignetting > 0) {  // the lens' fall-off, 1 - k r^2 with r = 1 at the corners
+        const double du = u - cam_.u0, dv = v - cam_.v0;
+        const auto f = static_cast<float>(1.0 - illum_.vignetting * (du * du + dv * dv) / r2max);
+        for (int c = 0; c < nb; ++c) odata[static_cast<std::size_t>(c) * oplane + i] *= f;
+      }
     }
   }
   if (noise_.enabled()) add_noise(out, noise_.mean, noise_.variance, rng_);

@@ -27,6 +27,19 @@ namespace msvs {
 
 enum class InteractionAt { kDesired, kCurrent, kMean };
 
+// Photometric compensation of the current image before the error is formed:
+//   kNone        e = I - I* (brightness constancy, the paper's and ViSP's law);
+//   kNormalised  e = a I + b - I* with a = s* / s and b = m* - a m, the mean m and standard deviation
+//                s of each image over the pixels valid in both: a global gain and bias per frame, so
+//                the error is the zero-mean normalised one (ZNCC's residual) scaled to I*'s contrast.
+//                Matching the moments rather than regressing I* on I keeps the gain from collapsing
+//                when the images are still far apart.
+//   kLocal       the same with the moments of a (2 r + 1)^2 window around each pixel (r =
+//                photometric_window): a gain and bias field, for light that varies over the view
+//                (a cast shadow, vignetting). a = sqrt((s*^2 + eps^2) / (s^2 + eps^2)) keeps flat
+//                windows from amplifying noise.
+enum class Photometric { kNone, kNormalised, kLocal };
+
 struct PlaneDepth {
   Eigen::Vector3d normal{0, 0, 1};  // unit normal in the desired camera frame
   double distance = 1.0;            // d > 0 in n^T X = d
@@ -42,6 +55,8 @@ struct DvsConfig {
   int mu_switch_iteration = 90;
   Vec6 gain = Vec6::Constant(1.2);  // ViSP: lambda 30 x dt 0.04
   std::optional<AdaptiveGain> adaptive;
+  Photometric photometric = Photometric::kNone;
+  int photometric_window = 16;  // kLocal: the window's half size r in pixels
 
   // The paper's simulation gains: 0.1 for translation, 0.05 for rotation.
   static Vec6 paper_gains() { return (Vec6() << 0.1, 0.1, 0.1, 0.05, 0.05, 0.05).finished(); }
@@ -55,6 +70,7 @@ struct DvsStep {
   std::size_t pixels = 0;        // pixels used
   double mu = 0;
   double gain_boost = 1;
+  double photometric_gain = 1, photometric_bias = 0;  // a, b applied to the current image (kNormalised)
   // The normal equations of this step (H = L^T L, g = L^T e): a reduced law (control/base_servo)
   // projects them onto the DoF a robot has.
   Mat6 H = Mat6::Zero();
@@ -98,7 +114,20 @@ class Dvs {
   double Hstar_[21] = {};
   std::vector<float> scratch_;                     // 7 x W: interaction rows and error of one image row
   Eigen::Matrix<float, Eigen::Dynamic, 8> block_;  // [L0..L5 e pad] per pixel of a block
+  std::vector<float> norm_, norm_gu_, norm_gv_;    // the compensated current image (kNormalised, kLocal)
+  std::vector<float> ref_mean_, ref_sd_;           // kLocal: the reference's window moments
+  std::vector<double> sat_;                        // kLocal: summed-area tables (count, sum, sum of squares)
+  std::vector<float> cur_mean_, cur_sd_, gains_;   // kLocal: the current image's moments, the gain field
+  std::vector<std::uint8_t> both_;                 // kLocal: valid in both images
   bool has_ref_ = false;
+
+  // kNormalised: a, b of the current image against the reference, written into norm_* (and the
+  // views redirected to them); false when either image is flat over the common pixels.
+  bool normalise(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid, double& a,
+                 double& b);
+  // kLocal: the window moments of `img` over the pixels of `valid` (and the reference's), per pixel.
+  void window_moments(ConstImageView img, const std::uint8_t* valid, std::vector<float>& mean, std::vector<float>& sd);
+  void localise(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid);
 };
 
 }  // namespace msvs

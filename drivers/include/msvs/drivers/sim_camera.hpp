@@ -7,6 +7,7 @@
 
 #include <cstdint>
 
+#include "msvs/drivers/illumination.hpp"
 #include "msvs/hal/camera_model.hpp"
 #include "msvs/hal/cube.hpp"
 #include "msvs/hal/image.hpp"
@@ -55,6 +56,9 @@ class SimCamera {
   [[nodiscard]] const Pose& pose() const { return cMo_; }
   [[nodiscard]] const Intrinsics& intrinsics() const { return cam_; }
   void set_noise(const NoiseSpec& n);
+  // The light the target is seen under (default: equal energy, the scene's reflectance as is).
+  void set_illumination(const Illumination& il);
+  [[nodiscard]] const Illumination& illumination() const { return illum_; }
   // Quantise every sample to `bits` (0 = keep float), as an N-bit camera delivers it.
   void set_bit_depth(int bits) { bits_ = bits; }
   // n x n bilinear samples per pixel, averaged: the pixel integrates light over its area as a real
@@ -71,6 +75,8 @@ class SimCamera {
   const PlanarTarget* target_;
   Pose cMo_ = Pose::Identity();
   NoiseSpec noise_{};
+  Illumination illum_{};
+  BandGains gains_;
   GaussianRng rng_{1};
   int bits_ = 0;
   int ss_ = 1;
