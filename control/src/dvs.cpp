@@ -121,6 +121,7 @@ Status Dvs::configure(const DvsConfig& cfg) {
   block_.setZero(std::max(kBlock, W_), 8);
   Lstar_.clear();
   if (cfg.interaction == InteractionAt::kDesired) Lstar_.assign(6 * n, 0.0F);
+  comp_.configure(cfg.photometric, cfg.photometric_window, W_, H_);
   has_ref_ = false;
   return ok_status();
 }
@@ -214,137 +215,31 @@ Status Dvs::set_reference(ConstImageView desired, ConstImageView gu, ConstImageV
       accumulate(L, e, W_, Hstar_, g);
     }
   }
-  if (cfg_.photometric == Photometric::kLocal) window_moments(desired, rvalid_.data(), ref_mean_, ref_sd_);
+  if (cfg_.photometric != Photometric::kNone) comp_.set_reference(desired, rvalid_.data());
   has_ref_ = true;
   return ok_status();
 }
 
-void Dvs::window_moments(ConstImageView img, const std::uint8_t* valid, std::vector<float>& mean,
-                         std::vector<float>& sd) {
-  // Summed-area tables of the valid pixels' count, sum and sum of squares, (W + 1) x (H + 1) each.
-  const auto W1 = static_cast<std::size_t>(W_ + 1);
-  const std::size_t plane = W1 * static_cast<std::size_t>(H_ + 1);
-  sat_.assign(3 * plane, 0.0);
-  double* cnt = sat_.data();
-  double* sum = cnt + plane;
-  double* sq = sum + plane;
-  for (int y = 0; y < H_; ++y) {
-    double rc = 0, rs = 0, rq = 0;
-    const float* row = img.row(y);
-    for (int x = 0; x < W_; ++x) {
-      const bool ok = valid[static_cast<std::size_t>(y * W_ + x)] != 0;
-      const double v = ok ? static_cast<double>(row[x]) : 0.0;
-      rc += ok ? 1.0 : 0.0;
-      rs += v;
-      rq += v * v;
-      const std::size_t i = static_cast<std::size_t>(y + 1) * W1 + static_cast<std::size_t>(x + 1);
-      cnt[i] = cnt[i - W1] + rc;
-      sum[i] = sum[i - W1] + rs;
-      sq[i] = sq[i - W1] + rq;
-    }
-  }
-  const auto np = static_cast<std::size_t>(W_) * static_cast<std::size_t>(H_);
-  mean.assign(np, 0.0F);
-  sd.assign(np, 0.0F);
-  const int r = std::max(1, cfg_.photometric_window);
-  for (int y = 0; y < H_; ++y) {
-    const auto y0 = static_cast<std::size_t>(std::max(0, y - r)),
-               y1 = static_cast<std::size_t>(std::min(H_, y + r + 1));
-    for (int x = 0; x < W_; ++x) {
-      const auto x0 = static_cast<std::size_t>(std::max(0, x - r)),
-                 x1 = static_cast<std::size_t>(std::min(W_, x + r + 1));
-      auto box = [&](const double* t) { return t[y1 * W1 + x1] - t[y0 * W1 + x1] - t[y1 * W1 + x0] + t[y0 * W1 + x0]; };
-      const double n = box(cnt);
-      if (n < 1) continue;
-      const double m = box(sum) / n;
-      const auto i = static_cast<std::size_t>(y * W_ + x);
-      mean[i] = static_cast<float>(m);
-      sd[i] = static_cast<float>(std::sqrt(std::max(0.0, box(sq) / n - m * m)));
-    }
-  }
-}
-
-void Dvs::localise(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid) {
-  // The pixels valid in both images carry the moments of either.
-  const auto np = static_cast<std::size_t>(W_) * static_cast<std::size_t>(H_);
-  both_.resize(np);
-  for (std::size_t i = 0; i < np; ++i)
-    both_[i] = (rvalid_[i] != 0 && (valid == nullptr || valid->data()[i] != 0)) ? 1 : 0;
-  window_moments(current, both_.data(), cur_mean_, cur_sd_);
-  if (valid != nullptr) window_moments(ConstImageView{ref_.data(), W_, H_, W_}, both_.data(), ref_mean_, ref_sd_);
-  constexpr float kEps2 = 1e-4F;  // (0.01)^2: a window flatter than 1 % of full scale is not amplified
-  norm_.resize(np);
-  gains_.resize(np);
-  for (int y = 0; y < H_; ++y) {
-    const float* cur = current.row(y);
-    for (int x = 0; x < W_; ++x) {
-      const auto i = static_cast<std::size_t>(y * W_ + x);
-      const float a = std::sqrt((ref_sd_[i] * ref_sd_[i] + kEps2) / (cur_sd_[i] * cur_sd_[i] + kEps2));
-      gains_[i] = a;
-      norm_[i] = a * (cur[x] - cur_mean_[i]) + ref_mean_[i];
-    }
-  }
+bool Dvs::compensate(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid, double& a,
+                     double& b) {
+  if (!comp_.apply(current, valid != nullptr ? valid->data() : nullptr, cfg_.border, norm_, a, b)) return false;
   current = ConstImageView{norm_.data(), W_, H_, W_};
-  if (cfg_.interaction == InteractionAt::kDesired) return;
+  if (cfg_.interaction == InteractionAt::kDesired) return true;
+  // The compensated image's gradients: the gain (or the gain field, its own gradient neglected)
+  // times the current's.
+  const auto np = static_cast<std::size_t>(W_) * static_cast<std::size_t>(H_);
   norm_gu_.resize(np);
   norm_gv_.resize(np);
+  const bool field = cfg_.photometric == Photometric::kLocal;
   for (int y = 0; y < H_; ++y)
     for (int x = 0; x < W_; ++x) {
       const auto i = static_cast<std::size_t>(y * W_ + x);
-      norm_gu_[i] = gains_[i] * gu(y, x);  // the gain field's own gradient is neglected
-      norm_gv_[i] = gains_[i] * gv(y, x);
+      const float g = field ? comp_.gain()[i] : static_cast<float>(a);
+      norm_gu_[i] = g * gu(y, x);
+      norm_gv_[i] = g * gv(y, x);
     }
   gu = ConstImageView{norm_gu_.data(), W_, H_, W_};
   gv = ConstImageView{norm_gv_.data(), W_, H_, W_};
-}
-
-bool Dvs::normalise(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid, double& a,
-                    double& b) {
-  double sc = 0, scc = 0, sr = 0, srr = 0;
-  std::size_t n = 0;
-  for (int y = cfg_.border; y < H_ - cfg_.border; ++y) {
-    const float* cur = current.row(y);
-    const auto row0 = static_cast<std::size_t>(y * W_);
-    for (int x = cfg_.border; x < W_ - cfg_.border; ++x) {
-      if (rvalid_[row0 + static_cast<std::size_t>(x)] == 0 || (valid != nullptr && (*valid)(y, x) == 0)) continue;
-      const double c = cur[x], r = ref_[row0 + static_cast<std::size_t>(x)];
-      sc += c;
-      scc += c * c;
-      sr += r;
-      srr += r * r;
-      ++n;
-    }
-  }
-  if (n < 2) return false;
-  const double inv = 1.0 / static_cast<double>(n);
-  const double mc = sc * inv, mr = sr * inv;
-  const double vc = std::max(0.0, scc * inv - mc * mc), vr = std::max(0.0, srr * inv - mr * mr);
-  if (!(vc > 1e-12) || !(vr > 1e-12)) return false;
-  a = std::sqrt(vr / vc);
-  b = mr - a * mc;
-  const auto fa = static_cast<float>(a), fb = static_cast<float>(b);
-  const auto np = static_cast<std::size_t>(W_) * static_cast<std::size_t>(H_);
-  norm_.resize(np);
-  for (int y = 0; y < H_; ++y) {
-    const float* cur = current.row(y);
-    float* o = norm_.data() + static_cast<std::size_t>(y * W_);
-    for (int x = 0; x < W_; ++x) o[x] = fa * cur[x] + fb;
-  }
-  current = ConstImageView{norm_.data(), W_, H_, W_};
-  if (cfg_.interaction != InteractionAt::kDesired) {  // the compensated image's gradients are a times I's
-    norm_gu_.resize(np);
-    norm_gv_.resize(np);
-    for (int y = 0; y < H_; ++y) {
-      const float* pu = gu.row(y);
-      const float* pv = gv.row(y);
-      for (int x = 0; x < W_; ++x) {
-        norm_gu_[static_cast<std::size_t>(y * W_ + x)] = fa * pu[x];
-        norm_gv_[static_cast<std::size_t>(y * W_ + x)] = fa * pv[x];
-      }
-    }
-    gu = ConstImageView{norm_gu_.data(), W_, H_, W_};
-    gv = ConstImageView{norm_gv_.data(), W_, H_, W_};
-  }
   return true;
 }
 
@@ -373,12 +268,11 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
 
   out.photometric_gain = 1;
   out.photometric_bias = 0;
-  if (cfg_.photometric == Photometric::kNormalised &&
-      !normalise(current, gu, gv, valid, out.photometric_gain, out.photometric_bias)) {
+  if (cfg_.photometric != Photometric::kNone &&
+      !compensate(current, gu, gv, valid, out.photometric_gain, out.photometric_bias)) {
     out.velocity.setZero();
     return runtime_error("dvs: a flat image: no photometric normalisation");
   }
-  if (cfg_.photometric == Photometric::kLocal) localise(current, gu, gv, valid);
   double Hacc[21] = {};
   double g[6] = {};
   double sse = 0;

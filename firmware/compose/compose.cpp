@@ -56,6 +56,9 @@ Status compose_camera(RunGraph& g, const Clock& clock) {
     g.cal = std::move(c.value());
   }
   if (cfg.camera_transport == "sim") {
+    for (const auto& [key, spec] :
+         {std::pair{"world.illum_ref", cfg.world_illum_ref}, {"world.illum", cfg.world_illum}})
+      if (auto il = parse_illumination(spec); !il) return bad_input(std::string(key) + ": " + il.error().message);
     auto wr = WallWorld::create(wall_world_config(cfg));
     if (!wr) return wr.error();
     g.world = std::move(wr.value());
@@ -167,11 +170,16 @@ Status compose_loop(RunGraph& g, const Clock& clock) {
     };
   }
   load_stored_reference(g);
-  if (g.simbus && cfg.world_displace_after_reference) {
-    SimulatedCanBus* sb = g.simbus.get();
+  // The desk run: once the reference is captured, the base is carried to the start pose and the
+  // light changes to the run's (world.illum).
+  const bool relight = g.world && !cfg.world_illum.empty();
+  if ((g.simbus && cfg.world_displace_after_reference) || relight) {
+    SimulatedCanBus* sb = cfg.world_displace_after_reference ? g.simbus.get() : nullptr;
+    WallWorld* wp = relight ? g.world.get() : nullptr;
     const RunConfig* c = &g.cfg;
-    g.loop->on_reference_captured = [sb, c] {
-      sb->teleport(c->world_start_x_m, c->world_start_y_m, c->world_start_yaw_deg * M_PI / 180.0);
+    g.loop->on_reference_captured = [sb, wp, c] {
+      if (sb != nullptr) sb->teleport(c->world_start_x_m, c->world_start_y_m, c->world_start_yaw_deg * M_PI / 180.0);
+      if (auto il = parse_illumination(c->world_illum); wp != nullptr && il) wp->set_illumination(il.value());
     };
   }
   return ok_status();

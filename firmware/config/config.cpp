@@ -131,6 +131,10 @@ std::vector<Binding> world_bindings() {
       num("world.wall_height_m", &C::world_wall_height_m, "m", 0.1, 100, false, "wall height"),
       num("world.noise_mean", &C::world_noise_mean, "", -1, 1, false, "Gaussian noise mean per band (paper: 0.05)"),
       num("world.noise_var", &C::world_noise_var, "", 0, 1, false, "Gaussian noise variance per band (paper: 0.020)"),
+      text("world.illum_ref", &C::world_illum_ref, {}, false,
+           "light of the reference capture, e.g. \"6500K\" or \"cct=4000,exposure=0.5,shadow=0.3@0\" "
+           "(docs/illumination.md; \"\": equal energy)"),
+      text("world.illum", &C::world_illum, {}, false, "light once the reference is captured (\"\": the reference's)"),
       num("world.start_x_m", &C::world_start_x_m, "m", -10, 10, false, "start pose relative to the desired (forward)"),
       num("world.start_y_m", &C::world_start_y_m, "m", -10, 10, false, "start pose relative to the desired (left)"),
       num("world.start_yaw_deg", &C::world_start_yaw_deg, "deg", -180, 180, false, "start heading (CCW)"),
@@ -158,6 +162,9 @@ std::vector<Binding> fusion_bindings() {
 std::vector<Binding> servo_bindings() {
   using C = RunConfig;
   return {
+      text("servo.photometric", &C::servo_photometric, {"none", "normalised"}, false,
+           "photometric compensation of the control image: none (brightness constancy) or normalised (a gain and "
+           "bias per frame, docs/illumination.md)"),
       num("servo.plane_distance_m", &C::servo_plane_distance_m, "m", 0.05, 100, false,
           "depth of the target plane at the desired pose"),
       num("servo.mu", &C::servo_mu, "", 0, 10, true, "Levenberg-Marquardt damping"),

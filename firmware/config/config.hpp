@@ -65,6 +65,7 @@ struct RunConfig {
   double world_wall_height_m = 2.5;
   double world_noise_mean = 0;
   double world_noise_var = 0;
+  std::string world_illum_ref, world_illum;  // drivers/illumination.hpp specs ("": equal energy / the reference's)
   double world_start_x_m = -0.5;
   double world_start_y_m = 0.1;
   double world_start_yaw_deg = 10;
@@ -80,6 +81,7 @@ struct RunConfig {
   int fusion_border = 6;
   // [servo]
   double servo_plane_distance_m = 1.0;
+  std::string servo_photometric = "none";  // none | normalised (control/photometric.hpp)
   double servo_mu = 1e-3;
   double servo_gain_v = 0.1;
   double servo_gain_w = 0.05;

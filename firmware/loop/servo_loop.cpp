@@ -71,6 +71,7 @@ WallWorldConfig wall_world_config(const RunConfig& c) {
   w.cam = run_intrinsics(c);
   w.bMc = camera_on_base(c.mount_forward_m, c.mount_lateral_m, c.mount_height_m);
   w.noise = {c.world_noise_mean, c.world_noise_var, static_cast<std::uint64_t>(c.world_seed)};
+  if (auto il = parse_illumination(c.world_illum_ref)) w.illum = il.value();  // validated by compose
   return w;
 }
 
@@ -113,6 +114,11 @@ Status ServoLoop::init() {
   d.border = std::max(cfg_.fusion_border, filter_support(static_cast<float>(cfg_.fusion_blur_sigma)));
   d.interaction = InteractionAt::kMean;
   d.plane = {Eigen::Vector3d(0, 0, 1), cfg_.servo_plane_distance_m};
+  // servo.photometric: the loop compensates the control image itself (finish_image), so the
+  // tracker, the law and the convergence tests all see the reference's light; the law needs none.
+  // (The local field is the 6-DoF law's only: far from the goal the reference's windows do not see
+  // what the current's see, and registration and tracking take the image whole.)
+  photometric_ = cfg_.servo_photometric == "normalised" ? Photometric::kNormalised : Photometric::kNone;
   if (auto st = dvs_.configure(d); !st) return st;
   PlanarTrackerConfig tc;
   tc.cam = d.cam;
@@ -272,6 +278,12 @@ void ServoLoop::finish_image() {
     gaussian_blur(fused_.view(), sigma, smooth_, tmp_);
     ci = smooth_.view();
   }
+  compensated_ = false;
+  double a = 1, b = 0;
+  if (comp_ready_ && comp_.apply(ci, valid_.data(), dvs_.config().border, comp_px_, a, b)) {
+    ci = ConstImageView{comp_px_.data(), ci.width, ci.height, ci.width};
+    compensated_ = true;
+  }
   gradients(ci, gu_, gv_);
 }
 
@@ -283,6 +295,7 @@ Status ServoLoop::add_reference_frame(const Cube& cube, std::int64_t now, bool& 
   // fusion of one noisy cube, whose expectation is the former. A difference between the two is a
   // systematic residual that the alignment turns into a pose bias along its weak (lateral/yaw) mode.
   if (ref_count_ == 0) {
+    comp_ready_ = false;  // a new reference is taken as the camera sees it
     if (auto st = fusion_.fit_reference(cube, nullptr); !st) return st;
     ref_fit_cube_ = cube;
   }
@@ -319,6 +332,11 @@ Status ServoLoop::use_reference() {
   if (auto st = dvs_.set_reference(ci, gu_.view(), gv_.view(), &valid_); !st) return st;
   if (auto st = tracker_.set_reference(ci); !st) return st;
   if (auto st = registrar_.set_reference(ci, &valid_); !st) return st;
+  if (photometric_ != Photometric::kNone) {
+    comp_.configure(photometric_, 16, ci.width, ci.height);
+    comp_.set_reference(ci, valid_.data());
+    comp_ready_ = true;
+  }
   ref_ready_ = true;
   reference_tap_.offer(fused_.view(), state_since_);
   return ok_status();
@@ -390,7 +408,10 @@ bool ServoLoop::converged_now() {
   return goals_.settled(need, cfg_.loop_converge_t_m, cfg_.loop_converge_r_deg * rad);
 }
 
-ConstImageView ServoLoop::control_image() const { return cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view(); }
+ConstImageView ServoLoop::control_image() const {
+  if (compensated_) return {comp_px_.data(), fused_.width(), fused_.height(), fused_.width()};
+  return cfg_.fusion_blur_sigma > 0 ? smooth_.view() : fused_.view();
+}
 
 Status ServoLoop::servo_step(std::int64_t stamp, BaseCommand& out) {
   const double period = 1.0 / cfg_.loop_rate_hz;

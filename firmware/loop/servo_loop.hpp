@@ -312,6 +312,11 @@ class ServoLoop {
 
   SpscRing<LogLine, 256> log_;
   SpscRing<TelemetryRow, 1024> telemetry_;
+  // servo.photometric: the control image mapped onto the reference's light (finish_image).
+  Photometric photometric_ = Photometric::kNone;
+  PhotometricCompensator comp_;
+  std::vector<float> comp_px_;
+  bool comp_ready_ = false, compensated_ = false;
   ImageTap fused_tap_, reference_tap_;
 };
 

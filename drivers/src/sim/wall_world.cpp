@@ -14,6 +14,7 @@ Result<std::unique_ptr<WallWorld>> WallWorld::create(const WallWorldConfig& cfg)
   w->wMo_ = cfg.bMc * make_pose({0, 0, cfg.wall_distance_m}, {0, 0, 0});
   w->cam_ = std::make_unique<SimCamera>(cfg.cam, &w->target_);
   w->cam_->set_noise(cfg.noise);
+  w->cam_->set_illumination(cfg.illum);
   return w;
 }
 
@@ -22,7 +23,17 @@ Pose WallWorld::camera_pose(const BasePose2& b) const {
   return (wMb * cfg_.bMc).inverse() * wMo_;
 }
 
+void WallWorld::set_illumination(const Illumination& il) {
+  std::lock_guard<std::mutex> l(m_);
+  pending_ = il;
+}
+
 void WallWorld::render(const BasePose2& b, Cube& out, Mask& valid) {
+  {
+    std::lock_guard<std::mutex> l(m_);
+    if (pending_) cam_->set_illumination(*pending_);
+    pending_.reset();
+  }
   cam_->set_pose(camera_pose(b));
   cam_->render(out, valid);
 }

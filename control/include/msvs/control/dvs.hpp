@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "msvs/control/adaptive_gain.hpp"
+#include "msvs/control/photometric.hpp"
 #include "msvs/hal/camera_model.hpp"
 #include "msvs/hal/image.hpp"
 #include "msvs/hal/pose.hpp"
@@ -38,7 +39,7 @@ enum class InteractionAt { kDesired, kCurrent, kMean };
 //                photometric_window): a gain and bias field, for light that varies over the view
 //                (a cast shadow, vignetting). a = sqrt((s*^2 + eps^2) / (s^2 + eps^2)) keeps flat
 //                windows from amplifying noise.
-enum class Photometric { kNone, kNormalised, kLocal };
+// (enum Photometric and the compensator: photometric.hpp)
 
 struct PlaneDepth {
   Eigen::Vector3d normal{0, 0, 1};  // unit normal in the desired camera frame
@@ -114,20 +115,15 @@ class Dvs {
   double Hstar_[21] = {};
   std::vector<float> scratch_;                     // 7 x W: interaction rows and error of one image row
   Eigen::Matrix<float, Eigen::Dynamic, 8> block_;  // [L0..L5 e pad] per pixel of a block
-  std::vector<float> norm_, norm_gu_, norm_gv_;    // the compensated current image (kNormalised, kLocal)
-  std::vector<float> ref_mean_, ref_sd_;           // kLocal: the reference's window moments
-  std::vector<double> sat_;                        // kLocal: summed-area tables (count, sum, sum of squares)
-  std::vector<float> cur_mean_, cur_sd_, gains_;   // kLocal: the current image's moments, the gain field
-  std::vector<std::uint8_t> both_;                 // kLocal: valid in both images
+  std::vector<float> norm_, norm_gu_, norm_gv_;    // the compensated current image and its gradients
+  PhotometricCompensator comp_;
+  std::vector<std::uint8_t> cvalid_;
   bool has_ref_ = false;
 
-  // kNormalised: a, b of the current image against the reference, written into norm_* (and the
-  // views redirected to them); false when either image is flat over the common pixels.
-  bool normalise(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid, double& a,
-                 double& b);
-  // kLocal: the window moments of `img` over the pixels of `valid` (and the reference's), per pixel.
-  void window_moments(ConstImageView img, const std::uint8_t* valid, std::vector<float>& mean, std::vector<float>& sd);
-  void localise(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid);
+  // Photometric compensation of the current image (and its gradients when the law reads them):
+  // the views are redirected to the compensated copies. False: a flat image.
+  bool compensate(ConstImageView& current, ConstImageView& gu, ConstImageView& gv, const Mask* valid, double& a,
+                  double& b);
 };
 
 }  // namespace msvs

@@ -6,6 +6,8 @@
 #pragma once
 
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <string>
 
 #include "msvs/drivers/sim_camera.hpp"
@@ -23,6 +25,7 @@ struct WallWorldConfig {
   Intrinsics cam;
   Pose bMc = Pose::Identity();
   NoiseSpec noise;
+  Illumination illum;  // the light at the start (set_illumination changes it)
 };
 
 // Base pose on the ground (world frame).
@@ -37,6 +40,8 @@ class WallWorld {
   [[nodiscard]] Pose camera_pose(const BasePose2& b) const;
   // Every band as the camera on the base sees it (noise included), and the valid-pixel mask.
   void render(const BasePose2& b, Cube& out, Mask& valid);
+  // The light from the next render on (any thread; render is the camera thread's).
+  void set_illumination(const Illumination& il);
   [[nodiscard]] const WallWorldConfig& config() const { return cfg_; }
 
  private:
@@ -45,6 +50,8 @@ class WallWorld {
   PlanarTarget target_;
   Pose wMo_ = Pose::Identity();
   std::unique_ptr<SimCamera> cam_;
+  std::mutex m_;  // pending_
+  std::optional<Illumination> pending_;
 };
 
 }  // namespace msvs
