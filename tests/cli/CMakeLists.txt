@@ -53,11 +53,15 @@ msvs_sim_test(not_converged 1 ARGS --scenario visp --fusion ps --max-iters 5)
 # Illumination (docs/illumination.md): the reference under 6500 K, the run at half the exposure or
 # under a shadow over 30 % of the plane. Brightness constancy fails to converge; the normalised law
 # absorbs the exposure, the local gain field the shadow. A bad light spec is named.
-msvs_sim_test(illum_exposure_plain 1 ARGS --illum-ref 6500K --illum 6500K,exposure=0.5)
-msvs_sim_test(illum_exposure_normalised 0 MAX_T_MM 1.0 MAX_R_DEG 0.1
-              ARGS --illum-ref 6500K --illum 6500K,exposure=0.5 --photometric normalised)
-msvs_sim_test(illum_shadow_plain 1 ARGS --illum-ref 6500K --illum 6500K,shadow=0.3)
-msvs_sim_test(illum_shadow_local 0 MAX_T_MM 3.0 MAX_R_DEG 0.2 ARGS --illum-ref 6500K --illum 6500K,shadow=0.3 --photometric local)
+# Host release only (50 s each under the sanitizers or qemu; test_illumination covers the code there).
+if(MSVS_SANITIZE STREQUAL "" AND NOT CMAKE_CROSSCOMPILING)
+  msvs_sim_test(illum_exposure_plain 1 ARGS --illum-ref 6500K --illum 6500K,exposure=0.5)
+  msvs_sim_test(illum_exposure_normalised 0 MAX_T_MM 1.0 MAX_R_DEG 0.1
+                ARGS --illum-ref 6500K --illum 6500K,exposure=0.5 --photometric normalised)
+  msvs_sim_test(illum_shadow_plain 1 ARGS --illum-ref 6500K --illum 6500K,shadow=0.3)
+  msvs_sim_test(illum_shadow_local 0 MAX_T_MM 3.0 MAX_R_DEG 0.2
+                ARGS --illum-ref 6500K --illum 6500K,shadow=0.3 --photometric local)
+endif()
 msvs_cli_test(sim_illum_bad 2 "--illum: illumination 'exposur=2': unknown key 'exposur'" sim --illum exposur=2)
 msvs_cli_test(sim_plot_needs_lab 2 "msvs-lab" sim --plot x.png)
 msvs_cli_test(sim_bad_init 2 "--init: expected six numbers" sim --init "1 2 3")
