@@ -14,8 +14,9 @@ add_test(NAME hil_vcan
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_hil.sh ${CMAKE_CURRENT_BINARY_DIR} ${MSVS_HIL_CACHE}
                  $<TARGET_FILE:test_hil_can> $<TARGET_FILE:msvs-scout-emu>
                  $<TARGET_FILE:test_hil_loop> $<TARGET_FILE:msvs> ${CMAKE_CURRENT_SOURCE_DIR}/hil.toml)
-# RUN_SERIAL: the VM's emulation takes a host core; a parallel test would starve it.
-set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 1500 RUN_SERIAL TRUE)
+# Not RUN_SERIAL: the guest runs on virtual time (vm_lib.sh, -icount), so a test beside it changes how
+# long the VM takes, never what its closed loop sees. COST: the longest test, started first.
+set_tests_properties(hil_vcan PROPERTIES LABELS hil TIMEOUT 1500 COST 10000)
 
 # V4L2 capture against the kernel's vivid driver in the same VM (run_v4l2.sh).
 add_executable(test_hil_v4l2 test_hil_v4l2.cpp)

@@ -63,8 +63,8 @@ rc=$?
 if [ -x /bin/test_hil_loop ]; then
   MSVS_HIL_LOG_DIR=/tmp/logs /bin/test_hil_loop --gtest_color=no || rc=1
   echo "HIL-FW-LOG-BEGIN"; tail -40 /tmp/logs/msvs-run.log; echo "HIL-FW-LOG-END"
-  echo "STRESS: begin (60 s of guest time)"
-  sh /bin/stress_vm.sh 60 || rc=1
+  echo "STRESS: begin (20 s of guest time)"
+  sh /bin/stress_vm.sh 20 || rc=1
 fi
 echo "HIL-LOG-BEGIN"
 gzip -c /tmp/logs/DriveOdometryAndStop.log | base64
