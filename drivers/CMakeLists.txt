@@ -23,6 +23,7 @@ add_library(msvs_drivers STATIC
   src/toucan/toucan.cpp
   src/toucan/camera_sources.cpp
   src/sim/illumination.cpp
+  src/sim/sensor_model.cpp
   src/sim/scene.cpp
   src/sim/sim_camera.cpp
   src/sim/scout_emulator.cpp

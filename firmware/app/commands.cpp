@@ -21,6 +21,7 @@
 
 #include "fusion_factory.hpp"
 #include "msvs/drivers/cube_io.hpp"
+#include "msvs/drivers/illumination.hpp"
 #include "msvs/drivers/image_io.hpp"
 #include "msvs/drivers/mcap.hpp"
 #include "msvs/drivers/scene.hpp"
@@ -121,11 +122,19 @@ struct SceneOpts {
   std::string out;
   std::string preview;
   std::string preview_mode = "natural";
+  std::string illum;
 };
 
 int cmd_scene(const SceneOpts& o) {
   auto cube = generate_scene({o.name, o.seed, o.size});
   if (!cube) return fail(cube.error());
+  if (!o.illum.empty()) {  // the cube seen face-on under a light (a 1 m wide target)
+    auto il = parse_illumination(o.illum);
+    if (!il) return fail(Error{il.error().kind, "scene: --illum: " + il.error().message});
+    illuminate(cube.value(), il.value());
+    float* d = cube.value().data();
+    for (std::size_t i = 0; i < cube.value().size(); ++i) d[i] = std::clamp(d[i], 0.0F, 1.0F);
+  }
   if (!o.out.empty()) {
     if (auto st = write_cube(o.out, cube.value()); !st) return fail(st.error());
     std::printf("wrote %s: scene %s seed %llu, %d bands, %dx%d\n", o.out.c_str(), o.name.c_str(),
@@ -437,6 +446,9 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                   "Light of the reference capture, e.g. 6500K, overcast, cct=4000,exposure=0.5,shadow=0.3@0 "
                   "(docs/illumination.md; default: equal energy)");
   sim->add_option("--illum", c.options.illum, "Light of the run (default: the reference's)");
+  sim->add_option("--sensor", c.options.sensor,
+                  "Photon-counting sensor: none, toucan[,electrons=N,read=N] (shot + read noise, per-band "
+                  "sensitivity; docs/illumination.md)");
   sim->add_option("--photometric", c.options.photometric,
                   "The law's photometric compensation: none (brightness constancy), normalised (a gain and bias per "
                   "frame) or local (a gain and bias field: shadows)")
@@ -471,6 +483,8 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   scene->add_option("--preview", so.preview, "False-colour PNG preview");
   scene->add_option("--preview-mode", so.preview_mode, "natural (620/520/470 nm) or cir (820/660/560 nm)")
       ->check(CLI::IsMember({"natural", "cir"}));
+  scene->add_option("--illum", so.illum,
+                    "Render under a light, seen face-on (docs/illumination.md spec; default: the reflectance)");
 
   FuseOpts fo;
   auto* fuse = app.add_subcommand("fuse", "Fuse one cube to one image");

@@ -362,8 +362,14 @@ namespace {
 // (capture, fusion, the phase controller or the photometric law, the stopping rules, the motion).
 class SimRun {
  public:
-  SimRun(const SimOptions& o, Scenario& s, const Illumination& ref, const Illumination& run)
-      : o_(o), s_(s), cam_(s.cam, &s.target), blur_(static_cast<float>(s.blur)), illum_ref_(ref), illum_run_(run) {}
+  SimRun(const SimOptions& o, Scenario& s, const Illumination& ref, const Illumination& run, const SensorModel& sensor)
+      : o_(o),
+        s_(s),
+        cam_(s.cam, &s.target),
+        blur_(static_cast<float>(s.blur)),
+        illum_ref_(ref),
+        illum_run_(run),
+        sensor_(sensor) {}
 
   // Fusion, law, camera path and the reference view.
   Status init() {
@@ -373,6 +379,7 @@ class SimRun {
     if (auto st = dvs_.configure(s_.dvs); !st) return st;
     cam_.set_noise(NoiseSpec{o_.noise_mean, o_.noise_var, o_.seed});
     cam_.set_illumination(illum_ref_);  // the reference's light; the run's after set_reference()
+    cam_.set_sensor(sensor_);
     cam_.set_bit_depth(s_.bit_depth);
     cam_.set_supersampling(o_.supersampling > 0 ? o_.supersampling : s_.supersampling);
     auto path = SimCameraPath::create(o_, s_, cam_);
@@ -429,6 +436,7 @@ class SimRun {
   std::vector<std::uint8_t> erode_tmp_;
   float blur_;
   Illumination illum_ref_, illum_run_;  // the light of the reference capture and of the run
+  SensorModel sensor_;
   int support_ = 0;
   int dvs_k_ = 0;            // DVS iterations (its damping schedule counts from the hand-over)
   std::vector<Vec6> steps_;  // applied displacement per iteration (m, rad), for the drift rule
@@ -595,13 +603,15 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   if (!il_ref) return Error{il_ref.error().kind, "sim: --illum-ref: " + il_ref.error().message};
   auto il_run = parse_illumination(o.illum.empty() ? o.illum_ref : o.illum);
   if (!il_run) return Error{il_run.error().kind, "sim: --illum: " + il_run.error().message};
+  auto sensor = parse_sensor(o.sensor);
+  if (!sensor) return Error{sensor.error().kind, "sim: --sensor: " + sensor.error().message};
   if (o.photometric != "none" && o.photometric != "normalised" && o.photometric != "local")
     return bad_input("sim: --photometric '" + o.photometric + "' (none, normalised, local)");
   auto sc = make_scenario(o);
   if (!sc) return sc.error();
   if (o.photometric == "normalised") sc.value().dvs.photometric = Photometric::kNormalised;
   if (o.photometric == "local") sc.value().dvs.photometric = Photometric::kLocal;
-  SimRun run(o, sc.value(), il_ref.value(), il_run.value());
+  SimRun run(o, sc.value(), il_ref.value(), il_run.value(), sensor.value());
   if (auto st = run.init(); !st) return st.error();
   SimResult r;
   run.describe(r);

@@ -37,6 +37,9 @@ struct SimOptions {
   // (none | normalised, control/dvs.hpp).
   std::string illum_ref, illum;
   std::string photometric = "none";
+  // The photon-counting sensor (drivers/sensor_model.hpp: "none", "toucan[,electrons=N,read=N]"),
+  // beside or instead of the additive noise; seeded by `seed`.
+  std::string sensor;
   std::optional<std::array<double, 6>> init;  // tx ty tz (m) rx ry rz (deg, theta-u): cdMc
   int max_iters = 0;                          // 0: the scenario's
   int width = 0, height = 0;                  // 0: the scenario's

@@ -3,11 +3,14 @@
 // compensated DVS step against the uncompensated one on images whose light alone differs.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "msvs/control/dvs.hpp"
 #include "msvs/drivers/illumination.hpp"
 #include "msvs/drivers/scene.hpp"
+#include "msvs/drivers/sensor_model.hpp"
 #include "msvs/drivers/sim_camera.hpp"
 #include "msvs/fusion/gradient.hpp"
 
@@ -153,6 +156,79 @@ Vec6 delta(const Views& v, Photometric p) {
   DvsStep s;
   EXPECT_TRUE(dvs.step(v.cur.view(), v.gu.view(), v.gv.view(), nullptr, 0, 1.0, s).ok());
   return s.delta;
+}
+
+TEST(Illumination, AFaceOnCubeTakesTheLightsGainsAndItsShadowOnTheShadedSide) {
+  Cube cube(static_cast<int>(kToucanCentresNm.size()), 64, 64);
+  cube.band_info() = toucan_bands();
+  std::fill(cube.data(), cube.data() + cube.size(), 0.5F);
+  auto il = parse_illumination("6500K,exposure=0.5,shadow=0.25@0,softness=0.01");
+  ASSERT_TRUE(il);
+  illuminate(cube, il.value());
+  const BandGains g = band_gains(il.value(), cube.band_info());
+  const std::size_t lit = 32 * 64 + 4, shaded = 32 * 64 + 60;  // x = 4 (lit), x = 60 (in the shadow's 25 %)
+  for (int c = 0; c < cube.bands(); ++c) {
+    EXPECT_NEAR(cube.band(c)[lit], 0.5F * g.lit[static_cast<std::size_t>(c)], 1e-6) << c;
+    EXPECT_NEAR(cube.band(c)[shaded], 0.5F * g.shade[static_cast<std::size_t>(c)], 1e-6) << c;
+  }
+  // Sky light only: the shaded side is bluer (430 nm over 870 nm) than the lit side.
+  EXPECT_GT(cube.band(0)[shaded] / cube.band(9)[shaded], 1.2F * cube.band(0)[lit] / cube.band(9)[lit]);
+}
+
+TEST(SensorModel, TheBlueAndNearInfraredBandsAreTheLeastSensitive) {
+  const std::vector<double> s = band_sensitivity(toucan_bands());
+  ASSERT_EQ(s.size(), 10U);
+  EXPECT_DOUBLE_EQ(*std::max_element(s.begin(), s.end()), 1.0);
+  for (std::size_t b = 2; b < 8; ++b) {
+    EXPECT_GT(s[b], s[0]) << b;
+    EXPECT_GT(s[b], s[9]) << b;
+  }
+  EXPECT_LT(s[9], 0.3);
+  EXPECT_LT(s[0], 0.5);
+  auto m = parse_sensor("toucan");
+  ASSERT_TRUE(m);
+  EXPECT_EQ(m->electrons, 400);
+  EXPECT_FALSE(parse_sensor("none")->enabled());
+  for (const char* bad : {"toucan,electrons=-1", "toucan,gain=2", "cmv4000", "toucan,read=x"}) {
+    auto r = parse_sensor(bad);
+    ASSERT_FALSE(r) << bad;
+    EXPECT_NE(r.error().message.find(bad), std::string::npos) << r.error().message;
+  }
+}
+
+// The reading's mean and variance per band against Poisson(v e s) + N(0, r^2), calibrated by e s.
+TEST(SensorModel, ShotAndReadNoiseHaveTheirVarianceInEveryBand) {
+  // Above and below the Poisson draw's switch (30 e-); the low light without read noise and at 0.3,
+  // where neither the clip at 0 nor the well's clip cuts the distribution.
+  struct Case {
+    double electrons, read;
+    float value;
+  };
+  for (const Case k : {Case{400, 3, 0.5F}, Case{40, 0, 0.3F}}) {
+    const double electrons = k.electrons, v0 = static_cast<double>(k.value);
+    Cube cube(10, 128, 128);
+    cube.band_info() = toucan_bands();
+    std::fill(cube.data(), cube.data() + cube.size(), k.value);
+    SensorModel m{electrons, k.read};
+    const std::vector<double> s = band_sensitivity(cube.band_info());
+    GaussianRng rng(7);
+    add_sensor_noise(cube, m, s, rng);
+    std::vector<double> snr;
+    for (int c = 0; c < cube.bands(); ++c) {
+      double sum = 0, sq = 0;
+      for (float v : cube.band(c)) {
+        sum += static_cast<double>(v);
+        sq += static_cast<double>(v) * static_cast<double>(v);
+      }
+      const double n = static_cast<double>(cube.plane_size()), mean = sum / n, var = sq / n - mean * mean;
+      const double full = electrons * s[static_cast<std::size_t>(c)];
+      const double want = (v0 * full + k.read * k.read) / (full * full);
+      EXPECT_NEAR(mean, v0, 4 * std::sqrt(want / n) + 0.002) << electrons << " e-, band " << c;
+      EXPECT_NEAR(var / want, 1.0, 0.06) << electrons << " e-, band " << c;
+      snr.push_back(mean / std::sqrt(var));
+    }
+    EXPECT_GT(snr[3], 1.8 * snr[9]) << "570 nm against 870 nm";
+  }
 }
 
 TEST(PhotometricCompensation, AGlobalGainChangeLeavesTheNormalisedStepAsUnderTheReferenceLight) {

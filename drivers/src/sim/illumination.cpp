@@ -1,5 +1,6 @@
 #include "msvs/drivers/illumination.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -139,6 +140,41 @@ BandGains band_gains(const Illumination& il, const std::vector<BandInfo>& bands)
     g.shade.push_back(static_cast<float>(il.exposure * shade));
   }
   return g;
+}
+
+ShadowField::ShadowField(const Illumination& il, double width_m)
+    : on_(il.shadow_coverage > 0),
+      nx_(std::cos(il.shadow_angle_deg * std::acos(-1.0) / 180.0)),
+      ny_(std::sin(il.shadow_angle_deg * std::acos(-1.0) / 180.0)),
+      edge_((0.5 - il.shadow_coverage) * width_m),
+      soft_(il.shadow_softness_m) {}
+
+float ShadowField::at(double X, double Y) const {
+  if (!on_) return 0.0F;
+  const double d = (nx_ * X + ny_ * Y - edge_) / soft_;  // signed distance in penumbra widths
+  const double t = std::clamp(d + 0.5, 0.0, 1.0);
+  return static_cast<float>(t * t * (3 - 2 * t));  // smoothstep across the penumbra
+}
+
+void illuminate(Cube& cube, const Illumination& il, double width_m) {
+  if (il.neutral()) return;
+  const BandGains g = band_gains(il, cube.band_info());
+  const int W = cube.width(), H = cube.height();
+  const double height_m = width_m * H / W;
+  const double cu = 0.5 * W, cv = 0.5 * H, r2max = cu * cu + cv * cv;
+  const ShadowField shadow(il, width_m);
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const double X = (x + 0.5) / W * width_m - width_m / 2, Y = (y + 0.5) / H * height_m - height_m / 2;
+      const float s = shadow.at(X, Y);
+      const double du = x + 0.5 - cu, dv = y + 0.5 - cv;
+      const auto vig = static_cast<float>(1.0 - il.vignetting * (du * du + dv * dv) / r2max);
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x);
+      for (int c = 0; c < cube.bands(); ++c) {
+        const auto b = static_cast<std::size_t>(c);
+        cube.band(c)[i] *= vig * (g.lit[b] - s * (g.lit[b] - g.shade[b]));
+      }
+    }
 }
 
 }  // namespace msvs

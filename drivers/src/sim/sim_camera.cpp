@@ -112,16 +112,9 @@ void SimCamera::render(Cube& out, Mask& valid) {
   // the shadow a soft half-plane in object metres.
   const bool lit = !illum_.neutral();
   if (lit && gains_.lit.size() != static_cast<std::size_t>(nb)) gains_ = band_gains(illum_, tex.band_info());
-  const double ang = illum_.shadow_angle_deg * std::acos(-1.0) / 180.0;
-  const double nx = std::cos(ang), ny = std::sin(ang);
-  const double edge = (0.5 - illum_.shadow_coverage) * target_->width_m;
-  const double soft = illum_.shadow_softness_m;
+  const ShadowField shadow(illum_, target_->width_m);
   auto shade_at = [&](double tx, double ty) {
-    if (illum_.shadow_coverage <= 0) return 0.0F;
-    const double X = (tx + 0.5) / sx - target_->width_m / 2, Y = (ty + 0.5) / sy - target_->height_m / 2;
-    const double d = (nx * X + ny * Y - edge) / soft;  // signed distance in penumbra widths
-    const double t = std::clamp(d + 0.5, 0.0, 1.0);
-    return static_cast<float>(t * t * (3 - 2 * t));  // smoothstep across the penumbra
+    return shadow.at((tx + 0.5) / sx - target_->width_m / 2, (ty + 0.5) / sy - target_->height_m / 2);
   };
   const double r2max = cam_.u0 * cam_.u0 + cam_.v0 * cam_.v0;
   for (int v = 0; v < H; ++v) {
@@ -171,6 +164,10 @@ void SimCamera::render(Cube& out, Mask& valid) {
         for (int c = 0; c < nb; ++c) odata[static_cast<std::size_t>(c) * oplane + i] *= f;
       }
     }
+  }
+  if (sensor_.enabled()) {
+    if (sensitivity_.size() != static_cast<std::size_t>(nb)) sensitivity_ = band_sensitivity(out.band_info());
+    add_sensor_noise(out, sensor_, sensitivity_, rng_);
   }
   if (noise_.enabled()) add_noise(out, noise_.mean, noise_.variance, rng_);
   if (bits_ > 0) {

@@ -53,6 +53,23 @@ struct BandGains {
 };
 BandGains band_gains(const Illumination& il, const std::vector<BandInfo>& bands);
 
+// How much of the direct light the shadow removes at object point (X, Y) of a target `width_m` wide:
+// 0 lit, 1 in the umbra, a smoothstep across the penumbra.
+class ShadowField {
+ public:
+  ShadowField(const Illumination& il, double width_m);
+  [[nodiscard]] float at(double X, double Y) const;
+
+ private:
+  bool on_;
+  double nx_, ny_, edge_, soft_;
+};
+
+// The light applied to a cube seen face-on: band gains, the shadow and vignetting over the cube as
+// the image (the cube spans `width_m` of object metres). `msvs scene --illum`, the evaluation's
+// figure and the trainer's augmentation; the simulated camera applies the same model per ray.
+void illuminate(Cube& cube, const Illumination& il, double width_m = 1.0);
+
 // Planck spectral radiance at `nm` for temperature `k` (arbitrary units).
 double planck(double nm, double k);
 

@@ -6,8 +6,10 @@
 #pragma once
 
 #include <cstdint>
+#include <vector>
 
 #include "msvs/drivers/illumination.hpp"
+#include "msvs/drivers/sensor_model.hpp"
 #include "msvs/hal/camera_model.hpp"
 #include "msvs/hal/cube.hpp"
 #include "msvs/hal/image.hpp"
@@ -59,6 +61,9 @@ class SimCamera {
   // The light the target is seen under (default: equal energy, the scene's reflectance as is).
   void set_illumination(const Illumination& il);
   [[nodiscard]] const Illumination& illumination() const { return illum_; }
+  // The photon-counting sensor (msvs/drivers/sensor_model.hpp), applied before the additive noise;
+  // it draws from the noise's seeded source.
+  void set_sensor(const SensorModel& s) { sensor_ = s; }
   // Quantise every sample to `bits` (0 = keep float), as an N-bit camera delivers it.
   void set_bit_depth(int bits) { bits_ = bits; }
   // n x n bilinear samples per pixel, averaged: the pixel integrates light over its area as a real
@@ -77,6 +82,8 @@ class SimCamera {
   NoiseSpec noise_{};
   Illumination illum_{};
   BandGains gains_;
+  SensorModel sensor_{};
+  std::vector<double> sensitivity_;
   GaussianRng rng_{1};
   int bits_ = 0;
   int ss_ = 1;
