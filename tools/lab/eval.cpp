@@ -10,6 +10,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <optional>
 #include <map>
 #include <sstream>
 
@@ -17,6 +19,8 @@
 #include "eval_results.hpp"
 #include "fusion_factory.hpp"
 #include "msvs/drivers/cube_io.hpp"
+#include "msvs/drivers/illumination.hpp"
+#include "msvs/drivers/sensor_model.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/sim_camera.hpp"
 #include "msvs/drivers/thread_pool.hpp"
@@ -50,8 +54,10 @@ struct Runner {
   int size = 128, max_iters = 300;
   std::map<std::string, SimResult> kept;  // runs whose curves are plotted
 
+  // `tweak` changes the run's options last (the illumination section's light, sensor, compensation).
   Result<Row> run(const std::string& family, const std::string& method, double noise_var,
-                  const std::array<double, 6>& init, std::uint64_t seed, const std::string& keep_as = "") {
+                  const std::optional<std::array<double, 6>>& init, std::uint64_t seed, const std::string& keep_as = "",
+                  const std::function<void(SimOptions&)>& tweak = {}) {
     SimOptions s;
     s.scenario = "default";
     s.scene = family;
@@ -64,6 +70,7 @@ struct Runner {
     s.width = s.height = size;
     s.threads = o.threads;
     s.plane_extent = kPlaneExtent;
+    if (tweak) tweak(s);
     auto r = run_sim(s);
     if (!r) return r.error();
     const SimResult& res = r.value();
@@ -71,8 +78,14 @@ struct Runner {
     row.family = family;
     row.method = method;
     row.noise_var = noise_var;
-    row.rot_deg = std::sqrt(init[3] * init[3] + init[4] * init[4] + init[5] * init[5]);
-    row.t_m = std::sqrt(init[0] * init[0] + init[1] * init[1] + init[2] * init[2]);
+    if (init) {
+      const std::array<double, 6>& x0 = *init;
+      row.rot_deg = std::sqrt(x0[3] * x0[3] + x0[4] * x0[4] + x0[5] * x0[5]);
+      row.t_m = std::sqrt(x0[0] * x0[0] + x0[1] * x0[1] + x0[2] * x0[2]);
+    } else if (!res.history.empty()) {  // the scenario's start (index 0: before the first command)
+      row.rot_deg = res.history.front().rotation_error_deg;
+      row.t_m = res.history.front().translation_error_m;
+    }
     // Success is judged on ground truth, as the paper's figures do: the run ends within 1 cm and
     // 1 degree; its iterations are those to settle there (the first after which it stays inside).
     // The simulator's own stopping rule (photometric floor or drift) is kept as stop_reason.
@@ -192,6 +205,9 @@ struct Plan {
   std::vector<std::string> dom_methods, dom_families;
   std::vector<double> vars;  // noise sweep variances
   int noise_seeds = 0;
+  // Illumination: indices into kLights; noise models (clean, paper, sensor); compensations.
+  std::vector<int> lights;
+  std::vector<std::string> il_noises, il_photometric, il_methods, il_families;
 };
 
 Plan make_plan(const EvalOptions& o) {
@@ -208,6 +224,13 @@ Plan make_plan(const EvalOptions& o) {
   p.dom_families = o.quick ? std::vector<std::string>{"vehicle"} : std::vector<std::string>{"vehicle", "forest"};
   p.vars = o.quick ? std::vector<double>{0.005, 0.04} : std::vector<double>{0.005, 0.01, 0.02, 0.04, 0.08};
   p.noise_seeds = o.quick ? 1 : 5;
+  p.lights = o.quick ? std::vector<int>{4} : std::vector<int>{0, 1, 2, 3, 4};
+  p.il_noises = o.quick ? std::vector<std::string>{"paper"} : std::vector<std::string>{"clean", "paper", "sensor"};
+  p.il_photometric =
+      o.quick ? std::vector<std::string>{"none", "local"} : std::vector<std::string>{"none", "normalised", "local"};
+  p.il_methods = o.quick ? std::vector<std::string>{"lb", "ps"} : std::vector<std::string>{"lb", "ps", "mean", "pca"};
+  p.il_families = o.quick ? std::vector<std::string>{"vehicle"}
+                          : std::vector<std::string>{"vehicle", "forest", "rocks", "field"};
   return p;
 }
 
@@ -218,6 +241,8 @@ nlohmann::json setup_json(const EvalOptions& o, const Plan& p) {
                               " --out " + o.out;
   nlohmann::json levels = nlohmann::json::array();
   for (const auto& [tm, rd] : p.levels) levels.push_back({tm, rd});
+  nlohmann::json lights = nlohmann::json::array();
+  for (const int k : p.lights) lights.push_back({{"name", kLights[k].name}, {"spec", kLights[k].spec}});
   return {{"quick", o.quick},
           {"command", command},
           {"seed", o.seed},
@@ -235,7 +260,16 @@ nlohmann::json setup_json(const EvalOptions& o, const Plan& p) {
           {"domain_families", p.dom_families},
           {"domain_methods", p.dom_methods},
           {"noise_variances", p.vars},
-          {"noise_seeds", p.noise_seeds}};
+          {"noise_seeds", p.noise_seeds},
+          {"illumination",
+           {{"reference", kIllumReference},
+            {"max_iterations", std::max(p.max_iters, 500)},
+            {"lights", lights},
+            {"noises", p.il_noises},
+            {"sensor", to_string(parse_sensor(kSensorSpec).value())},
+            {"photometric", p.il_photometric},
+            {"methods", p.il_methods},
+            {"families", p.il_families}}}};
 }
 
 // 1. Reproduce: families x methods x clean/noisy x rotations; the noisy runs at the first rotation
@@ -248,7 +282,7 @@ Status run_reproduction(Runner& R, const Plan& p, nlohmann::json& J) {
       for (const double nv : {0.0, kPaperNoiseVar})
         for (const char* m : kMethods) {
           const std::string keep = rot == p.rotations.front() && nv > 0 ? std::string(fam) + "/" + m : "";
-          auto r = R.run(fam, m, nv, {0, 0, -0.4, 0, 0, rot}, R.o.seed, keep);
+          auto r = R.run(fam, m, nv, std::array<double, 6>{0, 0, -0.4, 0, 0, rot}, R.o.seed, keep);
           if (!r) return r.error();
           J["reproduce"].push_back(to_json(r.value()));
         }
@@ -390,7 +424,7 @@ Status run_noise_sweep(Runner& R, const Plan& p, nlohmann::json& J, std::vector<
       double e = 0;
       for (int k = 0; k < p.noise_seeds; ++k) {
         const std::uint64_t seed = R.o.seed + 1000 * static_cast<std::uint64_t>(k);
-        auto r = R.run("vehicle", m, v, {0, 0, -0.4, 0, 0, p.rotations.front()}, seed);
+        auto r = R.run("vehicle", m, v, std::array<double, 6>{0, 0, -0.4, 0, 0, p.rotations.front()}, seed);
         if (!r) return r.error();
         nlohmann::json jr = to_json(r.value());
         jr["noise_seed"] = seed;
@@ -458,6 +492,107 @@ Status run_visp_scenario(const EvalOptions& o, nlohmann::json& J) {
   return ok_status();
 }
 
+// 5. Illumination: the reference under 6500 K, the run under another light, from the default
+// scenario's start (and its plane: the shadow covers 30 % of it, most of the view), each fusion with
+// each photometric compensation, clean, under the paper's noise and under the photon-counting sensor.
+Status run_illumination(Runner& R, const Plan& p, nlohmann::json& J) {
+  R.size = p.sweep_size;
+  J["illumination"] = nlohmann::json::array();
+  for (const int li : p.lights)
+    for (const std::string& noise : p.il_noises)
+      for (const std::string& fam : p.il_families)
+        for (const std::string& m : p.il_methods)
+          for (const std::string& comp : p.il_photometric) {
+            auto tweak = [&](SimOptions& s) {
+              s.plane_extent = 1;
+              s.max_iters = std::max(p.max_iters, 500);  // the local field converges slowly under the shadow
+              s.illum_ref = kIllumReference;
+              s.illum = kLights[li].spec;
+              s.photometric = comp;
+              if (noise == "sensor") s.sensor = kSensorSpec;
+            };
+            auto r = R.run(fam, m, noise == "paper" ? kPaperNoiseVar : 0.0, std::nullopt, R.o.seed, "", tweak);
+            if (!r) return r.error();
+            nlohmann::json j = to_json(r.value());
+            j["light"] = kLights[li].name;
+            j["noise"] = noise;
+            j["photometric"] = comp;
+            J["illumination"].push_back(j);
+          }
+  return ok_status();
+}
+
+// The figure: one scene (a face-on cube) under the reference light and each run light, in natural
+// colour, and each method's fused image (fitted on the reference, as at run time). Every tile of a
+// column shares the reference's display range, so a change of level shows.
+Status illumination_figure(const Plan& p, int size, const std::string& path, std::uint64_t seed) {
+  auto scene = generate_scene({"vehicle", 1, size});
+  if (!scene) return scene.error();
+  std::vector<std::pair<std::string, std::string>> rows{{"reference 6500 K", kIllumReference}};
+  for (const int k : p.lights) rows.emplace_back(kLights[k].name, kLights[k].spec);
+  const int tile = 160, pad = 20, label = 130;
+  const auto& methods = p.il_methods;
+  cv::Mat fig(pad + static_cast<int>(rows.size()) * (tile + pad), label + (1 + static_cast<int>(methods.size())) * (tile + pad),
+              CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::putText(fig, "vehicle under each light: colour (clean) | fused by each method (paper's noise)", {pad, 14},
+              cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  std::vector<Cube> lit, seen;  // clean (the colour column), with the paper's noise (fused)
+  for (const auto& [name, spec] : rows) {
+    Cube c = scene.value();
+    illuminate(c, parse_illumination(spec).value());
+    lit.push_back(c);
+    GaussianRng rng(seed);
+    add_noise(c, kPaperNoiseMean, kPaperNoiseVar, rng);
+    seen.push_back(std::move(c));
+  }
+  // Natural colour from the 620 / 520 / 470 nm bands, one gain for every row.
+  const int rgb[3] = {4, 2, 1};
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    const int y0 = pad + static_cast<int>(r) * (tile + pad);
+    cv::putText(fig, rows[r].first, {6, y0 + tile / 2}, cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar(0, 0, 0), 1,
+                cv::LINE_AA);
+    cv::Mat col(size, size, CV_8UC3);
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x)
+        for (int k = 0; k < 3; ++k)
+          col.at<cv::Vec3b>(y, x)[2 - k] = static_cast<unsigned char>(std::clamp(
+              lit[r].band(rgb[k])[static_cast<std::size_t>(y * size + x)] * 1.2F * 255.0F, 0.0F, 255.0F));
+    cv::Mat t;
+    cv::resize(col, t, {tile, tile}, 0, 0, cv::INTER_AREA);
+    t.copyTo(fig(cv::Rect(label, y0, tile, tile)));
+  }
+  for (std::size_t m = 0; m < methods.size(); ++m) {
+    auto f = compose_fusion(methods[m], "", "auto");
+    if (!f) return f.error();
+    if (auto st = f.value()->fit_reference(seen.front(), nullptr); !st) return st;
+    float lo = 0, hi = 1;
+    const int x0 = label + static_cast<int>(m + 1) * (tile + pad);
+    cv::putText(fig, methods[m], {x0 + tile / 2 - 10, pad + static_cast<int>(rows.size()) * (tile + pad) - 4},
+                cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    for (std::size_t r = 0; r < rows.size(); ++r) {
+      Image im;
+      if (auto st = f.value()->fuse(seen[r], im); !st) return st;
+      if (r == 0) {  // the reference's 1st..99th percentile sets the column's range
+        std::vector<float> v(im.data(), im.data() + im.size());
+        std::sort(v.begin(), v.end());
+        lo = v[v.size() / 100];
+        hi = v[v.size() * 99 / 100];
+      }
+      cv::Mat g(size, size, CV_8UC1);
+      for (int y = 0; y < size; ++y)
+        for (int x = 0; x < size; ++x)
+          g.at<unsigned char>(y, x) = static_cast<unsigned char>(
+              std::clamp((im(y, x) - lo) / std::max(hi - lo, 1e-6F) * 255.0F, 0.0F, 255.0F));
+      cv::Mat t, t3;
+      cv::resize(g, t, {tile, tile}, 0, 0, cv::INTER_AREA);
+      cv::cvtColor(t, t3, cv::COLOR_GRAY2BGR);
+      t3.copyTo(fig(cv::Rect(x0, pad + static_cast<int>(r) * (tile + pad), tile, tile)));
+    }
+  }
+  if (!cv::imwrite(path, fig)) return bad_input(path + ": cannot write PNG");
+  return ok_status();
+}
+
 Status run_all(Runner& R, const Plan& p, nlohmann::json& J) {
   std::vector<std::string> figures;
   if (auto st = run_reproduction(R, p, J); !st) return st;
@@ -466,6 +601,10 @@ Status run_all(Runner& R, const Plan& p, nlohmann::json& J) {
   if (auto st = run_domain(R, p, J, figures); !st) return st;
   if (auto st = run_noise_sweep(R, p, J, figures); !st) return st;
   if (auto st = run_visp_scenario(R.o, J); !st) return st;
+  if (auto st = run_illumination(R, p, J); !st) return st;
+  if (auto st = illumination_figure(p, R.o.quick ? 128 : 256, R.o.out + "/illumination.png", R.o.seed); !st)
+    return st;
+  figures.push_back("illumination.png");
   J["figures"] = figures;
   return ok_status();
 }

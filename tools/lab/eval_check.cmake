@@ -1,7 +1,7 @@
 # cmake -DLAB= -DOUT= -P eval_check.cmake
 # Runs `msvs-lab eval --quick --out OUT` and checks what it wrote: the reproduction's 32 runs (4
 # families x 4 methods x clean/noisy), every clean run converged within 1 cm / 1 degree, the domain
-# and noise sweeps' entries, every figure a PNG, and report.md regenerated from results.json alone
+# and noise sweeps' entries, the illumination runs, every figure a PNG, and report.md regenerated from results.json alone
 # (`msvs-lab report OUT`) byte for byte.
 file(REMOVE_RECURSE ${OUT})
 execute_process(COMMAND ${LAB} eval --quick --out ${OUT} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
@@ -34,6 +34,26 @@ string(JSON nn LENGTH "${j}" noise_sweep)
 if(NOT nd EQUAL 4 OR NOT nn EQUAL 4)
   message(FATAL_ERROR "domain has ${nd} entries, noise_sweep ${nn}: expected 4 and 4")
 endif()
+# Illumination, quick: the moving shadow under the paper's noise, lb and ps, without and with the
+# local compensation. The shadow must defeat brightness constancy (lb + none) and lb + local must
+# converge: the condition is a real one and the compensation works.
+string(JSON ni LENGTH "${j}" illumination)
+if(NOT ni EQUAL 4)
+  message(FATAL_ERROR "illumination has ${ni} runs, expected 4")
+endif()
+math(EXPR ilast "${ni} - 1")
+foreach(i RANGE ${ilast})
+  string(JSON m GET "${j}" illumination ${i} method)
+  string(JSON c GET "${j}" illumination ${i} photometric)
+  string(JSON conv GET "${j}" illumination ${i} converged)
+  string(JSON t GET "${j}" illumination ${i} final_translation_error_mm)
+  if(m STREQUAL "lb" AND c STREQUAL "local" AND NOT conv)
+    message(FATAL_ERROR "illumination: lb + local did not converge under the shadow (${t} mm)")
+  endif()
+  if(m STREQUAL "lb" AND c STREQUAL "none" AND conv)
+    message(FATAL_ERROR "illumination: lb without compensation converged under the shadow (${t} mm): no challenge")
+  endif()
+endforeach()
 string(JSON nf LENGTH "${j}" figures)
 math(EXPR flast "${nf} - 1")
 foreach(i RANGE ${flast})

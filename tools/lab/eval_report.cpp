@@ -372,6 +372,92 @@ void discuss_sweeps(std::ostream& md, const Results& R) {
 
 }  // namespace
 
+// The illumination section (absent from results written before it existed).
+struct IllumCell {
+  int ok = 0, n = 0;
+  std::vector<double> t_mm;
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+void illumination(std::ostream& md, const nlohmann::json& J) {
+  if (!J.contains("illumination")) return;
+  const auto& s = J.at("setup").at("illumination");
+  const auto comps = s.at("photometric").get<std::vector<std::string>>();
+  const auto methods = s.at("methods").get<std::vector<std::string>>();
+  const auto noises = s.at("noises").get<std::vector<std::string>>();
+  const auto families = s.at("families").get<std::vector<std::string>>();
+  md << "## Illumination (the reference under " << s.at("reference").get<std::string>()
+     << ", the run under another light)\n\n"
+     << "From the default scenario's start (its plane: the shadow covers 30 % of it), at "
+     << J.at("setup").at("sweep_image_size").get<int>() << " px, on " << families.size()
+     << " scene famil" << (families.size() == 1 ? "y" : "ies") << ". Noise: `clean`, `paper` (N(0.05, 0.020) per band "
+     << "and frame) or `sensor` (the photon-counting sensor `" << s.at("sensor").get<std::string>()
+     << "`: per-band sensitivity, shot and read noise). Compensation of the photometric law: `none` (brightness "
+     << "constancy), `normalised` (a gain and bias per frame), `local` (a gain and bias field). A cell: runs within "
+     << "1 cm and 1 degree of the goal (ground truth) out of the families, and the median final error.\n\n";
+  // light -> noise -> method -> comp
+  std::map<std::string, std::map<std::string, std::map<std::string, std::map<std::string, IllumCell>>>> cells;
+  std::map<std::string, std::map<std::string, IllumCell>> total;  // method -> comp
+  std::vector<std::string> lights;
+  for (const auto& l : s.at("lights")) lights.push_back(l.at("name").get<std::string>());
+  for (const auto& j : J.at("illumination")) {
+    const Row r = row_from_json(j);
+    IllumCell& c = cells[j.at("light").get<std::string>()][j.at("noise").get<std::string>()][r.method]
+                        [j.at("photometric").get<std::string>()];
+    IllumCell& t = total[r.method][j.at("photometric").get<std::string>()];
+    for (IllumCell* x : {&c, &t}) {
+      x->ok += r.converged ? 1 : 0;
+      ++x->n;
+      x->t_mm.push_back(r.t_mm);
+    }
+  }
+  md << "| method |";
+  for (const auto& c : comps) md << " " << c << " |";
+  md << "\n|---|";
+  for (std::size_t k = 0; k < comps.size(); ++k) md << "---|";
+  md << "\n";
+  for (const auto& m : methods) {
+    md << "| " << m << " |";
+    for (const auto& c : comps) {
+      const IllumCell& x = total[m][c];
+      md << " " << x.ok << "/" << x.n << " |";
+    }
+    md << "\n";
+  }
+  md << "\nEvery case:\n\n| run light | noise | method |";
+  for (const auto& c : comps) md << " " << c << " |";
+  md << "\n|---|---|---|";
+  for (std::size_t k = 0; k < comps.size(); ++k) md << "---|";
+  md << "\n";
+  for (const auto& l : lights)
+    for (const auto& nz : noises)
+      for (const auto& m : methods) {
+        md << "| " << l << " | " << nz << " | " << m << " |";
+        for (const auto& c : comps) {
+          const IllumCell& x = cells[l][nz][m][c];
+          char b[64];
+          std::snprintf(b, sizeof b, " %s%d/%d, %.1f mm%s |", x.ok == x.n ? "" : "**", x.ok, x.n, median(x.t_mm),
+                        x.ok == x.n ? "" : "**");
+          md << b;
+        }
+        md << "\n";
+      }
+  // Which method and compensation converge in every case.
+  std::vector<std::string> all;
+  for (const auto& m : methods)
+    for (const auto& c : comps)
+      if (total[m][c].n > 0 && total[m][c].ok == total[m][c].n) all.push_back(m + " + " + c);
+  md << "\nConverged in every illumination case: ";
+  if (all.empty()) md << "no method and compensation";
+  for (std::size_t k = 0; k < all.size(); ++k) md << (k ? ", " : "") << all[k];
+  md << ".\n\n";
+}
+
 Result<std::string> format_report(const nlohmann::json& J) {
   try {
     const Results R = read_results(J);
@@ -381,6 +467,7 @@ Result<std::string> format_report(const nlohmann::json& J) {
     reproduction(md, R);
     figures_and_timing(md, R);
     sweeps(md, R);
+    illumination(md, J);
     md << "\n## Discussion\n\n";
     discuss_reproduction(md, R);
     discuss_sweeps(md, R);

@@ -14,6 +14,21 @@ inline const char* const kMethods[] = {"lb", "ps", "mean", "pca"};
 // The paper's noise for its noisy experiments: N(0.05, 0.020) added to every band of every frame.
 constexpr double kPaperNoiseMean = 0.05, kPaperNoiseVar = 0.020;
 
+// The illumination section: the reference captured under 6500 K daylight, the run under another
+// light (msvs/drivers/illumination.hpp specs), as the issue on robustness to light names them.
+struct LightCase {
+  const char* name;
+  const char* spec;
+};
+inline constexpr const char* kIllumReference = "6500K";
+inline constexpr LightCase kLights[] = {{"exposure x0.5", "6500K,exposure=0.5"},
+                                        {"exposure x2", "6500K,exposure=2"},
+                                        {"6500 K -> 4000 K", "4000K"},
+                                        {"6500 K -> 10000 K", "10000K"},
+                                        {"shadow over 30 %", "6500K,shadow=0.3"}};
+// Noise of the illumination runs: none, the paper's, or the photon-counting sensor (its default).
+inline constexpr const char* kSensorSpec = "toucan";
+
 // One servoing run of the evaluation.
 struct Row {
   std::string family, method;

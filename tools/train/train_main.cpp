@@ -4,7 +4,9 @@
 #include <torch/torch.h>
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +14,7 @@
 
 #include "model.hpp"
 #include "msvs/drivers/cube_io.hpp"
+#include "msvs/drivers/illumination.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/fusion/weights.hpp"
 
@@ -97,6 +100,8 @@ struct TrainOptions {
   std::string image_weights;
   std::string golden;
   std::vector<std::string> extra;
+  bool illum_augment = false;
+  double consistency = 0;
 };
 
 void add_options(CLI::App& app, TrainOptions& o) {
@@ -118,6 +123,33 @@ void add_options(CLI::App& app, TrainOptions& o) {
   app.add_option("--image-weights", o.image_weights, "Image encoder, to calibrate a gradient encoder against");
   app.add_option("--golden", o.golden, "Also write golden vectors (input, LibTorch output) to this file");
   app.add_option("--data", o.extra, "Extra cube files for training");
+  app.add_flag("--illum-augment", o.illum_augment,
+               "Each crop under a random light: 4000-10000 K, exposure x0.5-x2, a soft shadow in half of them");
+  app.add_option("--consistency", o.consistency,
+                 "With --illum-augment: weight of the MSE between the standardised fused images of a crop "
+                 "under two lights")
+      ->check(CLI::NonNegativeNumber);
+}
+
+// --illum-augment: a random light (msvs/drivers/illumination.hpp) as a per-pixel, per-band factor
+// over a crop seen face-on: colour temperature 4000-10000 K, exposure 0.5-2 (log-uniform), sky
+// 10-30 % of the light, and in half of the crops a soft shadow over up to 40 % at a random angle.
+torch::Tensor light_field(std::mt19937_64& g, int C, int h, int w) {
+  std::uniform_real_distribution<double> u(0, 1);
+  Illumination il;
+  il.cct_k = 4000 + 6000 * u(g);
+  il.exposure = 0.5 * std::pow(4.0, u(g));
+  il.sky_fraction = 0.1 + 0.2 * u(g);
+  if (u(g) < 0.5) {
+    il.shadow_coverage = 0.4 * u(g);
+    il.shadow_angle_deg = 360 * u(g);
+    il.shadow_softness_m = 0.02 + 0.1 * u(g);
+  }
+  Cube ones(C, w, h);
+  ones.band_info() = toucan_bands();
+  std::fill(ones.data(), ones.data() + ones.size(), 1.0F);
+  illuminate(ones, il);
+  return to_tensor(ones);
 }
 
 // The synthetic split's training and validation scenes, plus the extra cube files (training).
@@ -142,6 +174,7 @@ struct Trainer {
   Decoder dec;
   torch::optim::AdamW opt;
   std::mt19937_64 rng;
+  std::mt19937_64 light_rng;  // --illum-augment's lights
   int start_epoch = 0;
   double best_val = 1e30;
   std::vector<std::uint8_t> best_bytes;
@@ -160,7 +193,8 @@ struct Trainer {
         enc(channels, opts.W, opts.L, opts.drop_path),
         dec(channels),
         opt(init_params(enc, dec), torch::optim::AdamWOptions(opts.lr)),
-        rng(opts.seed) {}
+        rng(opts.seed),
+        light_rng(opts.seed * 7919 + 3) {}
 
   // Inputs and targets: the cube itself, or its channel-wise gradients (noisy -> clean).
   torch::Tensor transform(const torch::Tensor& x) const {
@@ -186,8 +220,14 @@ struct Trainer {
     std::vector<std::pair<torch::Tensor, torch::Tensor>> val;
     torch::manual_seed(o.seed + 999);
     const int64_t vs = std::min<int64_t>(96, val_set[0].size(2));
+    std::mt19937_64 val_light(o.seed + 4242);
     for (const auto& v : val_set) {
       auto clean = v.slice(2, 0, vs).slice(3, v.size(3) / 2 - vs / 2, v.size(3) / 2 - vs / 2 + vs);
+      // --illum-augment: validation under fixed lights of the training's distribution (seeded).
+      if (o.illum_augment)
+        clean = (clean * light_field(val_light, static_cast<int>(clean.size(1)), static_cast<int>(vs),
+                                     static_cast<int>(vs)))
+                    .clamp(0, 1);
       auto noisy = clean + o.sigma * torch::randn(clean.sizes());
       val.emplace_back(transform(noisy), transform(clean));
     }
@@ -216,10 +256,23 @@ struct Trainer {
         const int64_t y0 = dy(rng);
         const int64_t x0 = dx(rng);
         auto clean = img.slice(2, y0, y0 + cs).slice(3, x0, x0 + cs);
+        torch::Tensor other;  // the same crop under a second light (the consistency term)
+        if (o.illum_augment) {
+          // The same light on input and target: the autoencoder reconstructs what the camera saw.
+          const int c = static_cast<int>(clean.size(1)), h = static_cast<int>(cs);
+          if (o.consistency > 0) other = (clean * light_field(light_rng, c, h, h)).clamp(0, 1);
+          clean = (clean * light_field(light_rng, c, h, h)).clamp(0, 1);
+        }
         auto noisy = clean + o.sigma * torch::randn(clean.sizes());
         auto target = transform(clean);
-        auto recon = dec(enc(transform(noisy)));
+        auto z = enc(transform(noisy));
+        auto recon = dec(z);
         auto loss = torch::mse_loss(recon, target);
+        if (other.defined()) {  // the fused images should agree up to a gain and bias
+          auto zb = enc(transform(other + o.sigma * torch::randn(other.sizes())));
+          auto standard = [](const torch::Tensor& t) { return (t - t.mean()) / (t.std() + 1e-6); };
+          loss = loss + o.consistency * torch::mse_loss(standard(z), standard(zb));
+        }
         opt.zero_grad();
         loss.backward();
         opt.step();
