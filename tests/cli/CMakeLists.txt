@@ -63,6 +63,9 @@ if(MSVS_SANITIZE STREQUAL "" AND NOT CMAKE_CROSSCOMPILING)
                 ARGS --illum-ref 6500K --illum 6500K,shadow=0.3 --photometric local)
 endif()
 msvs_cli_test(sim_illum_bad 2 "--illum: illumination 'exposur=2': unknown key 'exposur'" sim --illum exposur=2)
+msvs_cli_test(sim_sensor_bad 2 "--sensor: sensor 'toucan,gain=2': unknown key 'gain'" sim --sensor toucan,gain=2)
+msvs_cli_test(scene_illum 0 "wrote .*lit.tif: scene field seed 2, 10 bands, 64x64" scene --name field --seed 2 --size 64 --illum 4000K,shadow=0.3 --out ${_tmp}/lit.tif)
+msvs_cli_test(scene_illum_bad 2 "--illum: illumination .5K.: " scene --illum 5K --out ${_tmp}/never.tif)
 msvs_cli_test(sim_plot_needs_lab 2 "msvs-lab" sim --plot x.png)
 msvs_cli_test(sim_bad_init 2 "--init: expected six numbers" sim --init "1 2 3")
 
@@ -73,6 +76,9 @@ foreach(m ps mean pca lb)
   msvs_cli_test(fuse_${m} 0 "fused .* with ${m} in [0-9.]+ ms -> .*fused_${m}.png \\(min -?[0-9.]+, mean 0\\.[0-9]*[1-9][0-9]*, max [0-9.]+\\)" fuse --in ${_tmp}/small.tif --method ${m} --out ${_tmp}/fused_${m}.png)
   set_tests_properties(cli_fuse_${m} PROPERTIES DEPENDS cli_scene_small)
 endforeach()
+# The illumination-augmented encoder is committed calibrated: the fixed-point engine takes it.
+msvs_cli_test(fuse_lb_illum_fixed 0 "fused .* with lb in [0-9.]+ ms" fuse --in ${_tmp}/small.tif --method lb --engine fixed --weights ${CMAKE_SOURCE_DIR}/fusion/models/encoder_image_illum.msvsw --out ${_tmp}/fused_illum.png)
+set_tests_properties(cli_fuse_lb_illum_fixed PROPERTIES DEPENDS cli_scene_small)
 set(_w ${CMAKE_SOURCE_DIR}/fusion/models/encoder_image.msvsw)
 add_test(NAME cli_fuse_corrupt_weights
          COMMAND ${CMAKE_COMMAND} -DEMU=${_emu} -DWEIGHTS=${_w} -DWORKDIR=${_tmp} -DCUBE=${_tmp}/small.tif

@@ -11,8 +11,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
-#include <optional>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "eval_report.hpp"
@@ -20,8 +20,8 @@
 #include "fusion_factory.hpp"
 #include "msvs/drivers/cube_io.hpp"
 #include "msvs/drivers/illumination.hpp"
-#include "msvs/drivers/sensor_model.hpp"
 #include "msvs/drivers/scene.hpp"
+#include "msvs/drivers/sensor_model.hpp"
 #include "msvs/drivers/sim_camera.hpp"
 #include "msvs/drivers/thread_pool.hpp"
 #include "plot.hpp"
@@ -229,8 +229,8 @@ Plan make_plan(const EvalOptions& o) {
   p.il_photometric =
       o.quick ? std::vector<std::string>{"none", "local"} : std::vector<std::string>{"none", "normalised", "local"};
   p.il_methods = o.quick ? std::vector<std::string>{"lb", "ps"} : std::vector<std::string>{"lb", "ps", "mean", "pca"};
-  p.il_families = o.quick ? std::vector<std::string>{"vehicle"}
-                          : std::vector<std::string>{"vehicle", "forest", "rocks", "field"};
+  p.il_families =
+      o.quick ? std::vector<std::string>{"vehicle"} : std::vector<std::string>{"vehicle", "forest", "rocks", "field"};
   return p;
 }
 
@@ -532,8 +532,8 @@ Status illumination_figure(const Plan& p, int size, const std::string& path, std
   for (const int k : p.lights) rows.emplace_back(kLights[k].name, kLights[k].spec);
   const int tile = 160, pad = 20, label = 130;
   const auto& methods = p.il_methods;
-  cv::Mat fig(pad + static_cast<int>(rows.size()) * (tile + pad), label + (1 + static_cast<int>(methods.size())) * (tile + pad),
-              CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::Mat fig(pad + static_cast<int>(rows.size()) * (tile + pad),
+              label + (1 + static_cast<int>(methods.size())) * (tile + pad), CV_8UC3, cv::Scalar(255, 255, 255));
   cv::putText(fig, "vehicle under each light: colour (clean) | fused by each method (paper's noise)", {pad, 14},
               cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   std::vector<Cube> lit, seen;  // clean (the colour column), with the paper's noise (fused)
@@ -555,8 +555,8 @@ Status illumination_figure(const Plan& p, int size, const std::string& path, std
     for (int y = 0; y < size; ++y)
       for (int x = 0; x < size; ++x)
         for (int k = 0; k < 3; ++k)
-          col.at<cv::Vec3b>(y, x)[2 - k] = static_cast<unsigned char>(std::clamp(
-              lit[r].band(rgb[k])[static_cast<std::size_t>(y * size + x)] * 1.2F * 255.0F, 0.0F, 255.0F));
+          col.at<cv::Vec3b>(y, x)[2 - k] = static_cast<unsigned char>(
+              std::clamp(lit[r].band(rgb[k])[static_cast<std::size_t>(y * size + x)] * 1.2F * 255.0F, 0.0F, 255.0F));
     cv::Mat t;
     cv::resize(col, t, {tile, tile}, 0, 0, cv::INTER_AREA);
     t.copyTo(fig(cv::Rect(label, y0, tile, tile)));
@@ -581,8 +581,8 @@ Status illumination_figure(const Plan& p, int size, const std::string& path, std
       cv::Mat g(size, size, CV_8UC1);
       for (int y = 0; y < size; ++y)
         for (int x = 0; x < size; ++x)
-          g.at<unsigned char>(y, x) = static_cast<unsigned char>(
-              std::clamp((im(y, x) - lo) / std::max(hi - lo, 1e-6F) * 255.0F, 0.0F, 255.0F));
+          g.at<unsigned char>(y, x) =
+              static_cast<unsigned char>(std::clamp((im(y, x) - lo) / std::max(hi - lo, 1e-6F) * 255.0F, 0.0F, 255.0F));
       cv::Mat t, t3;
       cv::resize(g, t, {tile, tile}, 0, 0, cv::INTER_AREA);
       cv::cvtColor(t, t3, cv::COLOR_GRAY2BGR);
@@ -602,8 +602,7 @@ Status run_all(Runner& R, const Plan& p, nlohmann::json& J) {
   if (auto st = run_noise_sweep(R, p, J, figures); !st) return st;
   if (auto st = run_visp_scenario(R.o, J); !st) return st;
   if (auto st = run_illumination(R, p, J); !st) return st;
-  if (auto st = illumination_figure(p, R.o.quick ? 128 : 256, R.o.out + "/illumination.png", R.o.seed); !st)
-    return st;
+  if (auto st = illumination_figure(p, R.o.quick ? 128 : 256, R.o.out + "/illumination.png", R.o.seed); !st) return st;
   figures.push_back("illumination.png");
   J["figures"] = figures;
   return ok_status();

@@ -394,8 +394,8 @@ void illumination(std::ostream& md, const nlohmann::json& J) {
   md << "## Illumination (the reference under " << s.at("reference").get<std::string>()
      << ", the run under another light)\n\n"
      << "From the default scenario's start (its plane: the shadow covers 30 % of it), at "
-     << J.at("setup").at("sweep_image_size").get<int>() << " px, on " << families.size()
-     << " scene famil" << (families.size() == 1 ? "y" : "ies") << ". Noise: `clean`, `paper` (N(0.05, 0.020) per band "
+     << J.at("setup").at("sweep_image_size").get<int>() << " px, on " << families.size() << " scene famil"
+     << (families.size() == 1 ? "y" : "ies") << ". Noise: `clean`, `paper` (N(0.05, 0.020) per band "
      << "and frame) or `sensor` (the photon-counting sensor `" << s.at("sensor").get<std::string>()
      << "`: per-band sensitivity, shot and read noise). Compensation of the photometric law: `none` (brightness "
      << "constancy), `normalised` (a gain and bias per frame), `local` (a gain and bias field). A cell: runs within "

@@ -57,7 +57,7 @@ int run_fusion_eval(const FusionEvalOptions& o) {
     nlohmann::json sj = {{"scene", spec.family + "-" + std::to_string(spec.seed)}};
     std::printf("%-12s", (spec.family + "-" + std::to_string(spec.seed)).c_str());
     for (const char* m : methods) {
-      auto f = compose_fusion(m, "");
+      auto f = compose_fusion(m, std::string(m) == "lb" ? o.weights : std::string());
       if (!f) {
         std::fprintf(stderr, "%s\n", f.error().message.c_str());
         return 2;

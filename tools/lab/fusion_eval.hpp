@@ -11,6 +11,7 @@ class App;
 namespace msvs::lab {
 
 struct FusionEvalOptions {
+  std::string weights;  // lb's weights file (default: the embedded model)
   std::string out = "fusion-eval";
   double noise_mean = 0.05;
   double noise_var = 0.02;

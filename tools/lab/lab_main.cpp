@@ -68,6 +68,7 @@ int main(int argc, char** argv) {
     fe_cmd->add_option("--noise-var", fe.noise_var);
     fe_cmd->add_option("--seed", fe.seed);
     fe_cmd->add_option("--size", fe.size);
+    fe_cmd->add_option("--weights", fe.weights, "Weights file for lb (default: the embedded model)");
     cal_cmd = app.add_subcommand("calibrate", "Activation ranges for the fixed-point encoder from the training split");
     cal_cmd->add_option("--weights", co.weights, "Weights file (.msvsw)")->required();
     cal_cmd->add_option("--out", co.out, "Output weights file with quant.absmax")->required();

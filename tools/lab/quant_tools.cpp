@@ -9,9 +9,9 @@
 #include <fstream>
 #include <map>
 
+#include "fusion_factory.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/sim_camera.hpp"
-#include "fusion_factory.hpp"
 #include "msvs/fusion/encoder.hpp"
 #include "msvs/fusion/fixed_encoder.hpp"
 #include "msvs/fusion/gradient.hpp"

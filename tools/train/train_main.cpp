@@ -225,8 +225,8 @@ struct Trainer {
       auto clean = v.slice(2, 0, vs).slice(3, v.size(3) / 2 - vs / 2, v.size(3) / 2 - vs / 2 + vs);
       // --illum-augment: validation under fixed lights of the training's distribution (seeded).
       if (o.illum_augment)
-        clean = (clean * light_field(val_light, static_cast<int>(clean.size(1)), static_cast<int>(vs),
-                                     static_cast<int>(vs)))
+        clean = (clean *
+                 light_field(val_light, static_cast<int>(clean.size(1)), static_cast<int>(vs), static_cast<int>(vs)))
                     .clamp(0, 1);
       auto noisy = clean + o.sigma * torch::randn(clean.sizes());
       val.emplace_back(transform(noisy), transform(clean));
