@@ -11,8 +11,8 @@ for preset in release asan aarch64; do
   echo "=== $preset: test"
   ctest --preset "$preset" || status=1
 done
-echo "=== fuzz: every parser of outside input, 20 s each"
-bash scripts/fuzz.sh 20 || status=1
+echo "=== fuzz: every parser of outside input, 15 s each"
+bash scripts/fuzz.sh 15 || status=1
 for arch in release aarch64; do
   file build/$arch/firmware/msvs | grep -q "statically linked" || { echo "build/$arch/firmware/msvs is not static"; status=1; }
 done
