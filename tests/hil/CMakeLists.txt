@@ -24,4 +24,4 @@ target_link_libraries(test_hil_v4l2 PRIVATE msvs_drivers GTest::gtest_main msvs_
 msvs_static_executable(test_hil_v4l2)
 add_test(NAME hil_v4l2 COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_v4l2.sh ${CMAKE_CURRENT_BINARY_DIR}
                                ${MSVS_HIL_CACHE} $<TARGET_FILE:test_hil_v4l2>)
-set_tests_properties(hil_v4l2 PROPERTIES LABELS "hil;camera" TIMEOUT 700 RUN_SERIAL TRUE)
+set_tests_properties(hil_v4l2 PROPERTIES LABELS "hil;camera" TIMEOUT 700 COST 8000)

@@ -5,5 +5,6 @@
 add_test(NAME systemd_vm
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_systemd.sh ${CMAKE_BINARY_DIR} ${MSVS_HIL_CACHE}
                  $<TARGET_FILE:msvs-scout-emu>)
-set_tests_properties(systemd_vm PROPERTIES LABELS "hil;systemd" TIMEOUT 1800 RUN_SERIAL TRUE
+# Not RUN_SERIAL: the guest runs on virtual time (tests/hil/vm_lib.sh); COST starts it early.
+set_tests_properties(systemd_vm PROPERTIES LABELS "hil;systemd" TIMEOUT 1800 COST 9000
                      PASS_REGULAR_EXPRESSION "the VM reported 0 failed checks")
