@@ -1,4 +1,5 @@
 #include "msvs/drivers/illumination.hpp"
+#include "spec_number.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -10,11 +11,7 @@ namespace msvs {
 
 namespace {
 
-bool number(const std::string& s, double& out) {
-  char* end = nullptr;
-  out = std::strtod(s.c_str(), &end);
-  return !s.empty() && end != nullptr && *end == '\0' && std::isfinite(out);
-}
+using detail::spec_number;
 
 // Band irradiance of a Planck source: int P(l) g_b(l) dl / int g_b(l) dl, g_b the band's Gaussian.
 double band_planck(double k, double centre, double fwhm) {
@@ -75,7 +72,7 @@ Result<Illumination> parse_illumination(const std::string& spec) {
         il.sky_cct_k = 6500;
         il.sky_fraction = 1.0;
       } else if (key.size() > 1 && (key.back() == 'K' || key.back() == 'k') &&
-                 number(key.substr(0, key.size() - 1), x)) {
+                 spec_number(key.substr(0, key.size() - 1), x)) {
         il.cct_k = x;
       } else {
         return bad("unknown item '" + key + "' (equal, d65, overcast, NNNNK, or key=value)");
@@ -85,13 +82,13 @@ Result<Illumination> parse_illumination(const std::string& spec) {
     if (key == "shadow") {
       const auto at = val.find('@');
       double c = 0, a = 0;
-      if (!number(val.substr(0, at), c) || (at != std::string::npos && !number(val.substr(at + 1), a)))
+      if (!spec_number(val.substr(0, at), c) || (at != std::string::npos && !spec_number(val.substr(at + 1), a)))
         return bad("shadow=COVERAGE[@ANGLE_DEG] expected, got '" + val + "'");
       il.shadow_coverage = c;
       il.shadow_angle_deg = a;
       continue;
     }
-    if (!number(val, x)) return bad(key + ": '" + val + "' is not a number");
+    if (!spec_number(val, x)) return bad(key + ": '" + val + "' is not a number");
     if (key == "cct") {
       il.cct_k = x;
     } else if (key == "sky") {

@@ -1,6 +1,7 @@
 #include "msvs/drivers/sensor_model.hpp"
 
 #include "msvs/drivers/sim_camera.hpp"
+#include "spec_number.hpp"
 
 #include <algorithm>
 #include <array>
@@ -14,11 +15,7 @@ namespace msvs {
 
 namespace {
 
-bool number(const std::string& s, double& out) {
-  char* end = nullptr;
-  out = std::strtod(s.c_str(), &end);
-  return !s.empty() && end != nullptr && *end == '\0' && std::isfinite(out);
-}
+using detail::spec_number;
 
 // Piecewise-linear curves over wavelength (nm).
 double interpolate(const std::array<std::pair<double, double>, 11>& curve, double nm) {
@@ -75,7 +72,7 @@ Result<SensorModel> parse_sensor(const std::string& spec) {
     }
     const std::string key = item.substr(0, eq), val = item.substr(eq + 1);
     double x = 0;
-    if (!number(val, x)) return bad(key + ": '" + val + "' is not a number");
+    if (!spec_number(val, x)) return bad(key + ": '" + val + "' is not a number");
     if (key == "electrons") {
       s.electrons = x;
     } else if (key == "read") {
