@@ -51,7 +51,7 @@ Status PlanarTracker::set_reference(ConstImageView ref) {
 }
 
 Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageView gv, const PlanarPose& init,
-                            TrackResult& out) const {
+                            TrackResult& out, TrackLight light, const Mask* cur_valid) const {
   if (ref_.empty()) return bad_input("tracker: no reference");
   if (cur.width != W_ || cur.height != H_ || gu.width != W_ || gv.width != W_)
     return bad_input("tracker: image size does not match the reference");
@@ -65,6 +65,12 @@ Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageVie
 
   PlanarPose p = init;
   out = {};
+  out.light = light;
+  if (light.order < 0 || light.order > 2) return bad_input("tracker: light order must be 0, 1 or 2");
+  if (cur_valid != nullptr && (cur_valid->width() != W_ || cur_valid->height() != H_))
+    return bad_input("tracker: the current image's mask does not match the reference");
+  // Unknowns: x, y, yaw, then the light's (3x3, 5x5 or 6x6).
+  const int n = light.order == 0 ? 3 : light.order == 1 ? 5 : 6;
   for (int it = 0; it < cfg_.max_iterations; ++it) {
     const double c = std::cos(p.yaw), s = std::sin(p.yaw);
     Eigen::Matrix3d RzT;
@@ -72,10 +78,11 @@ Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageVie
     const Eigen::Matrix3d M = cRb * RzT;  // world direction -> camera
     const Eigen::Vector3d dx = -(M * Eigen::Vector3d::UnitX());
     const Eigen::Vector3d dy = -(M * Eigen::Vector3d::UnitY());
-    Eigen::Matrix3d Hm = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d g = Eigen::Vector3d::Zero();
+    Eigen::Matrix<double, 6, 6> Hm = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+    const double lg = light.gain, lo = light.bias, lq = light.quad;
     double sse = 0;
-    std::size_t used = 0;
+    std::size_t used = 0, landed = 0;  // landed: in the image (the pose's test); used: and not masked
     for (int v = b; v < H_ - b; ++v) {
       for (int u = b; u < W_ - b; ++u) {
         const auto i = static_cast<std::size_t>(v * W_ + u);
@@ -88,11 +95,14 @@ Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageVie
         const double iz = 1.0 / Xc.z();
         const double uc = px * Xc.x() * iz + u0, vc = py * Xc.y() * iz + v0;
         if (!(uc >= 0 && vc >= 0 && uc < W_ - 1 && vc < H_ - 1)) continue;
-        const double e = static_cast<double>(bilinear(cur, uc, vc)) - static_cast<double>(ref_[i]);
+        ++landed;
+        if (cur_valid != nullptr && (*cur_valid)(static_cast<int>(vc + 0.5), static_cast<int>(uc + 0.5)) == 0) continue;
+        const double r = ref_[i];
+        const double e = static_cast<double>(bilinear(cur, uc, vc)) - (lg * r + lo + lq * (r - 0.5) * (r - 0.5));
         const double Iu = bilinear(gu, uc, vc), Iv = bilinear(gv, uc, vc);
         // d(Xc)/d(yaw) = cRb * (-(e_z x Xb)).
         const Eigen::Vector3d dth = cRb * (-Eigen::Vector3d::UnitZ().cross(Xb));
-        double J[3];
+        double J[6] = {0, 0, 0, -r, -1.0, -(r - 0.5) * (r - 0.5)};
         const Eigen::Vector3d* d[3] = {&dx, &dy, &dth};
         for (int k = 0; k < 3; ++k) {
           const Eigen::Vector3d& q = *d[k];
@@ -100,30 +110,49 @@ Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageVie
           const double dv = py * (q.y() * Xc.z() - Xc.y() * q.z()) * iz * iz;
           J[k] = Iu * du + Iv * dv;
         }
-        for (int a = 0; a < 3; ++a) {
+        for (int a = 0; a < n; ++a) {
           g(a) += J[a] * e;
-          for (int c2 = a; c2 < 3; ++c2) Hm(a, c2) += J[a] * J[c2];
+          for (int c2 = a; c2 < n; ++c2) Hm(a, c2) += J[a] * J[c2];
         }
         sse += e * e;
         ++used;
       }
     }
-    for (int a = 0; a < 3; ++a)
+    for (int a = 0; a < n; ++a)
       for (int c2 = 0; c2 < a; ++c2) Hm(a, c2) = Hm(c2, a);
     out.pixels = used;
     out.rmse = used > 0 ? std::sqrt(sse / static_cast<double>(used)) : 0.0;
     out.iterations = it + 1;
-    if (used < 10 || static_cast<double>(used) < cfg_.min_valid_fraction * static_cast<double>(candidates))
-      return runtime_error("tracker: only " + std::to_string(used) + " reference pixels land in the image");
-    Eigen::Matrix3d A = Hm;
-    A.diagonal() += cfg_.mu * Hm.diagonal();
-    const Eigen::Vector3d step = -A.ldlt().solve(g);
+    if (static_cast<double>(landed) < cfg_.min_valid_fraction * static_cast<double>(candidates))
+      return runtime_error("tracker: only " + std::to_string(landed) + " reference pixels land in the image");
+    if (used < 100) return runtime_error("tracker: only " + std::to_string(used) + " usable pixels (saturated)");
+    Eigen::Matrix<double, 6, 1> step = Eigen::Matrix<double, 6, 1>::Zero();
+    if (n == 6) {
+      Eigen::Matrix<double, 6, 6> A = Hm;
+      A.diagonal() += cfg_.mu * Hm.diagonal();
+      step = -A.ldlt().solve(g);
+    } else if (n == 5) {
+      Eigen::Matrix<double, 5, 5> A = Hm.topLeftCorner<5, 5>();
+      A.diagonal() += cfg_.mu * A.diagonal().eval();
+      step.head<5>() = -A.ldlt().solve(g.head<5>());
+    } else {
+      Eigen::Matrix3d A = Hm.topLeftCorner<3, 3>();
+      A.diagonal() += cfg_.mu * A.diagonal().eval();
+      step.head<3>() = -A.ldlt().solve(g.head<3>());
+    }
     if (!step.allFinite()) return runtime_error("tracker: singular alignment");
     p.x += step(0);
     p.y += step(1);
     p.yaw += step(2);
+    light.gain += step(3);
+    light.bias += step(4);
+    light.quad += step(5);
+    // A tone curve that is not increasing over [0, 1] is not a light change.
+    if (!(light.gain - std::abs(light.quad) > 0.05)) return runtime_error("tracker: the estimated gain collapsed");
     out.pose = p;
-    if (step.cwiseAbs().maxCoeff() < cfg_.step_tolerance) {
+    out.light = light;
+    // The gain and bias are on the image's scale, the pose on metres and radians: one tolerance.
+    if (step.head<3>().cwiseAbs().maxCoeff() < cfg_.step_tolerance) {
       out.converged = true;
       break;
     }

@@ -164,7 +164,8 @@ std::vector<Binding> servo_bindings() {
   return {
       text("servo.photometric", &C::servo_photometric, {"none", "normalised"}, false,
            "photometric compensation of the control image: none (brightness constancy) or normalised (a gain and "
-           "bias per frame, docs/illumination.md)"),
+           "bias per frame; the docking tracker estimates the light left with the pose and leaves saturated "
+           "pixels out, docs/illumination.md)"),
       num("servo.plane_distance_m", &C::servo_plane_distance_m, "m", 0.05, 100, false,
           "depth of the target plane at the desired pose"),
       num("servo.mu", &C::servo_mu, "", 0, 10, true, "Levenberg-Marquardt damping"),

@@ -263,6 +263,13 @@ Status ServoLoop::prepare_image(const Cube& cube) {
   if (cube.width() != cfg_.camera_size || cube.height() != cfg_.camera_size)
     return runtime_error("loop: frame is " + std::to_string(cube.width()) + "x" + std::to_string(cube.height()) +
                          ", camera.size is " + std::to_string(cfg_.camera_size));
+  if (photometric_ != Photometric::kNone) {
+    // Under a changed light the brighter parts may fill the sensor: a pixel clipped at full scale
+    // (1 in a calibrated cube) in a third of its bands or more says nothing of the light, so the
+    // tracker leaves it out, and the neighbours that the blur and the derivative mix it into.
+    saturation_mask(cube, 1.0F, std::max(1, cube.bands() / 3), unsaturated_);
+    erode_mask(unsaturated_, filter_support(static_cast<float>(cfg_.fusion_blur_sigma)), erode_tmp_);
+  }
   if (auto st = fusion_.fuse(cube, fused_); !st) return st;
   finish_image();
   return ok_status();
@@ -333,6 +340,7 @@ Status ServoLoop::use_reference() {
   if (auto st = tracker_.set_reference(ci); !st) return st;
   if (auto st = registrar_.set_reference(ci, &valid_); !st) return st;
   if (photometric_ != Photometric::kNone) {
+    track_light_ = {};
     comp_.configure(photometric_, 16, ci.width, ci.height);
     comp_.set_reference(ci, valid_.data());
     comp_ready_ = true;
@@ -390,7 +398,15 @@ bool ServoLoop::converged_now() {
     if (!cfg_.servo_dock) return true;
     // The reduced law is at its fixed point: align on the tracked pose for the rest.
     TrackResult r;
-    if (!tracker_.track(control_image(), gu_.view(), gv_.view(), PlanarPose{}, r).ok()) return true;
+    if (auto st = fixed_point_alignment(r); !st) {
+      // Not converged: the fixed point of the reduced law is not the goal (a lateral offset is
+      // traded for yaw), and without the tracked pose nothing says how far it is. The law holds
+      // the base at its fixed point; the next frames retry.
+      if (track_fail_++ == 0)
+        log(1, prev_stamp_, "DVS law at its fixed point, but the alignment failed (%s): retrying",
+            st.error().message.c_str());
+      return false;
+    }
     est_ = r.pose;
     dock_.reset(est_);
     docking_ = true;
@@ -406,6 +422,35 @@ bool ServoLoop::converged_now() {
   // The windowed mean inside the thresholds, and no oscillation through them (mean magnitude).
   const double rad = 3.14159265358979 / 180.0;
   return goals_.settled(need, cfg_.loop_converge_t_m, cfg_.loop_converge_r_deg * rad);
+}
+
+const Mask* ServoLoop::tracker_mask() const {
+  return photometric_ != Photometric::kNone && unsaturated_.width() == fused_.width() ? &unsaturated_ : nullptr;
+}
+
+Status ServoLoop::fixed_point_alignment(TrackResult& r) {
+  // Under a compensation the tracker also estimates what the per-frame one leaves of the light,
+  // on the warped pairs: the moments of a view that differs from the reference's do not give the
+  // light exactly, and the lateral/yaw mode the tracker resolves is weak. From the goal's pose the
+  // gain and bias first, then the tone curve warm-started (all three at once from that far start
+  // may trade the curve for the gain).
+  TrackLight light;
+  if (photometric_ != Photometric::kNone) {
+    light.order = 1;
+    if (auto st = tracker_.track(control_image(), gu_.view(), gv_.view(), PlanarPose{}, r, light, tracker_mask()); !st)
+      return st;
+    light = r.light;
+    light.order = 2;
+    track_light_ = light;
+    const TrackResult affine = r;
+    if (tracker_.track(control_image(), gu_.view(), gv_.view(), affine.pose, r, light, tracker_mask()).ok()) {
+      track_light_ = r.light;
+    } else {
+      r = affine;  // (the tone curve ill-posed: the gain and bias alone)
+    }
+    return ok_status();
+  }
+  return tracker_.track(control_image(), gu_.view(), gv_.view(), PlanarPose{}, r);
 }
 
 ConstImageView ServoLoop::control_image() const {
@@ -495,7 +540,17 @@ bool ServoLoop::docking_step(ConstImageView ci, std::int64_t stamp, std::int64_t
     PlanarPose m;
     if (track_far(ci, pred, m)) pred = blend(pred, m, cfg_.servo_track_filter_gain);
   }
-  const Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_);
+  Status ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_, track_light_, tracker_mask());
+  if (!ts && track_light_.order == 2) {
+    // The tone curve is ill-posed over a narrow range of intensities (most of the view
+    // saturated): the gain and bias alone for this frame.
+    TrackLight affine = track_light_;
+    affine.order = 1;
+    affine.quad = 0;
+    ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_, affine, tracker_mask());
+    tres_.light.order = 2;
+  }
+  if (ts && near) track_light_ = tres_.light;
   track_fail_ = !ts && near ? track_fail_ + 1 : 0;
   if (track_fail_ >= 4) {
     // Four frames in a row: the prediction has drifted off the view. The DVS law takes over from

@@ -220,6 +220,8 @@ class ServoLoop {
   // The reduced DVS law, and the stall test on its commands.
   Status law_step(double dt, BaseCommand& out);
   [[nodiscard]] ConstImageView control_image() const;
+  [[nodiscard]] const Mask* tracker_mask() const;
+  Status fixed_point_alignment(TrackResult& r);
   // The cycle's stages: the fresh frame and the base's snapshot; the fusion (or the reference);
   // safety and convergence (returns the active causes); the telemetry row and the status copy.
   std::optional<FrameRef> capture(std::int64_t t0, BaseSnapshot& base);
@@ -315,6 +317,8 @@ class ServoLoop {
   // servo.photometric: the control image mapped onto the reference's light (finish_image).
   Photometric photometric_ = Photometric::kNone;
   PhotometricCompensator comp_;
+  TrackLight track_light_;  // the tracker's estimate of the light left, warm-starting the next frame
+  Mask unsaturated_;        // servo.photometric: the frame's pixels below full scale, eroded
   std::vector<float> comp_px_;
   bool comp_ready_ = false, compensated_ = false;
   ImageTap fused_tap_, reference_tap_;

@@ -115,6 +115,21 @@ int filter_support(float blur_sigma) {
   return blur + kDerivativeRadius;
 }
 
+void saturation_mask(const Cube& cube, float full_scale, int min_bands, Mask& out) {
+  out.resize(cube.width(), cube.height());
+  std::uint8_t* m = out.data();
+  const std::size_t n = out.size();
+  // Count the clipped bands per pixel in the mask itself (at most 255 bands counted), then threshold.
+  std::fill(m, m + n, std::uint8_t{0});
+  for (int b = 0; b < cube.bands(); ++b) {
+    const std::span<const float> band = cube.band(b);
+    for (std::size_t i = 0; i < n; ++i)
+      if (band[i] >= full_scale && m[i] < 255) ++m[i];
+  }
+  const int k = std::max(1, min_bands);
+  for (std::size_t i = 0; i < n; ++i) m[i] = m[i] >= k ? 0 : 1;
+}
+
 void erode_mask(Mask& mask, int r, std::vector<std::uint8_t>& scratch) {
   if (r <= 0) return;
   // Common case: every pixel valid -> only the outer r-pixel frame goes.

@@ -160,6 +160,12 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME cli_run_restart COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_restart.sh $<TARGET_FILE:msvs> ${_tmp}/restart)
   set_tests_properties(cli_run_restart PROPERTIES LABELS cli TIMEOUT 300)
 endif()
+# The desk robot run under another light than the reference's (docs/illumination.md).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME cli_run_relit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_relit.sh $<TARGET_FILE:msvs> ${_tmp}/relit
+                                      ${CMAKE_SOURCE_DIR})
+  set_tests_properties(cli_run_relit PROPERTIES LABELS cli TIMEOUT 400)
+endif()
 # The committed configuration reference is the schema's (scripts/gen-config-doc.sh regenerates it).
 if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME config_reference_current

@@ -93,6 +93,59 @@ TEST(PlanarTracker, FollowsABackOffWarmStarted) {
   }
 }
 
+// The light changed since the reference: the current image is a tone curve of what brightness
+// constancy expects (here 0.8 I + 0.05 + 0.2 (I - 1/2)^2, increasing). Order 0 is pulled off the
+// pose; the gain and bias (order 1) and the tone curve (order 2) are estimated with it. A quarter
+// of the view, saturated, is left out by the current image's mask.
+TEST(PlanarTracker, EstimatesTheLightWithThePose) {
+  Scene s(96);
+  const BasePose2 truth{-0.02, 0.015, 0.5 * M_PI / 180};
+  s.image(truth);
+  for (std::size_t i = 0; i < s.smooth.size(); ++i) {
+    const float v = s.smooth.data()[i];
+    s.smooth.data()[i] = 0.8F * v + 0.05F + 0.2F * (v - 0.5F) * (v - 0.5F);
+  }
+  Mask usable(96, 96, 1);
+  for (int y = 0; y < 96; ++y)
+    for (int x = 0; x < 48; ++x)
+      if (y < 48) {
+        s.smooth(y, x) = 1.0F;  // clipped: no structure, no light
+        usable(y, x) = 0;
+      }
+  gradients(s.smooth.view(), s.gu, s.gv);
+  std::vector<std::uint8_t> scratch;
+  erode_mask(usable, filter_support(1.0F), scratch);  // (as the loop does: the derivative's support)
+  auto err = [&](const TrackResult& r) { return std::hypot(r.pose.x - truth.x, r.pose.y - truth.y); };
+  TrackResult r0, r1, r2;
+  ASSERT_TRUE(s.tracker.track(s.smooth.view(), s.gu.view(), s.gv.view(), {}, r0, {}, &usable).ok());
+  ASSERT_TRUE(s.tracker.track(s.smooth.view(), s.gu.view(), s.gv.view(), {}, r1, {1}, &usable).ok());
+  ASSERT_TRUE(
+      s.tracker
+          .track(s.smooth.view(), s.gu.view(), s.gv.view(), r1.pose, r2, {2, r1.light.gain, r1.light.bias}, &usable)
+          .ok());
+  std::printf("light: order 0 %.1f mm, order 1 %.1f mm (gain %.3f bias %.3f), order 2 %.1f mm (%.3f %.3f %.3f)\n",
+              1000 * err(r0), 1000 * err(r1), r1.light.gain, r1.light.bias, 1000 * err(r2), r2.light.gain,
+              r2.light.bias, r2.light.quad);
+  EXPECT_GT(err(r0), 0.01) << "brightness constancy under another light";
+  EXPECT_LT(err(r2), 0.003);  // (the tracker's tolerance under its own light, ResolvesTheLateralOffset...)
+  EXPECT_LT(err(r2), err(r1));
+  EXPECT_NEAR(r2.light.gain, 0.8, 0.02);
+  EXPECT_NEAR(r2.light.bias, 0.05, 0.01);
+  EXPECT_NEAR(r2.light.quad, 0.2, 0.03);
+  EXPECT_EQ(r2.light.order, 2);
+  // Without the mask the clipped quarter pulls the light and the pose.
+  TrackResult unmasked;
+  const Status st = s.tracker.track(s.smooth.view(), s.gu.view(), s.gv.view(), r1.pose, unmasked, r2.light);
+  EXPECT_TRUE(!st || err(unmasked) > 2 * err(r2) || std::abs(unmasked.light.gain - 0.8) > 0.02);
+  // A light order the tracker does not know, or a mask of another size, is refused by name.
+  TrackLight bad;
+  bad.order = 3;
+  EXPECT_EQ(s.tracker.track(s.smooth.view(), s.gu.view(), s.gv.view(), {}, r0, bad).error().message,
+            "tracker: light order must be 0, 1 or 2");
+  Mask small(10, 10, 1);
+  EXPECT_FALSE(s.tracker.track(s.smooth.view(), s.gu.view(), s.gv.view(), {}, r0, {1}, &small).ok());
+}
+
 TEST(PlanarTracker, WithThePapersNoiseAveragedOverFrames) {
   // 96 px, learned fusion, a reference averaged over 30 captures (as the loop takes it). One noisy
   // frame is off along the weak lateral/yaw mode by centimetres; the mean over 20 frames (what the

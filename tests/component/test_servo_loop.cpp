@@ -10,6 +10,7 @@
 
 #include "config.hpp"
 #include "fusion_factory.hpp"
+#include "msvs/drivers/illumination.hpp"
 #include "msvs/drivers/wall_world.hpp"
 #include "servo_loop.hpp"
 
@@ -106,6 +107,12 @@ struct WorldFrames final : FrameSource {
   }
 };
 
+// The paper's noise is seeded (7); MSVS_NOISE_SEED draws another realisation (sweeps by hand).
+std::uint64_t noise_seed() {
+  const char* s = std::getenv("MSVS_NOISE_SEED");
+  return s != nullptr ? std::strtoull(s, nullptr, 10) : 7;
+}
+
 struct Rig {
   RunConfig cfg;
   StepClock clock;
@@ -114,8 +121,10 @@ struct Rig {
   std::unique_ptr<WallWorld> world;
   std::unique_ptr<Fusion> fusion;
   std::unique_ptr<ServoLoop> loop;
+  std::optional<Illumination> run_light;  // the light once the reference is captured
 
-  explicit Rig(const std::string& method, int size = 96, double noise_var = 0, double noise_mean = 0) {
+  explicit Rig(const std::string& method, int size = 96, double noise_var = 0, double noise_mean = 0,
+               const Illumination& illum_ref = {}) {
     cfg.camera_size = size;
     cfg.fusion_method = method;
     cfg.loop_autostart = true;
@@ -127,7 +136,8 @@ struct Rig {
     w.wall_distance_m = cfg.world_wall_distance_m;
     w.wall_width_m = cfg.world_wall_width_m;
     w.wall_height_m = cfg.world_wall_height_m;
-    w.noise = {noise_mean, noise_var, 7};
+    w.noise = {noise_mean, noise_var, noise_seed()};
+    w.illum = illum_ref;
     world = std::move(WallWorld::create(w).value());
     frames.world = world.get();
     frames.base = &base;
@@ -139,6 +149,7 @@ struct Rig {
     ASSERT_TRUE(loop->init().ok());
     loop->on_reference_captured = [this] {
       base.pose = {cfg.world_start_x_m, cfg.world_start_y_m, cfg.world_start_yaw_deg * M_PI / 180};
+      if (run_light) world->set_illumination(*run_light);
     };
   }
   void step() {
@@ -236,6 +247,31 @@ TEST(ServoLoop, FromFarAwayTheRegisteredStartDocks) {
     EXPECT_LT(r.r_err_deg(), 0.3);
     std::printf("1.5 m back, %.1f m aside, %.0f deg: converged in %d cycles, %.2f mm, %.3f deg\n",
                 r.cfg.world_start_y_m, yaw_deg, n, 1000 * r.t_err(), r.r_err_deg());
+  }
+}
+
+// The desk robot's run (firmware/config/sim.toml: 128 px, learned fusion, the paper's noise, the HIL
+// start) with the reference captured under 6500 K daylight and the run under another light, with
+// servo.photometric = "normalised": a gain and bias per frame, and the tracker estimates the light
+// that leaves (gain, bias, tone curve) jointly with the pose. Without the tracker's light estimate
+// the exposure x0.5 run docked about 10 mm off (gain and bias only) or did not converge (none).
+// (Exposure x2 saturates most of the view under the paper's clipped noise: docs/illumination.md.)
+TEST(ServoLoop, UnderAChangedLightTheCompensatedRunConverges) {
+  const char* lights[] = {"6500K,exposure=0.5", "4000K", "10000K"};
+  for (const char* spec : lights) {
+    const Illumination ref = parse_illumination("6500K").value();
+    Rig r("lb", 128, 0.02, 0.05, ref);
+    r.cfg.loop_reference_frames = 30;
+    r.cfg.camera_max_saturated = 0.5;
+    r.cfg.servo_photometric = "normalised";
+    r.run_light = parse_illumination(spec).value();
+    r.build();
+    const int n = r.run_until(LoopState::kConverged, 1500);
+    ASSERT_GT(n, 0) << spec << ": did not converge: at " << r.base.pose.x << " " << r.base.pose.y << " "
+                    << r.base.pose.yaw;
+    EXPECT_LT(r.t_err(), 0.01) << spec;
+    EXPECT_LT(r.r_err_deg(), 1.0) << spec;
+    std::printf("%s: converged in %d cycles, %.2f mm, %.3f deg\n", spec, n, 1000 * r.t_err(), r.r_err_deg());
   }
 }
 
@@ -341,26 +377,31 @@ TEST(OdomHistory, InterpolatesHoldsAndRefusesOutsideItsSpan) {
 }
 
 TEST(ServoLoop, NoHeapAllocationPerCycle) {
-  Rig r("lb", 64);
-  r.build();
-  for (int i = 0; i < 20; ++i) r.step();  // reference, first frames: buffers sized
-  ASSERT_EQ(r.loop->state(), LoopState::kServoing);
-  const std::uint64_t before = g_allocs;
-  for (int i = 0; i < 100; ++i) r.step();
-  EXPECT_EQ(g_allocs - before, 0u) << "operator new called in the cycle";
-  EXPECT_EQ(r.loop->perf().cycles, 120u);
-  // The docking phase (tracker + manoeuvre) too.
-  LoopStatus s;
-  LoopPerf p;
-  for (int i = 0; i < 400 && !s.docking; ++i) {
+  // Brightness constancy, and the compensation with the saturation mask and the tracker's light.
+  for (const char* photometric : {"none", "normalised"}) {
+    SCOPED_TRACE(photometric);
+    Rig r("lb", 64);
+    r.cfg.servo_photometric = photometric;
+    r.build();
+    for (int i = 0; i < 20; ++i) r.step();  // reference, first frames: buffers sized
+    ASSERT_EQ(r.loop->state(), LoopState::kServoing);
+    const std::uint64_t before = g_allocs;
+    for (int i = 0; i < 100; ++i) r.step();
+    EXPECT_EQ(g_allocs - before, 0u) << "operator new called in the cycle";
+    EXPECT_EQ(r.loop->perf().cycles, 120u);
+    // The docking phase (tracker + manoeuvre) too.
+    LoopStatus s;
+    LoopPerf p;
+    for (int i = 0; i < 400 && !s.docking; ++i) {
+      r.step();
+      r.loop->read_status(s, p);
+    }
+    ASSERT_TRUE(s.docking);
     r.step();
-    r.loop->read_status(s, p);
+    const std::uint64_t before_dock = g_allocs;
+    for (int i = 0; i < 50; ++i) r.step();
+    EXPECT_EQ(g_allocs - before_dock, 0u) << "operator new called in a docking cycle";
   }
-  ASSERT_TRUE(s.docking);
-  r.step();
-  const std::uint64_t before_dock = g_allocs;
-  for (int i = 0; i < 50; ++i) r.step();
-  EXPECT_EQ(g_allocs - before_dock, 0u) << "operator new called in a docking cycle";
 }
 
 TEST(ServoLoop, StaleCameraFaultsWithZeroCommand) {

@@ -219,6 +219,27 @@ TEST(ErodeMask, AnAllValidMaskLosesItsOuterFrame) {
     }
 }
 
+TEST(SaturationMask, APixelIsSaturatedWhenEnoughOfItsBandsClip) {
+  Cube c(6, 4, 1);
+  for (int b = 0; b < 6; ++b)
+    for (int x = 0; x < 4; ++x) c.band(b)[static_cast<std::size_t>(x)] = 0.5F;
+  c.band(0)[1] = 1.0F;                              // pixel 1: one band of six clipped (noise at a bright pixel)
+  for (int b = 0; b < 2; ++b) c.band(b)[2] = 1.0F;  // pixel 2: two
+  for (int b = 0; b < 6; ++b) c.band(b)[3] = 1.2F;  // pixel 3: all, above full scale
+  Mask m;
+  saturation_mask(c, 1.0F, 2, m);
+  ASSERT_EQ(m.width(), 4);
+  EXPECT_EQ(m(0, 0), 1);
+  EXPECT_EQ(m(0, 1), 1);
+  EXPECT_EQ(m(0, 2), 0);
+  EXPECT_EQ(m(0, 3), 0);
+  saturation_mask(c, 1.0F, 1, m);
+  EXPECT_EQ(m(0, 1), 0);
+  saturation_mask(c, 1.1F, 1, m);
+  EXPECT_EQ(m(0, 2), 1);
+  EXPECT_EQ(m(0, 3), 0);
+}
+
 TEST(FilterSupport, GrowsWithTheBlur) {
   EXPECT_EQ(filter_support(0.0F), kDerivativeRadius);
   EXPECT_GT(filter_support(1.0F), filter_support(0.0F));

@@ -15,6 +15,13 @@
 // is Xb = Rz(yaw)^T (Xw - (x, y, 0)) in the current base frame and Xc = cMb Xb in the camera; the
 // warped sample is I(pi(Xc)). Derivatives: dXb/dx = -Rz^T e_x, dXb/dy = -Rz^T e_y,
 // dXb/dyaw = -e_z x Xb; then through cRb and the projection.
+//
+// Light (TrackLight): the current image is modelled as g I* + o (order 1) or g I* + o + q (I* - 1/2)^2
+// (order 2: a tone curve, what clipping at black or full scale and a fusion that is not linear make
+// of an exposure change), estimated jointly with the pose in one Gauss-Newton system, as ESM
+// tracking does (Silveira and Malis, "Real-time visual tracking under arbitrary illumination
+// changes", CVPR 2007). The pairs are the warped ones, so a view that differs from the reference's
+// does not bias the light as matching the two images' moments does.
 #pragma once
 
 #include <vector>
@@ -42,9 +49,17 @@ struct PlanarTrackerConfig {
   double min_valid_fraction = 0.25;  // of the reference pixels that must land inside the image
 };
 
+// The current image's light against the reference's: cur = gain ref + bias + quad (ref - 1/2)^2.
+// `order` says which are estimated: 0 none (brightness constancy), 1 gain and bias, 2 all three.
+struct TrackLight {
+  int order = 0;
+  double gain = 1, bias = 0, quad = 0;
+};
+
 struct TrackResult {
   PlanarPose pose;
-  double rmse = 0;  // photometric, on [0,1] intensities
+  double rmse = 0;   // photometric, on [0,1] intensities (after the gain and bias)
+  TrackLight light;  // the estimate (the initial one's order)
   std::size_t pixels = 0;
   int iterations = 0;
   bool converged = false;  // the step fell below the tolerance
@@ -55,9 +70,11 @@ class PlanarTracker {
   Status configure(const PlanarTrackerConfig& cfg);
   // The reference (blurred) fused image; plane points are precomputed per pixel.
   Status set_reference(ConstImageView ref);
-  // Aligns `cur` (with its gradients in pixel units) starting from `init`. No allocation.
+  // Aligns `cur` (with its gradients in pixel units) starting from `init` and `light` (the last
+  // frame's estimate warm-starts this one's). `cur_valid` (null: all) marks the current image's
+  // usable pixels (not saturated). No allocation.
   Status track(ConstImageView cur, ConstImageView cur_gu, ConstImageView cur_gv, const PlanarPose& init,
-               TrackResult& out) const;
+               TrackResult& out, TrackLight light = {}, const Mask* cur_valid = nullptr) const;
   [[nodiscard]] const PlanarTrackerConfig& config() const { return cfg_; }
 
  private:

@@ -35,6 +35,10 @@ void gaussian_blur(ConstImageView in, float sigma, Image& out, Image& tmp);
 
 namespace msvs {
 
+// 0 where at least `min_bands` bands of the pixel reach `full_scale`, else 1 (resized to the cube).
+// One band in a few clipped is noise at a bright pixel; most of them, a pixel the light saturates.
+void saturation_mask(const Cube& cube, float full_scale, int min_bands, Mask& out);
+
 // Shrink the valid region by r pixels (separable min filter): after it, no valid pixel has an
 // invalid one within a (2r+1)^2 window, so filters of that support never read invalid samples.
 void erode_mask(Mask& mask, int r, std::vector<std::uint8_t>& scratch);
