@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <new>
+#include <string>
+#include <vector>
 
 #include "config.hpp"
 #include "fusion_factory.hpp"
@@ -257,8 +259,10 @@ TEST(ServoLoop, FromFarAwayTheRegisteredStartDocks) {
 // the exposure x0.5 run docked about 10 mm off (gain and bias only) or did not converge (none).
 // (Exposure x2 saturates most of the view under the paper's clipped noise: docs/illumination.md.)
 TEST(ServoLoop, UnderAChangedLightTheCompensatedRunConverges) {
-  const char* lights[] = {"6500K,exposure=0.5", "4000K", "10000K"};
-  for (const char* spec : lights) {
+  std::vector<std::string> lights = {"6500K,exposure=0.5", "4000K", "10000K"};
+  if (const char* one = std::getenv("MSVS_LIGHT")) lights = {one};  // another light, by hand (docs/illumination.md)
+  for (const std::string& s : lights) {
+    const char* spec = s.c_str();
     const Illumination ref = parse_illumination("6500K").value();
     Rig r("lb", 128, 0.02, 0.05, ref);
     r.cfg.loop_reference_frames = 30;
