@@ -177,8 +177,8 @@ Vec6 Dvs::interaction_row(int u, int v, float gu, float gv) const {
                     cfg_.plane.distance;
   const double Ix = cfg_.cam.px * static_cast<double>(gu);
   const double Iy = cfg_.cam.py * static_cast<double>(gv);
-  const double xd = x;
-  const double yd = yy;
+  const double xd = static_cast<double>(x);
+  const double yd = static_cast<double>(yy);
   Vec6 row;
   row << Ix * iz, Iy * iz, -(xd * Ix + yd * Iy) * iz, -xd * yd * Ix - (1 + yd * yd) * Iy,
       (1 + xd * xd) * Ix + xd * yd * Iy, xd * Iy - yd * Ix;

@@ -110,7 +110,7 @@ bool PhotometricCompensator::apply(ConstImageView cur, const std::uint8_t* valid
     for (int x = 0; x < W_; ++x) {
       const auto i = static_cast<std::size_t>(y * W_ + x);
       if (both_[i] == 0) continue;
-      const double cv = c[x], rv = ref_[i];
+      const double cv = static_cast<double>(c[x]), rv = static_cast<double>(ref_[i]);
       sc += cv;
       scc += cv * cv;
       sr += rv;

@@ -88,7 +88,7 @@ Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageVie
         const auto i = static_cast<std::size_t>(v * W_ + u);
         const float* xw = &xw_[3 * i];
         if (std::isnan(xw[0])) continue;
-        const Eigen::Vector3d Xw(xw[0], xw[1], xw[2]);
+        const Eigen::Vector3d Xw(static_cast<double>(xw[0]), static_cast<double>(xw[1]), static_cast<double>(xw[2]));
         const Eigen::Vector3d Xb = RzT * (Xw - Eigen::Vector3d(p.x, p.y, 0));
         const Eigen::Vector3d Xc = cRb * Xb + ctb;
         if (Xc.z() <= 1e-6) continue;
@@ -97,9 +97,9 @@ Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageVie
         if (!(uc >= 0 && vc >= 0 && uc < W_ - 1 && vc < H_ - 1)) continue;
         ++landed;
         if (cur_valid != nullptr && (*cur_valid)(static_cast<int>(vc + 0.5), static_cast<int>(uc + 0.5)) == 0) continue;
-        const double r = ref_[i];
+        const double r = static_cast<double>(ref_[i]);
         const double e = static_cast<double>(bilinear(cur, uc, vc)) - (lg * r + lo + lq * (r - 0.5) * (r - 0.5));
-        const double Iu = bilinear(gu, uc, vc), Iv = bilinear(gv, uc, vc);
+        const double Iu = static_cast<double>(bilinear(gu, uc, vc)), Iv = static_cast<double>(bilinear(gv, uc, vc));
         // d(Xc)/d(yaw) = cRb * (-(e_z x Xb)).
         const Eigen::Vector3d dth = cRb * (-Eigen::Vector3d::UnitZ().cross(Xb));
         double J[6] = {0, 0, 0, -r, -1.0, -(r - 0.5) * (r - 0.5)};

@@ -285,7 +285,7 @@ Status HomographyAligner::align(const Eigen::Matrix3d& H0, int start_level, Alig
       std::size_t n = 0;
       for (std::size_t i = 0; i < im.size(); ++i)
         if (m.data()[i]) {
-          const double v = im.data()[i];
+          const double v = static_cast<double>(im.data()[i]);
           s1 += v;
           s2 += v * v;
           ++n;
@@ -329,7 +329,7 @@ Status HomographyAligner::align(const Eigen::Matrix3d& H0, int start_level, Alig
                    hz = P(2, 0) * x + P(2, 1) * y + P(2, 2);
       float s = 0;
       if (!(hz > 1e-9) || !sample(C, CM, hx / hz, hy / hz, s)) continue;
-      const double rv = R(y, x), cv = s;
+      const double rv = static_cast<double>(R(y, x)), cv = static_cast<double>(s);
       sr += rv;
       sc += cv;
       srr += rv * rv;
@@ -593,7 +593,7 @@ struct Stage {
           if (wi < 0 || wj < 0 || wi >= n || wj >= n) continue;
           const auto qw = static_cast<std::size_t>(wi * n + wj), qc = static_cast<std::size_t>(i * n + j);
           if (!warped_m[qw] || !cur.mask[qc]) continue;
-          const double r = warped[qw], c = cur.plain[qc];
+          const double r = static_cast<double>(warped[qw]), c = static_cast<double>(cur.plain[qc]);
           sr += r;
           sc += c;
           srr += r * r;

@@ -42,7 +42,7 @@ Status PcaFusion::fit_reference(const Cube& ref, const Mask* valid) {
   Eigen::VectorXd x(C);
   for (std::size_t i = 0; i < n; ++i) {
     if (!is_valid(valid, i)) continue;
-    for (int c = 0; c < C; ++c) x(c) = ref.band(c)[i];
+    for (int c = 0; c < C; ++c) x(c) = static_cast<double>(ref.band(c)[i]);
     mu += x;
     cov.noalias() += x * x.transpose();
     ++count;
@@ -96,7 +96,7 @@ Status PixelSelectionFusion::fit_reference(const Cube& ref, const Mask* valid) {
     std::size_t k = 0;
     for (std::size_t i = 0; i < n; ++i) {
       if (!is_valid(valid, i)) continue;
-      const double v = ref.band(c)[i];
+      const double v = static_cast<double>(ref.band(c)[i]);
       s += v;
       s2 += v * v;
       ++k;

@@ -297,7 +297,8 @@ void rocks(Px& p, const Palette& pal, double u, double v, std::uint64_t seed, co
             alpha * smoothstep(0.68, 0.74, fbm(u * 10, v * 10, seed + 75 + static_cast<std::uint64_t>(k), 4)));
   }
   layer(p, pal, Material::kDryGrass, 0.5, 0.6 + 0.5 * grain,
-        0.6 * smoothstep(0.55, 0.7, fbm(u * 40, v * 40, seed + 76, 3)) * (1 - smoothstep(0.2, 0.4, p.s[0])));
+        0.6 * smoothstep(0.55, 0.7, fbm(u * 40, v * 40, seed + 76, 3)) *
+            (1 - smoothstep(0.2, 0.4, static_cast<double>(p.s[0]))));
 }
 
 void field(Px& p, const Palette& pal, double u, double v, std::uint64_t seed, const Layout& l) {

@@ -323,8 +323,8 @@ Status demosaic(const RawFrame& raw, const ToucanCalibration& cal, const Demosai
           const int x0 = std::min(static_cast<int>(sx), bw - 2 < 0 ? 0 : bw - 2);
           const double fx = bw > 1 ? sx - x0 : 0;
           const int x1 = std::min(x0 + 1, bw - 1), y1 = std::min(y0 + 1, bh - 1);
-          const double a = native.at(ch, y0, x0), b = native.at(ch, y0, x1);
-          const double c2 = native.at(ch, y1, x0), d = native.at(ch, y1, x1);
+          const double a = static_cast<double>(native.at(ch, y0, x0)), b = static_cast<double>(native.at(ch, y0, x1));
+          const double c2 = static_cast<double>(native.at(ch, y1, x0)), d = static_cast<double>(native.at(ch, y1, x1));
           const double v = (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * c2 + fx * d);
           out.at(k, y, x) = static_cast<float>(v);
         }
@@ -352,7 +352,8 @@ Status mosaic(const Cube& cube, const ToucanCalibration& cal, RawFrame& out) {
   for (int y = 0; y < bh; ++y)
     for (int x = 0; x < bw; ++x) {
       for (int k = 0; k < C; ++k)
-        truth[static_cast<std::size_t>(cal.wavelength_order[static_cast<std::size_t>(k)])] = cube.at(k, y, x);
+        truth[static_cast<std::size_t>(cal.wavelength_order[static_cast<std::size_t>(k)])] =
+            static_cast<double>(cube.at(k, y, x));
       for (int r = 0; r < C; ++r) {
         double s = 0;
         for (int c = 0; c < C; ++c) s += inv(r, c) * truth[static_cast<std::size_t>(c)];

@@ -13,7 +13,7 @@ namespace msvs {
 inline double psnr_range(const Image& ref, const Image& x) {
   double lo = 1e30, hi = -1e30, mse = 0;
   for (std::size_t i = 0; i < ref.size(); ++i) {
-    const double r = ref.data()[i];
+    const double r = static_cast<double>(ref.data()[i]);
     lo = std::min(lo, r);
     hi = std::max(hi, r);
     const double d = r - static_cast<double>(x.data()[i]);
