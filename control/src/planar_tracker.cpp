@@ -126,20 +126,11 @@ Status PlanarTracker::track(ConstImageView cur, ConstImageView gu, ConstImageVie
     if (static_cast<double>(landed) < cfg_.min_valid_fraction * static_cast<double>(candidates))
       return runtime_error("tracker: only " + std::to_string(landed) + " reference pixels land in the image");
     if (used < 100) return runtime_error("tracker: only " + std::to_string(used) + " usable pixels (saturated)");
+    // The n x n system (at most 6 x 6: sized on the stack, no allocation); the unknowns beyond n stay 0.
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6> A = Hm.topLeftCorner(n, n);
+    A.diagonal() += cfg_.mu * A.diagonal().eval();
     Eigen::Matrix<double, 6, 1> step = Eigen::Matrix<double, 6, 1>::Zero();
-    if (n == 6) {
-      Eigen::Matrix<double, 6, 6> A = Hm;
-      A.diagonal() += cfg_.mu * Hm.diagonal();
-      step = -A.ldlt().solve(g);
-    } else if (n == 5) {
-      Eigen::Matrix<double, 5, 5> A = Hm.topLeftCorner<5, 5>();
-      A.diagonal() += cfg_.mu * A.diagonal().eval();
-      step.head<5>() = -A.ldlt().solve(g.head<5>());
-    } else {
-      Eigen::Matrix3d A = Hm.topLeftCorner<3, 3>();
-      A.diagonal() += cfg_.mu * A.diagonal().eval();
-      step.head<3>() = -A.ldlt().solve(g.head<3>());
-    }
+    step.head(n) = -A.ldlt().solve(g.head(n));
     if (!step.allFinite()) return runtime_error("tracker: singular alignment");
     p.x += step(0);
     p.y += step(1);

@@ -548,7 +548,7 @@ bool ServoLoop::docking_step(ConstImageView ci, std::int64_t stamp, std::int64_t
     affine.order = 1;
     affine.quad = 0;
     ts = tracker_.track(ci, gu_.view(), gv_.view(), pred, tres_, affine, tracker_mask());
-    tres_.light.order = 2;
+    tres_.light.order = track_light_.order;
   }
   if (ts && near) track_light_ = tres_.light;
   track_fail_ = !ts && near ? track_fail_ + 1 : 0;
