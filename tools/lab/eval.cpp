@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -14,6 +15,7 @@
 #include <map>
 #include <optional>
 #include <sstream>
+#include <thread>
 
 #include "eval_report.hpp"
 #include "eval_results.hpp"
@@ -225,7 +227,9 @@ Plan make_plan(const EvalOptions& o) {
   p.vars = o.quick ? std::vector<double>{0.005, 0.04} : std::vector<double>{0.005, 0.01, 0.02, 0.04, 0.08};
   p.noise_seeds = o.quick ? 1 : 5;
   p.lights = o.quick ? std::vector<int>{4} : std::vector<int>{0, 1, 2, 3, 4};
-  p.il_noises = o.quick ? std::vector<std::string>{"paper"} : std::vector<std::string>{"clean", "paper", "sensor"};
+  p.il_noises = !o.illum_noises.empty() ? o.illum_noises
+                : o.quick               ? std::vector<std::string>{"paper"}
+                                        : std::vector<std::string>{"clean", "paper", "sensor"};
   p.il_photometric =
       o.quick ? std::vector<std::string>{"none", "local"} : std::vector<std::string>{"none", "normalised", "local"};
   p.il_methods = o.quick ? std::vector<std::string>{"lb", "ps"} : std::vector<std::string>{"lb", "ps", "mean", "pca"};
@@ -234,17 +238,27 @@ Plan make_plan(const EvalOptions& o) {
   return p;
 }
 
+std::string joined(const std::vector<std::string>& v) {
+  std::string out;
+  for (const std::string& x : v) out += (out.empty() ? "" : ",") + x;
+  return out;
+}
+
 nlohmann::json setup_json(const EvalOptions& o, const Plan& p) {
   const std::string command = std::string("msvs-lab eval") + (o.quick ? " --quick" : "") +
                               (o.size > 0 ? " --size " + std::to_string(o.size) : std::string()) +
                               (o.sweep_size > 0 ? " --sweep-size " + std::to_string(o.sweep_size) : std::string()) +
-                              " --out " + o.out;
+                              (o.sections.empty() ? std::string() : " --sections " + joined(o.sections)) +
+                              (o.illum_noises.empty() ? std::string() : " --illum-noises " + joined(o.illum_noises)) +
+                              (o.jobs > 1 ? " --jobs " + std::to_string(o.jobs) : std::string()) + " --out " + o.out;
   nlohmann::json levels = nlohmann::json::array();
   for (const auto& [tm, rd] : p.levels) levels.push_back({tm, rd});
   nlohmann::json lights = nlohmann::json::array();
   for (const int k : p.lights) lights.push_back({{"name", kLights[k].name}, {"spec", kLights[k].spec}});
   return {{"quick", o.quick},
           {"command", command},
+          {"sections",
+           o.sections.empty() ? std::vector<std::string>(std::begin(kSections), std::end(kSections)) : o.sections},
           {"seed", o.seed},
           {"threads", o.threads},
           {"image_size", p.size},
@@ -497,28 +511,48 @@ Status run_visp_scenario(const EvalOptions& o, nlohmann::json& J) {
 // each photometric compensation, clean, under the paper's noise and under the photon-counting sensor.
 Status run_illumination(Runner& R, const Plan& p, nlohmann::json& J) {
   R.size = p.sweep_size;
-  J["illumination"] = nlohmann::json::array();
+  struct Case {
+    int light;
+    std::string noise, family, method, comp;
+  };
+  std::vector<Case> cases;
   for (const int li : p.lights)
     for (const std::string& noise : p.il_noises)
       for (const std::string& fam : p.il_families)
         for (const std::string& m : p.il_methods)
-          for (const std::string& comp : p.il_photometric) {
-            auto tweak = [&](SimOptions& s) {
-              s.plane_extent = 1;
-              s.max_iters = std::max(p.max_iters, 500);  // the local field converges slowly under the shadow
-              s.illum_ref = kIllumReference;
-              s.illum = kLights[li].spec;
-              s.photometric = comp;
-              if (noise == "sensor") s.sensor = kSensorSpec;
-            };
-            auto r = R.run(fam, m, noise == "paper" ? kPaperNoiseVar : 0.0, std::nullopt, R.o.seed, "", tweak);
-            if (!r) return r.error();
-            nlohmann::json j = to_json(r.value());
-            j["light"] = kLights[li].name;
-            j["noise"] = noise;
-            j["photometric"] = comp;
-            J["illumination"].push_back(j);
-          }
+          for (const std::string& comp : p.il_photometric) cases.push_back({li, noise, fam, m, comp});
+  // The runs are independent (each its own camera, noise generator and fusion): `jobs` workers take
+  // the next case in turn and write its own slot, so the results keep the cases' order.
+  std::vector<std::optional<Result<Row>>> rows(cases.size());
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t k = next++; k < cases.size(); k = next++) {
+      const Case& c = cases[k];
+      auto tweak = [&](SimOptions& s) {
+        s.plane_extent = 1;
+        s.max_iters = std::max(p.max_iters, 500);  // the local field converges slowly under the shadow
+        s.illum_ref = kIllumReference;
+        s.illum = kLights[c.light].spec;
+        s.photometric = c.comp;
+        if (c.noise == "sensor") s.sensor = kSensorSpec;
+      };
+      rows[k] = R.run(c.family, c.method, c.noise == "paper" ? kPaperNoiseVar : 0.0, std::nullopt, R.o.seed, "", tweak);
+    }
+  };
+  {
+    std::vector<std::jthread> workers;
+    for (int w = 1; w < std::max(1, R.o.jobs); ++w) workers.emplace_back(work);
+    work();
+  }
+  J["illumination"] = nlohmann::json::array();
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    if (!rows[k]->ok()) return rows[k]->error();
+    nlohmann::json j = to_json(rows[k]->value());
+    j["light"] = kLights[cases[k].light].name;
+    j["noise"] = cases[k].noise;
+    j["photometric"] = cases[k].comp;
+    J["illumination"].push_back(j);
+  }
   return ok_status();
 }
 
@@ -595,15 +629,27 @@ Status illumination_figure(const Plan& p, int size, const std::string& path, std
 
 Status run_all(Runner& R, const Plan& p, nlohmann::json& J) {
   std::vector<std::string> figures;
-  if (auto st = run_reproduction(R, p, J); !st) return st;
-  if (auto st = reproduction_figures(R, p, figures); !st) return st;
-  if (auto st = run_timing(R.o, J); !st) return st;
-  if (auto st = run_domain(R, p, J, figures); !st) return st;
-  if (auto st = run_noise_sweep(R, p, J, figures); !st) return st;
-  if (auto st = run_visp_scenario(R.o, J); !st) return st;
-  if (auto st = run_illumination(R, p, J); !st) return st;
-  if (auto st = illumination_figure(p, R.o.quick ? 128 : 256, R.o.out + "/illumination.png", R.o.seed); !st) return st;
-  figures.push_back("illumination.png");
+  auto wanted = [&](const char* name) {
+    return R.o.sections.empty() || std::find(R.o.sections.begin(), R.o.sections.end(), name) != R.o.sections.end();
+  };
+  if (wanted("reproduction")) {
+    if (auto st = run_reproduction(R, p, J); !st) return st;
+    if (auto st = reproduction_figures(R, p, figures); !st) return st;
+  }
+  if (wanted("timing"))
+    if (auto st = run_timing(R.o, J); !st) return st;
+  if (wanted("domain"))
+    if (auto st = run_domain(R, p, J, figures); !st) return st;
+  if (wanted("noise"))
+    if (auto st = run_noise_sweep(R, p, J, figures); !st) return st;
+  if (wanted("visp"))
+    if (auto st = run_visp_scenario(R.o, J); !st) return st;
+  if (wanted("illumination")) {
+    if (auto st = run_illumination(R, p, J); !st) return st;
+    if (auto st = illumination_figure(p, R.o.quick ? 128 : 256, R.o.out + "/illumination.png", R.o.seed); !st)
+      return st;
+    figures.push_back("illumination.png");
+  }
   J["figures"] = figures;
   return ok_status();
 }
@@ -616,7 +662,23 @@ Status write_text(const std::string& path, const std::string& text) {
 
 }  // namespace
 
+std::string check_options(const EvalOptions& o) {
+  for (const std::string& s : o.sections)
+    if (std::find_if(std::begin(kSections), std::end(kSections), [&](const char* k) { return s == k; }) ==
+        std::end(kSections))
+      return "unknown section '" + s + "' (reproduction, timing, domain, noise, visp, illumination)";
+  for (const std::string& n : o.illum_noises)
+    if (n != "clean" && n != "paper" && n != "sensor")
+      return "unknown illumination noise model '" + n + "' (clean, paper, sensor)";
+  if (o.jobs < 1) return "--jobs " + std::to_string(o.jobs) + ": at least 1";
+  return {};
+}
+
 int run_eval(const EvalOptions& o) {
+  if (const std::string why = check_options(o); !why.empty()) {
+    std::fprintf(stderr, "msvs-lab eval: %s\n", why.c_str());
+    return 2;
+  }
   const auto t_start = Clock::now();
   std::filesystem::create_directories(o.out);
   const Plan p = make_plan(o);

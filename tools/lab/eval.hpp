@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace msvs::lab {
 
@@ -18,7 +19,20 @@ struct EvalOptions {
   int threads = 2;
   int size = 0;        // reproduction image size; 0: 512 (the TOUCAN's band size), quick 128
   int sweep_size = 0;  // domain and noise sweeps (hundreds of runs); 0: 128
+  // The sections to run (kSections' names); empty: all. The report covers the sections run.
+  std::vector<std::string> sections;
+  // Simulations of the illumination section run `jobs` at a time (each with `threads` fusion
+  // workers): its runs are independent, and their results do not depend on the order.
+  int jobs = 1;
+  // The illumination section's noise models (clean, paper, sensor); empty: the plan's.
+  std::vector<std::string> illum_noises;
 };
+
+// The evaluation's sections, in the order they run.
+inline constexpr const char* kSections[] = {"reproduction", "timing", "domain", "noise", "visp", "illumination"};
+
+// An unknown section or illumination noise model, or jobs < 1: the message names it; empty if valid.
+std::string check_options(const EvalOptions& o);
 
 int run_eval(const EvalOptions& o);
 

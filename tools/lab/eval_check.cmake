@@ -2,7 +2,8 @@
 # Runs `msvs-lab eval --quick --out OUT` and checks what it wrote: the reproduction's 32 runs (4
 # families x 4 methods x clean/noisy), every clean run converged within 1 cm / 1 degree, the domain
 # and noise sweeps' entries, the illumination runs, every figure a PNG, and report.md regenerated from results.json alone
-# (`msvs-lab report OUT`) byte for byte.
+# (`msvs-lab report OUT`) byte for byte; then the illumination section alone with two runs at a time
+# (`--sections illumination --jobs 2`) gives the same runs.
 file(REMOVE_RECURSE ${OUT})
 execute_process(COMMAND ${LAB} eval --quick --out ${OUT} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 message("${out}${err}")
@@ -71,5 +72,30 @@ endif()
 execute_process(COMMAND ${CMAKE_COMMAND} -E compare_files ${OUT}/report.eval.md ${OUT}/report.md RESULT_VARIABLE diff)
 if(NOT diff EQUAL 0)
   message(FATAL_ERROR "report.md regenerated from results.json differs from the one eval wrote")
+endif()
+# One section, its runs two at a time: the same illumination results as the sequential run above
+# (each run owns its camera, noise and fusion), no other section in results.json, and a report.
+execute_process(COMMAND ${LAB} eval --quick --sections illumination --jobs 2 --threads 1 --out ${OUT}/only
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "msvs-lab eval --sections illumination --jobs 2: exit code ${rc}\n${out}${err}")
+endif()
+file(READ ${OUT}/only/results.json j2)
+string(JSON has_repro ERROR_VARIABLE no_repro GET "${j2}" reproduce)
+if(NOT no_repro)
+  message(FATAL_ERROR "--sections illumination also wrote the reproduction")
+endif()
+foreach(i RANGE ${ilast})
+  foreach(key method photometric converged final_translation_error_mm final_rotation_error_deg iterations)
+    string(JSON a GET "${j}" illumination ${i} ${key})
+    string(JSON b GET "${j2}" illumination ${i} ${key})
+    if(NOT a STREQUAL b)
+      message(FATAL_ERROR "illumination run ${i}: ${key} ${a} in the full run, ${b} with --jobs 2")
+    endif()
+  endforeach()
+endforeach()
+file(READ ${OUT}/only/report.md only_md)
+if(NOT only_md MATCHES "## Illumination" OR only_md MATCHES "## Reproduction")
+  message(FATAL_ERROR "the report of --sections illumination does not hold the illumination section alone")
 endif()
 message("ok: ${clean_ok}/16 clean runs converged, ${nf} figures, report regenerated identically")

@@ -39,10 +39,13 @@ struct Results {
   int conv_total[2][4] = {}, runs_total[2][4] = {};  // [noisy][method]
 };
 
+// A section that was not run (`msvs-lab eval --sections`) is absent from results.json: empty here.
 Results read_results(const nlohmann::json& J) {
   Results R;
   R.setup = J.at("setup");
-  for (const auto& j : J.at("reproduce")) R.repro.push_back(row_from_json(j));
+  const nlohmann::json none = nlohmann::json::array();
+  const auto section = [&](const char* key) -> const nlohmann::json& { return J.contains(key) ? J.at(key) : none; };
+  for (const auto& j : section("reproduce")) R.repro.push_back(row_from_json(j));
   R.rotations = R.setup.at("rotations_deg").get<std::vector<double>>();
   R.vars = R.setup.at("noise_variances").get<std::vector<double>>();
   for (const auto& l : R.setup.at("domain_levels")) R.levels.emplace_back(l.at(0).get<double>(), l.at(1).get<double>());
@@ -50,14 +53,14 @@ Results read_results(const nlohmann::json& J) {
   R.per_level = R.setup.at("domain_poses_per_level").get<int>();
   R.noise_seeds = R.setup.at("noise_seeds").get<int>();
   R.figures = J.at("figures").get<std::vector<std::string>>();
-  R.timing = J.at("timing");
-  R.visp = J.at("visp_scenario");
-  for (const auto& d : J.at("domain"))
+  R.timing = section("timing");
+  R.visp = J.contains("visp_scenario") ? J.at("visp_scenario") : nlohmann::json::object();
+  for (const auto& d : section("domain"))
     R.dom_rate[d.at("family").get<std::string>()][d.at("method").get<std::string>()].push_back(
         d.at("success_rate").get<double>());
   // Noise sweep: per method and level, the success rate and the mean final error of the converged.
   std::map<std::string, std::map<double, std::pair<int, double>>> acc;
-  for (const auto& j : J.at("noise_sweep")) {
+  for (const auto& j : section("noise_sweep")) {
     const Row r = row_from_json(j);
     auto& a = acc[r.method][r.noise_var];
     if (r.converged) {
@@ -180,8 +183,9 @@ void reproduction(std::ostream& md, const Results& R) {
 }
 
 void figures_and_timing(std::ostream& md, const Results& R) {
-  md << "## Figures\n\n";
+  if (!R.figures.empty()) md << "## Figures\n\n";
   for (const std::string& f : R.figures) md << "![" << f << "](" << f << ")\n\n";
+  if (R.timing.empty()) return;
   md << "## Timing (the paper's Table I beside msvs on the evaluation's computer)\n\n| method | fused image 512x512 "
         "(ms) | control law (ms, "
         "at "
@@ -196,7 +200,7 @@ void figures_and_timing(std::ostream& md, const Results& R) {
      << " ms (14-core workstation). Here: " << R.setup.at("threads").get<int>() << " threads.\n\n";
 }
 
-void sweeps(std::ostream& md, const Results& R) {
+void domain_table(std::ostream& md, const Results& R) {
   md << "## Convergence domain (clean)\n\n"
      << "At " << R.setup.at("sweep_image_size").get<int>() << " px (the sweeps run hundreds of servoing runs).\n\n";
   for (const std::string& fam : R.dom_families) {
@@ -217,8 +221,11 @@ void sweeps(std::ostream& md, const Results& R) {
      << "): the camera displaced by the level's "
      << "distance in a random direction (at least 0.45 m from the plane), aimed at the reference view's centre, "
      << "rolled about its optical axis by the level's angle (random sign) and tilted by min(angle / 4, 5°) about a "
-     << "random axis; the last level is a rotation alone.\n\n## Noise sweep (vehicle, 0.4 m + " << R.rotations.front()
-     << "°)\n\n"
+     << "random axis; the last level is a rotation alone.\n\n";
+}
+
+void noise_table(std::ostream& md, const Results& R) {
+  md << "## Noise sweep (vehicle, 0.4 m + " << R.rotations.front() << "°)\n\n"
      << R.noise_seeds << " runs per level with independent noise seeds (noise mean 0.05): success rate, and the mean "
      << "final error of the runs that converged.\n\n| method |";
   for (const double v : R.vars) md << " var " << v << " |";
@@ -237,6 +244,9 @@ void sweeps(std::ostream& md, const Results& R) {
     }
     md << "\n";
   }
+}
+
+void visp_table(std::ostream& md, const Results& R) {
   md << "\n## ViSP's example scenario\n\n| | iterations | final error |\n|---|---|---|\n";
   for (const std::string k : {"msvs_esm", "msvs_visp", "visp"}) {
     if (!R.visp.contains(k)) continue;
@@ -249,6 +259,12 @@ void sweeps(std::ostream& md, const Results& R) {
                   R.visp[k].at("final_rotation_error_deg").get<double>());
     md << b;
   }
+}
+
+void sweeps(std::ostream& md, const Results& R) {
+  if (!R.dom_rate.empty()) domain_table(md, R);
+  if (!R.noise_err.empty()) noise_table(md, R);
+  if (!R.visp.empty()) visp_table(md, R);
 }
 
 // Discussion of the reproduction: every sentence is chosen by the counts.
@@ -321,7 +337,7 @@ void discuss_reproduction(std::ostream& md, const Results& R) {
 }
 
 // Discussion of the sweeps: does the success rate fall with the displacement, with the noise?
-void discuss_sweeps(std::ostream& md, const Results& R) {
+void discuss_domain(std::ostream& md, const Results& R) {
   for (const std::string& fam : R.dom_families) {
     const auto it = R.dom_rate.find(fam);
     md << "- Convergence domain (" << fam << ", clean), success at the smallest and the largest displacement:"
@@ -355,6 +371,9 @@ void discuss_sweeps(std::ostream& md, const Results& R) {
     md << "  Learned fusion's worst level: " << pct(worst)
        << "% (the per-run results in results.json say where the registration or the tracking lost the "
           "reference).\n";
+}
+
+void discuss_noise(std::ostream& md, const Results& R) {
   md << "- Noise sweep (vehicle, " << R.noise_seeds << " noise seeds per level), success at variance " << R.vars.front()
      << " and " << R.vars.back() << ":" << first_last_rates(R.noise_rate) << ".";
   if (R.noise_rate.count("lb") != 0 && R.noise_rate.count("ps") != 0) {
@@ -368,6 +387,11 @@ void discuss_sweeps(std::ostream& md, const Results& R) {
        << " (" << pct(lb / nv) << "% vs " << pct(ps / nv) << "% of the runs).";
   }
   md << "\n";
+}
+
+void discuss_sweeps(std::ostream& md, const Results& R) {
+  if (!R.dom_rate.empty()) discuss_domain(md, R);
+  if (!R.noise_rate.empty()) discuss_noise(md, R);
 }
 
 }  // namespace
@@ -464,13 +488,14 @@ Result<std::string> format_report(const nlohmann::json& J) {
     if (R.rotations.empty() || R.vars.empty()) return bad_input("results: empty rotations_deg or noise_variances");
     std::ostringstream md;
     header(md, R, J.at("elapsed_s").get<double>());
-    reproduction(md, R);
+    const bool repro = J.contains("reproduce"), domain = J.contains("domain"), noise = J.contains("noise_sweep");
+    if (repro) reproduction(md, R);
     figures_and_timing(md, R);
     sweeps(md, R);
     illumination(md, J);
-    md << "\n## Discussion\n\n";
-    discuss_reproduction(md, R);
-    discuss_sweeps(md, R);
+    if (repro || domain || noise) md << "\n## Discussion\n\n";
+    if (repro) discuss_reproduction(md, R);
+    if (domain || noise) discuss_sweeps(md, R);
     return md.str();
   } catch (const nlohmann::json::exception& e) {
     return bad_input(std::string("results: ") + e.what());

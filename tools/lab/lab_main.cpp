@@ -50,6 +50,19 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(64, 1024));
     eval_cmd->add_option("--sweep-size", eo.sweep_size, "Image size of the domain and noise sweeps (default 128)")
         ->check(CLI::Range(64, 1024));
+    eval_cmd
+        ->add_option("--sections", eo.sections,
+                     "Sections to run (default all): reproduction, timing, domain, noise, visp, illumination")
+        ->delimiter(',')
+        ->check(
+            CLI::IsMember(std::vector<std::string>(std::begin(msvs::lab::kSections), std::end(msvs::lab::kSections))));
+    eval_cmd->add_option("--jobs", eo.jobs, "Illumination runs at a time (each with --threads fusion workers)")
+        ->check(CLI::Range(1, 64));
+    eval_cmd
+        ->add_option("--illum-noises", eo.illum_noises,
+                     "Noise models of the illumination section (default clean,paper,sensor; quick paper)")
+        ->delimiter(',')
+        ->check(CLI::IsMember({"clean", "paper", "sensor"}));
     report_cmd = app.add_subcommand("report", "Regenerate DIR/report.md from DIR/results.json of an eval");
     report_cmd->add_option("DIR", report_dir, "The eval's output folder")->required();
     basin_cmd = app.add_subcommand("basin", "The DVS law's basin of convergence on a grid of start displacements");
