@@ -153,28 +153,29 @@ void erode_mask(Mask& mask, int r, std::vector<std::uint8_t>& scratch) {
   const int H = mask.height();
   scratch.resize(mask.size());
   std::uint8_t* m = mask.data();
-  // Horizontal: distance to the nearest invalid pixel on the row, via two running counters.
+  // Horizontal: distance to the nearest invalid pixel on the row, via two running counters. Outside
+  // the image counts as invalid (the filters have no samples there), as in the all-valid case.
   for (int y = 0; y < H; ++y) {
     std::uint8_t* row = m + static_cast<std::ptrdiff_t>(y) * W;
     std::uint8_t* out = scratch.data() + static_cast<std::ptrdiff_t>(y) * W;
-    int last = -1000000;
+    int last = -1;
     for (int x = 0; x < W; ++x) {
       if (row[x] == 0) last = x;
       out[x] = static_cast<std::uint8_t>(x - last > r ? 1 : 0);
     }
-    last = 1000000;
+    last = W;
     for (int x = W - 1; x >= 0; --x) {
       if (row[x] == 0) last = x;
       if (last - x <= r) out[x] = 0;
     }
   }
   for (int x = 0; x < W; ++x) {
-    int last = -1000000;
+    int last = -1;
     for (int y = 0; y < H; ++y) {
       if (scratch[static_cast<std::size_t>(y * W + x)] == 0) last = y;
       m[y * W + x] = static_cast<std::uint8_t>(y - last > r ? 1 : 0);
     }
-    last = 1000000;
+    last = H;
     for (int y = H - 1; y >= 0; --y) {
       if (scratch[static_cast<std::size_t>(y * W + x)] == 0) last = y;
       if (last - y <= r) m[y * W + x] = 0;
