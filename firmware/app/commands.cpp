@@ -392,8 +392,8 @@ void add_sim_command(CLI::App& app, SimCli& c) {
   sim->add_option("--scenario", c.options.scenario, "default | visp")->check(CLI::IsMember({"default", "visp"}));
   sim->add_option("--scene", c.options.scene, "Scene family (vehicle, forest, rocks, field) or cube file");
   c.fusion_opt = sim->add_option("--fusion", c.options.fusion,
-                                 "ps | mean | pca | lb (default lb; ps for the one-band visp scenario)")
-                     ->check(CLI::IsMember({"ps", "mean", "pca", "lb"}));
+                                 "ps | mean | snr | pca | lb (default lb; ps for the one-band visp scenario)")
+                     ->check(CLI::IsMember({"ps", "mean", "snr", "pca", "lb"}));
   sim->add_option("--weights", c.options.weights, "Weights file for --fusion lb (default: the embedded model)");
   sim->add_option("--camera", c.options.camera,
                   "direct (rendered cube) | toucan (simulated TOUCAN transport: raw mosaic -> camera service) | "
@@ -489,7 +489,8 @@ int run_cli(int argc, char** argv, const CliExtensions& ext) {
   FuseOpts fo;
   auto* fuse = app.add_subcommand("fuse", "Fuse one cube to one image");
   fuse->add_option("--in", fo.in, "Input cube")->required();
-  fuse->add_option("--method", fo.method, "ps | lb | mean | pca")->check(CLI::IsMember({"ps", "lb", "mean", "pca"}));
+  fuse->add_option("--method", fo.method, "ps | lb | mean | snr | pca")
+      ->check(CLI::IsMember({"ps", "lb", "mean", "snr", "pca"}));
   fuse->add_option("--weights", fo.weights, "Weights file for lb (default: the embedded model)");
   fuse->add_option("--engine", fo.engine, "lb encoder engine: auto (fixed-point when calibrated), float, fixed")
       ->check(CLI::IsMember({"auto", "float", "fixed"}));

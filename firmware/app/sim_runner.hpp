@@ -20,7 +20,7 @@ namespace msvs {
 struct SimOptions {
   std::string scenario = "default";    // default | visp
   std::string scene;                   // family name or cube file (overrides the scenario's)
-  std::string fusion = "lb";           // ps | mean | pca | lb (lb: the embedded model by default)
+  std::string fusion = "lb";           // ps | mean | snr | pca | lb (lb: the embedded model by default)
   std::string weights;                 // lb weights file (embedded model when empty)
   std::string engine = "auto";         // lb encoder engine: auto (fixed-point when calibrated), float, fixed
   std::string gradients = "computed";  // computed | ae (the gradient encoders)

@@ -2,7 +2,7 @@
 //   CAN bus:   SocketCAN (can0, vcan0) or the emulated base in-process ("sim")
 //   camera:    simulated TOUCAN over the wall world, the Aravis bridge's shared-memory ring, V4L2 or
 //              replayed files, behind the frame-health pipeline (CameraWorker)
-//   fusion:    ps | mean | pca | lb on a fixed worker pool in its thread class
+//   fusion:    ps | mean | snr | pca | lb on a fixed worker pool in its thread class
 //   the loop:  ServoLoop over the above, with the reference stored across restarts
 //   operator:  the serial console, the candump tap, the telemetry CSV, the MCAP recorder and the
 //              Foxglove live view

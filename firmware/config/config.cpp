@@ -146,7 +146,7 @@ std::vector<Binding> world_bindings() {
 std::vector<Binding> fusion_bindings() {
   using C = RunConfig;
   return {
-      text("fusion.method", &C::fusion_method, {"lb", "ps", "mean", "pca"}, false, "fusion method"),
+      text("fusion.method", &C::fusion_method, {"lb", "ps", "mean", "snr", "pca"}, false, "fusion method"),
       text("fusion.weights", &C::fusion_weights, {}, false, "lb weights file (\"\": the embedded model)"),
       text("fusion.engine", &C::fusion_engine, {"auto", "float", "fixed"}, false, "lb encoder engine"),
       integer("fusion.threads", &C::fusion_threads, "", 0, 64, false,

@@ -18,7 +18,7 @@
 namespace msvs {
 
 struct StoredReference {
-  std::string method;  // the fusion method that made `fused` (lb, ps, mean, pca)
+  std::string method;  // the fusion method that made `fused` (lb, ps, mean, snr, pca)
   Image fused;         // the mean of the fused captures, before the control blur
   Mask valid;
   Cube fit_cube;  // the capture the fusion was fitted on

@@ -32,6 +32,67 @@ Status MeanFusion::fuse(const Cube& cube, Image& out) {
   return ok_status();
 }
 
+Status SnrMeanFusion::fit_reference(const Cube& ref, const Mask* valid) {
+  if (auto s = check_size(ref); !s) return s;
+  const int W = ref.width(), H = ref.height(), C = ref.bands();
+  if (W < 3 || H < 3) return bad_input("fusion: snr needs at least 3x3 pixels");
+  // A pixel's response counts when its whole 3x3 neighbourhood is valid.
+  auto interior = [&](int y, int x) {
+    if (valid == nullptr) return true;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx)
+        if ((*valid)(y + dy, x + dx) == 0) return false;
+    return true;
+  };
+  // The floor keeps a clean band (quantisation only) from taking all the weight.
+  constexpr float kMinSigma = 1e-3F;
+  sigma_.assign(static_cast<std::size_t>(C), kMinSigma);
+  for (int c = 0; c < C; ++c) {
+    const float* b = ref.band(c).data();
+    scratch_.clear();
+    for (int y = 1; y < H - 1; ++y)
+      for (int x = 1; x < W - 1; ++x) {
+        if (!interior(y, x)) continue;
+        const float* r0 = b + static_cast<std::ptrdiff_t>(y - 1) * W + x;
+        const float* r1 = r0 + W;
+        const float* r2 = r1 + W;
+        const float v = (r0[-1] - 2 * r0[0] + r0[1]) - 2 * (r1[-1] - 2 * r1[0] + r1[1]) + (r2[-1] - 2 * r2[0] + r2[1]);
+        scratch_.push_back(std::abs(v));
+      }
+    if (scratch_.empty()) return bad_input("fusion: snr: no valid 3x3 neighbourhood in the reference");
+    auto mid = scratch_.begin() + static_cast<std::ptrdiff_t>(scratch_.size() / 2);
+    std::nth_element(scratch_.begin(), mid, scratch_.end());
+    sigma_[static_cast<std::size_t>(c)] = std::max(kMinSigma, 1.4826F * *mid / 6.0F);
+  }
+  w_.assign(static_cast<std::size_t>(C), 0.0F);
+  double sum = 0;
+  for (const float sg : sigma_) sum += 1.0 / (static_cast<double>(sg) * static_cast<double>(sg));
+  for (std::size_t c = 0; c < sigma_.size(); ++c) {
+    const auto sg = static_cast<double>(sigma_[c]);
+    w_[c] = static_cast<float>(1.0 / (sg * sg) / sum);
+  }
+  return ok_status();
+}
+
+Status SnrMeanFusion::fuse(const Cube& cube, Image& out) {
+  if (auto s = check_size(cube); !s) return s;
+  const int C = cube.bands();
+  if (w_.empty()) w_.assign(static_cast<std::size_t>(C), 1.0F / static_cast<float>(C));
+  if (static_cast<int>(w_.size()) != C)
+    return bad_input("fusion: snr fitted on " + std::to_string(w_.size()) + " bands, the cube has " +
+                     std::to_string(C));
+  out.resize(cube.width(), cube.height());
+  const std::size_t n = cube.plane_size();
+  float* o = out.data();
+  std::fill(o, o + n, 0.0F);
+  for (int c = 0; c < C; ++c) {
+    const float* b = cube.band(c).data();
+    const float w = w_[static_cast<std::size_t>(c)];
+    for (std::size_t i = 0; i < n; ++i) o[i] += w * b[i];
+  }
+  return ok_status();
+}
+
 Status PcaFusion::fit_reference(const Cube& ref, const Mask* valid) {
   if (auto s = check_size(ref); !s) return s;
   const int C = ref.bands();
@@ -186,8 +247,9 @@ Status PixelSelectionFusion::fuse(const Cube& cube, Image& out) {
 Result<std::unique_ptr<Fusion>> make_fusion(std::string_view method) {
   if (method == "ps") return std::unique_ptr<Fusion>(new PixelSelectionFusion());
   if (method == "mean") return std::unique_ptr<Fusion>(new MeanFusion());
+  if (method == "snr") return std::unique_ptr<Fusion>(new SnrMeanFusion());
   if (method == "pca") return std::unique_ptr<Fusion>(new PcaFusion());
-  return bad_input("fusion: unknown method '" + std::string(method) + "' (ps, mean, pca, lb)");
+  return bad_input("fusion: unknown method '" + std::string(method) + "' (ps, mean, snr, pca, lb)");
 }
 
 }  // namespace msvs

@@ -37,6 +37,77 @@ TEST(MeanFusion, IsTheBandMeanAtEveryPixel) {
     }
 }
 
+// A scene of 8-pixel squares (edges on an eighth of the pixels), the same in every band, with
+// independent Gaussian noise of a different level per band.
+Cube squares_with_noise(const std::vector<float>& sigma, int W, int H, unsigned seed, bool noisy = true) {
+  const int C = static_cast<int>(sigma.size());
+  Cube c(C, W, H);
+  std::mt19937 g(seed);
+  std::uniform_real_distribution<float> level(0.2F, 0.8F);
+  std::vector<float> tile(static_cast<std::size_t>((W / 8 + 1) * (H / 8 + 1)));
+  for (float& t : tile) t = level(g);
+  for (int b = 0; b < C; ++b) {
+    std::normal_distribution<float> n(0.0F, sigma[static_cast<std::size_t>(b)]);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x)
+        c.band(b)[static_cast<std::size_t>(y * W + x)] =
+            tile[static_cast<std::size_t>((y / 8) * (W / 8 + 1) + x / 8)] + (noisy ? n(g) : 0.0F);
+  }
+  return c;
+}
+
+// The noise of each band is measured on the reference despite the scene's edges, the weights are
+// inverse variances, and the fused image's noise is the minimum-variance mean's: below the band
+// mean's by the ratio the noise levels predict.
+TEST(SnrMeanFusion, WeightsTheBandsByTheirMeasuredNoise) {
+  const std::vector<float> sigma{0.02F, 0.03F, 0.05F, 0.08F, 0.12F, 0.02F, 0.04F, 0.06F, 0.10F, 0.15F};
+  const int W = 128, H = 96, C = 10;
+  const Cube ref = squares_with_noise(sigma, W, H, 3);
+  SnrMeanFusion f;
+  ASSERT_TRUE(f.fit_reference(ref, nullptr).ok());
+  double inv_sum = 0, mean_var = 0;
+  for (int b = 0; b < C; ++b) {
+    const double sb = sigma[static_cast<std::size_t>(b)];
+    EXPECT_NEAR(static_cast<double>(f.noise()[static_cast<std::size_t>(b)]), sb, 0.12 * sb) << "band " << b;
+    inv_sum += 1 / (sb * sb);
+    mean_var += sb * sb / (C * C);
+  }
+  for (int b = 0; b < C; ++b) {
+    const double sb = sigma[static_cast<std::size_t>(b)];
+    EXPECT_NEAR(static_cast<double>(f.weights()[static_cast<std::size_t>(b)]), 1 / (sb * sb) / inv_sum,
+                0.25 / (sb * sb) / inv_sum)
+        << "band " << b;
+  }
+  // Another noisy frame (another seed: other squares too) against its own clean version.
+  const Cube frame = squares_with_noise(sigma, W, H, 4), clean = squares_with_noise(sigma, W, H, 4, false);
+  MeanFusion mean;
+  Image a, a0, m, m0;
+  ASSERT_TRUE(f.fuse(frame, a).ok() && f.fuse(clean, a0).ok() && mean.fuse(frame, m).ok() && mean.fuse(clean, m0).ok());
+  double va = 0, vm = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    va += std::pow(static_cast<double>(a.data()[i] - a0.data()[i]), 2);
+    vm += std::pow(static_cast<double>(m.data()[i] - m0.data()[i]), 2);
+  }
+  va /= static_cast<double>(a.size());
+  vm /= static_cast<double>(m.size());
+  EXPECT_NEAR(vm, mean_var, 0.1 * mean_var);
+  EXPECT_NEAR(va, 1 / inv_sum, 0.15 / inv_sum);
+  EXPECT_LT(va, 0.5 * vm);  // these levels: 0.20 of the mean's variance
+}
+
+// Equally noisy bands (the paper's noise): the weights are the band mean's.
+TEST(SnrMeanFusion, IsTheBandMeanWhenTheBandsAreEquallyNoisy) {
+  const Cube ref = squares_with_noise(std::vector<float>(10, 0.14F), 128, 96, 5);
+  SnrMeanFusion f;
+  ASSERT_TRUE(f.fit_reference(ref, nullptr).ok());
+  for (const float w : f.weights()) EXPECT_NEAR(static_cast<double>(w), 0.1, 0.02);
+  // A cube with other bands than the reference's is refused, naming both counts.
+  Image out;
+  const Status st = f.fuse(random_cube(6, 16, 16, 1), out);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.error().message.find("10 bands"), std::string::npos) << st.error().message;
+}
+
 // Bands that are one signal s(p) at different gains and offsets, plus a little independent noise:
 // the first principal component is the gain vector, and the fused image follows s.
 TEST(PcaFusion, RecoversTheCommonSignalOfTheBands) {
@@ -200,11 +271,13 @@ TEST(ErodeMask, AnInvalidPixelInvalidatesItsWindow) {
   m(7, 7) = 0;
   std::vector<std::uint8_t> scratch;
   erode_mask(m, 2, scratch);
-  // (The image's own edge: see the next test.)
-  for (int y = 2; y < 13; ++y)
-    for (int x = 2; x < 13; ++x) {
+  // The image's own edge goes too, as from an all-valid mask (next test): the filters have no
+  // samples outside the image, whatever else is invalid.
+  for (int y = 0; y < 15; ++y)
+    for (int x = 0; x < 15; ++x) {
       const bool near_hole = std::abs(x - 7) <= 2 && std::abs(y - 7) <= 2;
-      EXPECT_EQ(m(y, x), near_hole ? 0 : 1) << x << "," << y;
+      const bool frame = x < 2 || y < 2 || x >= 13 || y >= 13;
+      EXPECT_EQ(m(y, x), near_hole || frame ? 0 : 1) << x << "," << y;
     }
 }
 

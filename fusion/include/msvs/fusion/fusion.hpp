@@ -34,6 +34,27 @@ class MeanFusion final : public Fusion {
   Status fuse(const Cube& cube, Image& out) override;
 };
 
+// Inverse-variance weighted band mean: w_b = (1 / sigma_b^2) / sum_c (1 / sigma_c^2), sigma_b the
+// band's noise measured once on the reference cube. It is the band mean when the bands are equally
+// noisy (the paper's noise) and the minimum-variance mean of equal signals when they are not (a
+// sensor whose bands collect different numbers of photons). The noise is Immerkaer's estimate ("Fast
+// noise variance estimation", CVIU 1996: the response of a 3x3 kernel that cancels locally linear
+// signal has 6 sigma of standard deviation under white noise), made robust to the scene's edges with
+// the median absolute response (1.4826 MAD) instead of its mean.
+class SnrMeanFusion final : public Fusion {
+ public:
+  [[nodiscard]] std::string_view name() const override { return "snr"; }
+  Status fit_reference(const Cube& reference, const Mask* valid) override;
+  Status fuse(const Cube& cube, Image& out) override;
+  // Per band, after fit_reference (the mean's 1/bands before it).
+  [[nodiscard]] const std::vector<float>& weights() const { return w_; }
+  [[nodiscard]] const std::vector<float>& noise() const { return sigma_; }
+
+ private:
+  std::vector<float> w_, sigma_;
+  std::vector<float> scratch_;
+};
+
 // First principal component of the band vectors of the reference cube. The image is
 // sum_c w_c (x_c - mu_c) / sum_c |w_c| + mean(mu): it has the mean's range and the PCA's contrast.
 class PcaFusion final : public Fusion {
@@ -82,7 +103,7 @@ class PixelSelectionFusion final : public Fusion {
   float mu_bar_ = 0, sigma_bar_ = 1;
 };
 
-// ps | mean | pca (the learned encoder joins with its weights).
+// ps | mean | snr | pca (the learned encoder joins with its weights).
 Result<std::unique_ptr<Fusion>> make_fusion(std::string_view method);
 
 }  // namespace msvs
