@@ -5,6 +5,63 @@
 
 namespace msvs {
 
+void local_contrast(ConstImageView img, const std::uint8_t* valid, int radius, float eps, std::vector<double>& sums,
+                    Image& out) {
+  const int W = img.width, H = img.height, W1 = W + 1;
+  const std::size_t plane = static_cast<std::size_t>(W1) * static_cast<std::size_t>(H + 1);
+  // Summed-area tables of the count, the sum and the sum of squares of the valid pixels.
+  sums.assign(3 * plane, 0.0);
+  double* n = sums.data();
+  double* s1 = n + plane;
+  double* s2 = s1 + plane;
+  for (int y = 0; y < H; ++y) {
+    double rn = 0, r1 = 0, r2 = 0;
+    const float* row = img.row(y);
+    for (int x = 0; x < W; ++x) {
+      const bool ok =
+          valid == nullptr ||
+          valid[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] != 0;
+      const double v = ok ? static_cast<double>(row[x]) : 0.0;
+      rn += ok ? 1.0 : 0.0;
+      r1 += v;
+      r2 += v * v;
+      const std::size_t i =
+          static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(W1) + static_cast<std::size_t>(x + 1);
+      const std::size_t up = i - static_cast<std::size_t>(W1);
+      n[i] = n[up] + rn;
+      s1[i] = s1[up] + r1;
+      s2[i] = s2[up] + r2;
+    }
+  }
+  out.resize(W, H);
+  const double e2 = static_cast<double>(eps) * static_cast<double>(eps);
+  auto box = [&](const double* t, int x0, int y0, int x1, int y1) {  // [x0, x1) x [y0, y1)
+    const auto at = [&](int x, int y) {
+      return t[static_cast<std::size_t>(y) * static_cast<std::size_t>(W1) + static_cast<std::size_t>(x)];
+    };
+    return at(x1, y1) - at(x0, y1) - at(x1, y0) + at(x0, y0);
+  };
+  for (int y = 0; y < H; ++y) {
+    const int y0 = std::max(0, y - radius), y1 = std::min(H, y + radius + 1);
+    const float* row = img.row(y);
+    float* o = out.data() + static_cast<std::ptrdiff_t>(y) * W;
+    for (int x = 0; x < W; ++x) {
+      const bool ok =
+          valid == nullptr ||
+          valid[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] != 0;
+      const int x0 = std::max(0, x - radius), x1 = std::min(W, x + radius + 1);
+      const double cnt = box(n, x0, y0, x1, y1);
+      if (!ok || cnt < 1) {
+        o[x] = 0;
+        continue;
+      }
+      const double m = box(s1, x0, y0, x1, y1) / cnt;
+      const double var = std::max(0.0, box(s2, x0, y0, x1, y1) / cnt - m * m);
+      o[x] = static_cast<float>((static_cast<double>(row[x]) - m) / std::sqrt(var + e2));
+    }
+  }
+}
+
 void PhotometricCompensator::configure(Photometric mode, int window, int width, int height) {
   mode_ = mode;
   window_ = std::max(1, window);
