@@ -61,6 +61,9 @@ if(MSVS_SANITIZE STREQUAL "" AND NOT CMAKE_CROSSCOMPILING)
   msvs_sim_test(illum_shadow_plain 1 ARGS --illum-ref 6500K --illum 6500K,shadow=0.3)
   msvs_sim_test(illum_shadow_local 0 MAX_T_MM 3.0 MAX_R_DEG 0.2
                 ARGS --illum-ref 6500K --illum 6500K,shadow=0.3 --photometric local)
+  # At low light under the photon-counting sensor the SNR-weighted mean ends within 0.5 mm (0.28;
+  # the band mean, its equal-weight self, 0.74 mm).
+  msvs_sim_test(sensor_snr 0 MAX_T_MM 0.5 MAX_R_DEG 0.05 ARGS --sensor toucan,electrons=100 --fusion snr)
 endif()
 msvs_cli_test(sim_illum_bad 2 "--illum: illumination 'exposur=2': unknown key 'exposur'" sim --illum exposur=2)
 msvs_cli_test(sim_sensor_bad 2 "--sensor: sensor 'toucan,gain=2': unknown key 'gain'" sim --sensor toucan,gain=2)

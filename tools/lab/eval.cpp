@@ -245,12 +245,15 @@ std::string joined(const std::vector<std::string>& v) {
 }
 
 nlohmann::json setup_json(const EvalOptions& o, const Plan& p) {
-  const std::string command = std::string("msvs-lab eval") + (o.quick ? " --quick" : "") +
-                              (o.size > 0 ? " --size " + std::to_string(o.size) : std::string()) +
-                              (o.sweep_size > 0 ? " --sweep-size " + std::to_string(o.sweep_size) : std::string()) +
-                              (o.sections.empty() ? std::string() : " --sections " + joined(o.sections)) +
-                              (o.illum_noises.empty() ? std::string() : " --illum-noises " + joined(o.illum_noises)) +
-                              (o.jobs > 1 ? " --jobs " + std::to_string(o.jobs) : std::string()) + " --out " + o.out;
+  const std::string command =
+      std::string("msvs-lab eval") + (o.quick ? " --quick" : "") +
+      (o.size > 0 ? " --size " + std::to_string(o.size) : std::string()) +
+      (o.sweep_size > 0 ? " --sweep-size " + std::to_string(o.sweep_size) : std::string()) +
+      (o.sections.empty() ? std::string() : " --sections " + joined(o.sections)) +
+      (o.illum_noises.empty() ? std::string() : " --illum-noises " + joined(o.illum_noises)) +
+      (o.jobs > 1 ? " --jobs " + std::to_string(o.jobs) : std::string()) +
+      (o.threads != EvalOptions{}.threads ? " --threads " + std::to_string(o.threads) : std::string()) + " --out " +
+      o.out;
   nlohmann::json levels = nlohmann::json::array();
   for (const auto& [tm, rd] : p.levels) levels.push_back({tm, rd});
   nlohmann::json lights = nlohmann::json::array();

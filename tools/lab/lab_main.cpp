@@ -13,6 +13,38 @@
 #include "plot.hpp"
 #include "quant_tools.hpp"
 
+namespace {
+
+// `msvs-lab eval` and its options.
+CLI::App* add_eval_command(CLI::App& app, msvs::lab::EvalOptions& eo) {
+  using msvs::lab::kSections;
+  CLI::App* eval_cmd =
+      app.add_subcommand("eval", "Reproduce and extend the paper's comparison: results.json, report.md, figures");
+  eval_cmd->add_option("--out", eo.out, "Output folder")->required();
+  eval_cmd->add_flag("--quick", eo.quick, "Reduced version (128 px, one rotation, short sweeps)");
+  eval_cmd->add_option("--seed", eo.seed, "Noise and pose seed");
+  eval_cmd->add_option("--threads", eo.threads, "Fusion worker threads")->check(CLI::Range(1, 64));
+  eval_cmd->add_option("--size", eo.size, "Reproduction image size in px (default 512; quick 128)")
+      ->check(CLI::Range(64, 1024));
+  eval_cmd->add_option("--sweep-size", eo.sweep_size, "Image size of the domain and noise sweeps (default 128)")
+      ->check(CLI::Range(64, 1024));
+  eval_cmd
+      ->add_option("--sections", eo.sections,
+                   "Sections to run (default all): reproduction, timing, domain, noise, visp, illumination")
+      ->delimiter(',')
+      ->check(CLI::IsMember(std::vector<std::string>(std::begin(kSections), std::end(kSections))));
+  eval_cmd->add_option("--jobs", eo.jobs, "Illumination runs at a time (each with --threads fusion workers)")
+      ->check(CLI::Range(1, 64));
+  eval_cmd
+      ->add_option("--illum-noises", eo.illum_noises,
+                   "Noise models of the illumination section (default clean,paper,sensor; quick paper)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"clean", "paper", "sensor"}));
+  return eval_cmd;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   msvs::CliExtensions ext;
   ext.program = "msvs-lab";
@@ -40,29 +72,7 @@ int main(int argc, char** argv) {
     imp_cmd->add_option("--layout", imp_layout,
                         "Calibration file giving the sensor size and mosaic (default: the simulated unit's)");
     imp_cmd->add_option("--out", imp_out, "Output calibration file")->required();
-    eval_cmd =
-        app.add_subcommand("eval", "Reproduce and extend the paper's comparison: results.json, report.md, figures");
-    eval_cmd->add_option("--out", eo.out, "Output folder")->required();
-    eval_cmd->add_flag("--quick", eo.quick, "Reduced version (128 px, one rotation, short sweeps)");
-    eval_cmd->add_option("--seed", eo.seed, "Noise and pose seed");
-    eval_cmd->add_option("--threads", eo.threads, "Fusion worker threads")->check(CLI::Range(1, 64));
-    eval_cmd->add_option("--size", eo.size, "Reproduction image size in px (default 512; quick 128)")
-        ->check(CLI::Range(64, 1024));
-    eval_cmd->add_option("--sweep-size", eo.sweep_size, "Image size of the domain and noise sweeps (default 128)")
-        ->check(CLI::Range(64, 1024));
-    eval_cmd
-        ->add_option("--sections", eo.sections,
-                     "Sections to run (default all): reproduction, timing, domain, noise, visp, illumination")
-        ->delimiter(',')
-        ->check(
-            CLI::IsMember(std::vector<std::string>(std::begin(msvs::lab::kSections), std::end(msvs::lab::kSections))));
-    eval_cmd->add_option("--jobs", eo.jobs, "Illumination runs at a time (each with --threads fusion workers)")
-        ->check(CLI::Range(1, 64));
-    eval_cmd
-        ->add_option("--illum-noises", eo.illum_noises,
-                     "Noise models of the illumination section (default clean,paper,sensor; quick paper)")
-        ->delimiter(',')
-        ->check(CLI::IsMember({"clean", "paper", "sensor"}));
+    eval_cmd = add_eval_command(app, eo);
     report_cmd = app.add_subcommand("report", "Regenerate DIR/report.md from DIR/results.json of an eval");
     report_cmd->add_option("DIR", report_dir, "The eval's output folder")->required();
     basin_cmd = app.add_subcommand("basin", "The DVS law's basin of convergence on a grid of start displacements");

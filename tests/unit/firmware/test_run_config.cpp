@@ -29,7 +29,7 @@ TEST(RunConfig, ErrorsNameFileLineAndKey) {
   EXPECT_NE(c.error().message.find("r.toml:2: 'camera.size' must be an integer"), std::string::npos);
   c = parse_run_config("[fusion]\nmethod = \"lbb\"\n", "r.toml");
   ASSERT_FALSE(c.ok());
-  EXPECT_NE(c.error().message.find("is not one of lb|ps|mean|pca"), std::string::npos);
+  EXPECT_NE(c.error().message.find("is not one of lb|ps|mean|snr|pca"), std::string::npos);
   c = parse_run_config("rate_hz = 3\n", "r.toml");
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.error().message.find("did you mean 'loop.rate_hz'"), std::string::npos) << c.error().message;
