@@ -5,59 +5,69 @@
 
 namespace msvs {
 
-void local_contrast(ConstImageView img, const std::uint8_t* valid, int radius, float eps, std::vector<double>& sums,
-                    Image& out) {
-  const int W = img.width, H = img.height, W1 = W + 1;
-  const std::size_t plane = static_cast<std::size_t>(W1) * static_cast<std::size_t>(H + 1);
-  // Summed-area tables of the count, the sum and the sum of squares of the valid pixels.
-  sums.assign(3 * plane, 0.0);
-  double* n = sums.data();
-  double* s1 = n + plane;
-  double* s2 = s1 + plane;
+namespace {
+
+// The mean and standard deviation of the valid pixels (`valid` null: all) in the (2 r + 1)^2 window
+// around each pixel (0 and 0 where the window holds none), from summed-area tables of the count,
+// the sum and the sum of squares, (W + 1) x (H + 1) each, in `sat`.
+void window_moments(ConstImageView img, const std::uint8_t* valid, int r, std::vector<double>& sat,
+                    std::vector<float>& mean, std::vector<float>& sd) {
+  const int W = img.width, H = img.height;
+  const auto W1 = static_cast<std::size_t>(W + 1);
+  const std::size_t plane = W1 * static_cast<std::size_t>(H + 1);
+  sat.assign(3 * plane, 0.0);
+  double* cnt = sat.data();
+  double* sum = cnt + plane;
+  double* sq = sum + plane;
   for (int y = 0; y < H; ++y) {
-    double rn = 0, r1 = 0, r2 = 0;
+    double rc = 0, rs = 0, rq = 0;
     const float* row = img.row(y);
     for (int x = 0; x < W; ++x) {
-      const bool ok =
-          valid == nullptr ||
-          valid[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] != 0;
+      const bool ok = valid == nullptr || valid[static_cast<std::size_t>(y * W + x)] != 0;
       const double v = ok ? static_cast<double>(row[x]) : 0.0;
-      rn += ok ? 1.0 : 0.0;
-      r1 += v;
-      r2 += v * v;
-      const std::size_t i =
-          static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(W1) + static_cast<std::size_t>(x + 1);
-      const std::size_t up = i - static_cast<std::size_t>(W1);
-      n[i] = n[up] + rn;
-      s1[i] = s1[up] + r1;
-      s2[i] = s2[up] + r2;
+      rc += ok ? 1.0 : 0.0;
+      rs += v;
+      rq += v * v;
+      const std::size_t i = static_cast<std::size_t>(y + 1) * W1 + static_cast<std::size_t>(x + 1);
+      cnt[i] = cnt[i - W1] + rc;
+      sum[i] = sum[i - W1] + rs;
+      sq[i] = sq[i - W1] + rq;
     }
   }
-  out.resize(W, H);
-  const double e2 = static_cast<double>(eps) * static_cast<double>(eps);
-  auto box = [&](const double* t, int x0, int y0, int x1, int y1) {  // [x0, x1) x [y0, y1)
-    const auto at = [&](int x, int y) {
-      return t[static_cast<std::size_t>(y) * static_cast<std::size_t>(W1) + static_cast<std::size_t>(x)];
-    };
-    return at(x1, y1) - at(x0, y1) - at(x1, y0) + at(x0, y0);
-  };
+  const auto np = static_cast<std::size_t>(W) * static_cast<std::size_t>(H);
+  mean.assign(np, 0.0F);
+  sd.assign(np, 0.0F);
   for (int y = 0; y < H; ++y) {
-    const int y0 = std::max(0, y - radius), y1 = std::min(H, y + radius + 1);
-    const float* row = img.row(y);
-    float* o = out.data() + static_cast<std::ptrdiff_t>(y) * W;
+    const auto y0 = static_cast<std::size_t>(std::max(0, y - r)), y1 = static_cast<std::size_t>(std::min(H, y + r + 1));
     for (int x = 0; x < W; ++x) {
-      const bool ok =
-          valid == nullptr ||
-          valid[static_cast<std::size_t>(y) * static_cast<std::size_t>(W) + static_cast<std::size_t>(x)] != 0;
-      const int x0 = std::max(0, x - radius), x1 = std::min(W, x + radius + 1);
-      const double cnt = box(n, x0, y0, x1, y1);
-      if (!ok || cnt < 1) {
-        o[x] = 0;
-        continue;
-      }
-      const double m = box(s1, x0, y0, x1, y1) / cnt;
-      const double var = std::max(0.0, box(s2, x0, y0, x1, y1) / cnt - m * m);
-      o[x] = static_cast<float>((static_cast<double>(row[x]) - m) / std::sqrt(var + e2));
+      const auto x0 = static_cast<std::size_t>(std::max(0, x - r)),
+                 x1 = static_cast<std::size_t>(std::min(W, x + r + 1));
+      auto box = [&](const double* t) { return t[y1 * W1 + x1] - t[y0 * W1 + x1] - t[y1 * W1 + x0] + t[y0 * W1 + x0]; };
+      const double n = box(cnt);
+      if (n < 1) continue;
+      const double m = box(sum) / n;
+      const auto i = static_cast<std::size_t>(y * W + x);
+      mean[i] = static_cast<float>(m);
+      sd[i] = static_cast<float>(std::sqrt(std::max(0.0, box(sq) / n - m * m)));
+    }
+  }
+}
+
+}  // namespace
+
+void local_contrast(ConstImageView img, const std::uint8_t* valid, int radius, float eps, WindowScratch& scratch,
+                    Image& out) {
+  window_moments(img, valid, radius, scratch.sums, scratch.mean, scratch.sd);
+  out.resize(img.width, img.height);
+  const float e2 = eps * eps;
+  for (int y = 0; y < img.height; ++y) {
+    const float* row = img.row(y);
+    float* o = out.data() + static_cast<std::ptrdiff_t>(y) * img.width;
+    for (int x = 0; x < img.width; ++x) {
+      const auto i = static_cast<std::size_t>(y * img.width + x);
+      const bool ok = valid == nullptr || valid[i] != 0;
+      const float sd = scratch.sd[i];
+      o[x] = ok ? (row[x] - scratch.mean[i]) / std::sqrt(sd * sd + e2) : 0.0F;
     }
   }
 }
@@ -84,47 +94,7 @@ void PhotometricCompensator::set_reference(ConstImageView ref, const std::uint8_
 
 void PhotometricCompensator::window_moments(ConstImageView img, const std::uint8_t* valid, std::vector<float>& mean,
                                             std::vector<float>& sd) {
-  // Summed-area tables of the valid pixels' count, sum and sum of squares, (W + 1) x (H + 1) each.
-  const auto W1 = static_cast<std::size_t>(W_ + 1);
-  const std::size_t plane = W1 * static_cast<std::size_t>(H_ + 1);
-  sat_.assign(3 * plane, 0.0);
-  double* cnt = sat_.data();
-  double* sum = cnt + plane;
-  double* sq = sum + plane;
-  for (int y = 0; y < H_; ++y) {
-    double rc = 0, rs = 0, rq = 0;
-    const float* row = img.row(y);
-    for (int x = 0; x < W_; ++x) {
-      const bool ok = valid[static_cast<std::size_t>(y * W_ + x)] != 0;
-      const double v = ok ? static_cast<double>(row[x]) : 0.0;
-      rc += ok ? 1.0 : 0.0;
-      rs += v;
-      rq += v * v;
-      const std::size_t i = static_cast<std::size_t>(y + 1) * W1 + static_cast<std::size_t>(x + 1);
-      cnt[i] = cnt[i - W1] + rc;
-      sum[i] = sum[i - W1] + rs;
-      sq[i] = sq[i - W1] + rq;
-    }
-  }
-  const auto np = static_cast<std::size_t>(W_) * static_cast<std::size_t>(H_);
-  mean.assign(np, 0.0F);
-  sd.assign(np, 0.0F);
-  const int r = window_;
-  for (int y = 0; y < H_; ++y) {
-    const auto y0 = static_cast<std::size_t>(std::max(0, y - r)),
-               y1 = static_cast<std::size_t>(std::min(H_, y + r + 1));
-    for (int x = 0; x < W_; ++x) {
-      const auto x0 = static_cast<std::size_t>(std::max(0, x - r)),
-                 x1 = static_cast<std::size_t>(std::min(W_, x + r + 1));
-      auto box = [&](const double* t) { return t[y1 * W1 + x1] - t[y0 * W1 + x1] - t[y1 * W1 + x0] + t[y0 * W1 + x0]; };
-      const double n = box(cnt);
-      if (n < 1) continue;
-      const double m = box(sum) / n;
-      const auto i = static_cast<std::size_t>(y * W_ + x);
-      mean[i] = static_cast<float>(m);
-      sd[i] = static_cast<float>(std::sqrt(std::max(0.0, box(sq) / n - m * m)));
-    }
-  }
+  msvs::window_moments(img, valid, window_, sat_, mean, sd);
 }
 
 bool PhotometricCompensator::apply(ConstImageView cur, const std::uint8_t* valid, int border, std::vector<float>& out,

@@ -422,7 +422,7 @@ class SimRun {
   // mislead the global registration (the DVS law compensates its own error).
   ConstImageView phase_image(ConstImageView ci, const Mask& valid) {
     if (s_.dvs.photometric != Photometric::kLocal) return ci;
-    local_contrast(ci, valid.data(), s_.dvs.photometric_window, 0.01F, contrast_sums_, contrast_);
+    local_contrast(ci, valid.data(), s_.dvs.photometric_window, 0.01F, contrast_scratch_, contrast_);
     return contrast_.view();
   }
   // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
@@ -441,7 +441,7 @@ class SimRun {
   Cube cube_;
   Mask valid_, law_valid_, ref_law_valid_, ref_valid_;
   Image fused_, gu_, gv_, smooth_, tmp_, ref_ctrl_, ref_fused_, compensated_, contrast_;
-  std::vector<double> contrast_sums_;
+  WindowScratch contrast_scratch_;
   std::vector<std::uint8_t> erode_tmp_;
   float blur_;
   Illumination illum_ref_, illum_run_;  // the light of the reference capture and of the run

@@ -286,7 +286,7 @@ TEST(LocalContrast, RemovesAGainAndMostOfAShadow) {
   const Views plain = views(Illumination{}, 0.0);
   Image scaled = plain.ref;
   for (std::size_t i = 0; i < scaled.size(); ++i) scaled.data()[i] = 0.4F * scaled.data()[i] + 0.1F;
-  std::vector<double> sums;
+  WindowScratch sums;
   Image a, b;
   local_contrast(plain.ref.view(), nullptr, 8, 1e-4F, sums, a);
   local_contrast(scaled.view(), nullptr, 8, 1e-4F, sums, b);
