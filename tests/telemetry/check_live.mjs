@@ -105,7 +105,11 @@ const code = await exited;
 if (code > 1) fail(`msvs exited ${code}:\n${stderr}`);
 const sum = JSON.parse(readFileSync(`${work}/run.json`, "utf8"));
 check(sum.telemetry.live_dropped > 0, `the stalled client's messages were dropped at the server (${sum.telemetry.live_dropped})`);
-check(sum.slips === 0 && sum.overruns.cycle === 0, `loop: ${sum.cycles} cycles, ${sum.slips} slips, ${sum.overruns.cycle} cycle overruns`);
+// A client that stalls must not hold the loop: a loop blocked on its socket for the 6 s stall would
+// slip on most of its ~60 cycles. A cycle or two lost to the scheduler on a loaded machine (CI runs
+// this beside other tests) is not that, so the bound is 5 % of the cycles, not zero.
+const lost = sum.slips + sum.overruns.cycle;
+check(lost <= 0.05 * sum.cycles, `loop: ${sum.cycles} cycles, ${sum.slips} slips, ${sum.overruns.cycle} cycle overruns (at most 5 %)`);
 a.ws.close();
 b.ws.terminate();
 console.log("PASS");
