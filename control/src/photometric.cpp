@@ -55,23 +55,6 @@ void window_moments(ConstImageView img, const std::uint8_t* valid, int r, std::v
 
 }  // namespace
 
-void local_contrast(ConstImageView img, const std::uint8_t* valid, int radius, float eps, WindowScratch& scratch,
-                    Image& out) {
-  window_moments(img, valid, radius, scratch.sums, scratch.mean, scratch.sd);
-  out.resize(img.width, img.height);
-  const float e2 = eps * eps;
-  for (int y = 0; y < img.height; ++y) {
-    const float* row = img.row(y);
-    float* o = out.data() + static_cast<std::ptrdiff_t>(y) * img.width;
-    for (int x = 0; x < img.width; ++x) {
-      const auto i = static_cast<std::size_t>(y * img.width + x);
-      const bool ok = valid == nullptr || valid[i] != 0;
-      const float sd = scratch.sd[i];
-      o[x] = ok ? (row[x] - scratch.mean[i]) / std::sqrt(sd * sd + e2) : 0.0F;
-    }
-  }
-}
-
 void PhotometricCompensator::configure(Photometric mode, int window, int width, int height) {
   mode_ = mode;
   window_ = std::max(1, window);

@@ -417,14 +417,6 @@ class SimRun {
     gradients(c, gu_, gv_);
     return ok_status();
   }
-  // What the registration and tracking phases see: the control image, or under the local field
-  // (light that varies over the view) its local contrast, so that a shadow's edge and level do not
-  // mislead the global registration (the DVS law compensates its own error).
-  ConstImageView phase_image(ConstImageView ci, const Mask& valid) {
-    if (s_.dvs.photometric != Photometric::kLocal) return ci;
-    local_contrast(ci, valid.data(), s_.dvs.photometric_window, 0.01F, contrast_scratch_, contrast_);
-    return contrast_.view();
-  }
   // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
   Status set_reference();
   // The twist of this iteration: the phase controller's (REGISTER / TRACK) or the photometric law's
@@ -440,8 +432,7 @@ class SimRun {
   std::unique_ptr<PhaseController> phases_;
   Cube cube_;
   Mask valid_, law_valid_, ref_law_valid_, ref_valid_;
-  Image fused_, gu_, gv_, smooth_, tmp_, ref_ctrl_, ref_fused_, compensated_, contrast_;
-  WindowScratch contrast_scratch_;
+  Image fused_, gu_, gv_, smooth_, tmp_, ref_ctrl_, ref_fused_, compensated_;
   std::vector<std::uint8_t> erode_tmp_;
   float blur_;
   Illumination illum_ref_, illum_run_;  // the light of the reference capture and of the run
@@ -472,7 +463,7 @@ Status SimRun::set_reference() {
   ref_law_valid_ = law_valid_;
   ref_fused_ = fused_;
   ref_valid_ = valid_;
-  auto made = make_phases(o_, s_, phase_image(ci, ref_valid_), ref_valid_);
+  auto made = make_phases(o_, s_, ci, ref_valid_);
   if (!made) return made.error();
   phases_ = std::move(made.value());
   cam_.set_pose(s_.cMo_init);
@@ -532,7 +523,7 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
   erode_mask(law_valid_, support_, erode_tmp_);
   PhaseStep ps;
   if (phases_) {
-    if (auto pst = phases_->step(phase_image(ci, valid_), &valid_, s_.dt, ps); !pst) return pst.error();
+    if (auto pst = phases_->step(ci, &valid_, s_.dt, ps); !pst) return pst.error();
     it.phase = to_string(ps.phase);
     it.switched = ps.switched;
     it.why = ps.why;

@@ -8,7 +8,6 @@
 #include <vector>
 
 #include "msvs/control/dvs.hpp"
-#include "msvs/control/photometric.hpp"
 #include "msvs/drivers/illumination.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/sensor_model.hpp"
@@ -260,56 +259,6 @@ TEST(PhotometricCompensation, TheLocalFieldAbsorbsMoreOfAShadowThanAGlobalGain) 
   // One step from near the goal: the penumbra left in the compensated image still pulls, less
   // than under a global gain (whole runs converge: the CLI tests and the evaluation).
   EXPECT_LT(err_local, 0.6 * err_global);
-}
-
-double zncc(const Image& a, const Image& b) {
-  double ma = 0, mb = 0;
-  const auto n = static_cast<double>(a.size());
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    ma += static_cast<double>(a.data()[i]) / n;
-    mb += static_cast<double>(b.data()[i]) / n;
-  }
-  double sab = 0, saa = 0, sbb = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    const double da = static_cast<double>(a.data()[i]) - ma, db = static_cast<double>(b.data()[i]) - mb;
-    sab += da * db;
-    saa += da * da;
-    sbb += db * db;
-  }
-  return sab / std::sqrt(saa * sbb);
-}
-
-// What the registration and tracking compare under the local field: the local contrast is the same
-// image under a gain and bias, and under a shadow it stays closer to the reference's than the image
-// itself (its dissimilarity 1 - ZNCC about halves); an invalid pixel is 0.
-TEST(LocalContrast, RemovesAGainAndMostOfAShadow) {
-  const Views plain = views(Illumination{}, 0.0);
-  Image scaled = plain.ref;
-  for (std::size_t i = 0; i < scaled.size(); ++i) scaled.data()[i] = 0.4F * scaled.data()[i] + 0.1F;
-  WindowScratch sums;
-  Image a, b;
-  local_contrast(plain.ref.view(), nullptr, 8, 1e-4F, sums, a);
-  local_contrast(scaled.view(), nullptr, 8, 1e-4F, sums, b);
-  double worst = 0;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    worst = std::max(worst, static_cast<double>(std::abs(a.data()[i] - b.data()[i])));
-  EXPECT_LT(worst, 0.02);
-  Illumination shadow;
-  shadow.shadow_coverage = 0.3;
-  shadow.shadow_softness_m = 0.05;
-  const Views sh = views(shadow, 0.0);
-  Image r, c;
-  local_contrast(sh.ref.view(), nullptr, 8, 0.01F, sums, r);
-  local_contrast(sh.cur.view(), nullptr, 8, 0.01F, sums, c);
-  const double raw = zncc(sh.ref, sh.cur), normalised = zncc(r, c);
-  std::printf("ZNCC reference vs shadowed view: images %.3f, local contrast %.3f\n", raw, normalised);
-  // (0.60 and 0.81 here: the penumbra stays, a light that varies inside the window)
-  EXPECT_LT(raw, 0.7);
-  EXPECT_LT(1 - normalised, 0.6 * (1 - raw));
-  Mask m(sh.ref.width(), sh.ref.height(), 1);
-  m(10, 20) = 0;
-  local_contrast(sh.ref.view(), m.data(), 8, 0.01F, sums, r);
-  EXPECT_EQ(r(10, 20), 0.0F);
 }
 
 }  // namespace

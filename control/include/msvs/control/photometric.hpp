@@ -13,20 +13,6 @@ namespace msvs {
 
 enum class Photometric { kNone, kNormalised, kLocal };
 
-// Scratch of the window moments (summed-area tables, the mean and standard deviation per pixel).
-struct WindowScratch {
-  std::vector<double> sums;
-  std::vector<float> mean, sd;
-};
-
-// Local contrast normalisation: out = (I - m) / sqrt(s^2 + eps^2), m and s the mean and standard
-// deviation of the valid pixels in the (2 r + 1)^2 window around each pixel (out = 0 where invalid).
-// It removes what varies slowly over the view (a shadow's level, vignetting, a gain) and keeps the
-// structure, so that the global registration and tracking compare the same edges under two lights;
-// unlike the compensator it needs no correspondence between the two images.
-void local_contrast(ConstImageView img, const std::uint8_t* valid, int radius, float eps, WindowScratch& scratch,
-                    Image& out);
-
 class PhotometricCompensator {
  public:
   void configure(Photometric mode, int window, int width, int height);
