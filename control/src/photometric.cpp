@@ -5,56 +5,6 @@
 
 namespace msvs {
 
-namespace {
-
-// The mean and standard deviation of the valid pixels (`valid` null: all) in the (2 r + 1)^2 window
-// around each pixel (0 and 0 where the window holds none), from summed-area tables of the count,
-// the sum and the sum of squares, (W + 1) x (H + 1) each, in `sat`.
-void window_moments(ConstImageView img, const std::uint8_t* valid, int r, std::vector<double>& sat,
-                    std::vector<float>& mean, std::vector<float>& sd) {
-  const int W = img.width, H = img.height;
-  const auto W1 = static_cast<std::size_t>(W + 1);
-  const std::size_t plane = W1 * static_cast<std::size_t>(H + 1);
-  sat.assign(3 * plane, 0.0);
-  double* cnt = sat.data();
-  double* sum = cnt + plane;
-  double* sq = sum + plane;
-  for (int y = 0; y < H; ++y) {
-    double rc = 0, rs = 0, rq = 0;
-    const float* row = img.row(y);
-    for (int x = 0; x < W; ++x) {
-      const bool ok = valid == nullptr || valid[static_cast<std::size_t>(y * W + x)] != 0;
-      const double v = ok ? static_cast<double>(row[x]) : 0.0;
-      rc += ok ? 1.0 : 0.0;
-      rs += v;
-      rq += v * v;
-      const std::size_t i = static_cast<std::size_t>(y + 1) * W1 + static_cast<std::size_t>(x + 1);
-      cnt[i] = cnt[i - W1] + rc;
-      sum[i] = sum[i - W1] + rs;
-      sq[i] = sq[i - W1] + rq;
-    }
-  }
-  const auto np = static_cast<std::size_t>(W) * static_cast<std::size_t>(H);
-  mean.assign(np, 0.0F);
-  sd.assign(np, 0.0F);
-  for (int y = 0; y < H; ++y) {
-    const auto y0 = static_cast<std::size_t>(std::max(0, y - r)), y1 = static_cast<std::size_t>(std::min(H, y + r + 1));
-    for (int x = 0; x < W; ++x) {
-      const auto x0 = static_cast<std::size_t>(std::max(0, x - r)),
-                 x1 = static_cast<std::size_t>(std::min(W, x + r + 1));
-      auto box = [&](const double* t) { return t[y1 * W1 + x1] - t[y0 * W1 + x1] - t[y1 * W1 + x0] + t[y0 * W1 + x0]; };
-      const double n = box(cnt);
-      if (n < 1) continue;
-      const double m = box(sum) / n;
-      const auto i = static_cast<std::size_t>(y * W + x);
-      mean[i] = static_cast<float>(m);
-      sd[i] = static_cast<float>(std::sqrt(std::max(0.0, box(sq) / n - m * m)));
-    }
-  }
-}
-
-}  // namespace
-
 void PhotometricCompensator::configure(Photometric mode, int window, int width, int height) {
   mode_ = mode;
   window_ = std::max(1, window);
@@ -77,7 +27,47 @@ void PhotometricCompensator::set_reference(ConstImageView ref, const std::uint8_
 
 void PhotometricCompensator::window_moments(ConstImageView img, const std::uint8_t* valid, std::vector<float>& mean,
                                             std::vector<float>& sd) {
-  msvs::window_moments(img, valid, window_, sat_, mean, sd);
+  // Summed-area tables of the valid pixels' count, sum and sum of squares, (W + 1) x (H + 1) each.
+  const auto W1 = static_cast<std::size_t>(W_ + 1);
+  const std::size_t plane = W1 * static_cast<std::size_t>(H_ + 1);
+  sat_.assign(3 * plane, 0.0);
+  double* cnt = sat_.data();
+  double* sum = cnt + plane;
+  double* sq = sum + plane;
+  for (int y = 0; y < H_; ++y) {
+    double rc = 0, rs = 0, rq = 0;
+    const float* row = img.row(y);
+    for (int x = 0; x < W_; ++x) {
+      const bool ok = valid[static_cast<std::size_t>(y * W_ + x)] != 0;
+      const double v = ok ? static_cast<double>(row[x]) : 0.0;
+      rc += ok ? 1.0 : 0.0;
+      rs += v;
+      rq += v * v;
+      const std::size_t i = static_cast<std::size_t>(y + 1) * W1 + static_cast<std::size_t>(x + 1);
+      cnt[i] = cnt[i - W1] + rc;
+      sum[i] = sum[i - W1] + rs;
+      sq[i] = sq[i - W1] + rq;
+    }
+  }
+  const auto np = static_cast<std::size_t>(W_) * static_cast<std::size_t>(H_);
+  mean.assign(np, 0.0F);
+  sd.assign(np, 0.0F);
+  const int r = window_;
+  for (int y = 0; y < H_; ++y) {
+    const auto y0 = static_cast<std::size_t>(std::max(0, y - r)),
+               y1 = static_cast<std::size_t>(std::min(H_, y + r + 1));
+    for (int x = 0; x < W_; ++x) {
+      const auto x0 = static_cast<std::size_t>(std::max(0, x - r)),
+                 x1 = static_cast<std::size_t>(std::min(W_, x + r + 1));
+      auto box = [&](const double* t) { return t[y1 * W1 + x1] - t[y0 * W1 + x1] - t[y1 * W1 + x0] + t[y0 * W1 + x0]; };
+      const double n = box(cnt);
+      if (n < 1) continue;
+      const double m = box(sum) / n;
+      const auto i = static_cast<std::size_t>(y * W_ + x);
+      mean[i] = static_cast<float>(m);
+      sd[i] = static_cast<float>(std::sqrt(std::max(0.0, box(sq) / n - m * m)));
+    }
+  }
 }
 
 bool PhotometricCompensator::apply(ConstImageView cur, const std::uint8_t* valid, int border, std::vector<float>& out,
