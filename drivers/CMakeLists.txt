@@ -3,7 +3,8 @@
 #   src/linux   Linux back ends: SocketCAN, the shared-memory camera ring, V4L2, the thread pool, the
 #               ROS 2 bridge link's protocol
 #   src/agilex  the AgileX CAN protocol V2 codec and the SCOUT MINI base driver
-#   src/toucan  the TOUCAN camera pipeline: mosaic, calibration, frame health, camera sources
+#   src/toucan  the TOUCAN camera pipeline: mosaic, calibration, frame health, auto-exposure, camera
+#               sources
 #   src/telemetry  the MCAP writer and recorder, the Foxglove WebSocket server
 #   src/sim     simulated hardware: scenes, the virtual camera, the wall world, the emulated base
 #               and its in-process CAN bus
@@ -22,6 +23,7 @@ add_library(msvs_drivers STATIC
   src/agilex/agilex_base.cpp
   src/toucan/toucan.cpp
   src/toucan/camera_sources.cpp
+  src/toucan/auto_exposure.cpp
   src/sim/illumination.cpp
   src/sim/sensor_model.cpp
   src/sim/scene.cpp

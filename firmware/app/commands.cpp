@@ -453,6 +453,9 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                   "The law's photometric compensation: none (brightness constancy), normalised (a gain and bias per "
                   "frame) or local (a gain and bias field: shadows)")
       ->check(CLI::IsMember({"none", "normalised", "local"}));
+  sim->add_option("--photometric-window", c.options.photometric_window,
+                  "local: the half size r of the (2 r + 1)^2 window of the gain and bias field (default 16)")
+      ->check(CLI::Range(1, 256));
   sim->add_option("--json", c.json, "Write the result as JSON");
   sim->add_option("--csv", c.csv, "Write one row per iteration");
   sim->add_option("--record", c.record, "Record the run to an MCAP file (docs/telemetry.md)");

@@ -249,6 +249,10 @@ void report_run(const RunGraph& g, const RunCli& cli, LoopState final_state, con
     j << (k ? ", " : "") << "\"" << stage_name(k) << "\": " << p.stage[static_cast<std::size_t>(k)].overruns;
   j << "}, \"telemetry\": {\"published\": " << tc.published << ", \"recorded\": " << tc.record_written
     << ", \"record_dropped\": " << tc.record_dropped << ", \"live_dropped\": " << tc.live_dropped << "}";
+  const CameraTelemetry ct = g.cam->telemetry();
+  j << ", \"camera\": {\"good\": " << ct.health.good << ", \"saturated\": " << ct.health.saturated
+    << ", \"exposure_ms\": " << ct.status.exposure_ms << ", \"exposure_changes\": " << ct.status.exposure_changes
+    << ", \"exposure_held\": " << ct.health.exposure << ", \"mean_level\": " << ct.status.mean_level << "}";
   if (g.bridge) {
     const BridgeCounters b = g.bridge->counters();
     const CanWorker::TeleopCounters t = g.can->teleop_counters();

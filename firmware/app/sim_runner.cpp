@@ -216,7 +216,7 @@ class SimCameraPath {
       Mask* rv = &p->rendered_valid_;
       p->transport_ = std::make_unique<SimulatedToucanCamera>(
           p->tcal_,
-          [c, rv](Cube& cube) {
+          [c, rv](Cube& cube, const CameraSettings&) {  // msvs sim's camera runs at a fixed exposure
             c->render(cube, *rv);
             return ok_status();
           },
@@ -611,6 +611,9 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   if (!sc) return sc.error();
   if (o.photometric == "normalised") sc.value().dvs.photometric = Photometric::kNormalised;
   if (o.photometric == "local") sc.value().dvs.photometric = Photometric::kLocal;
+  if (o.photometric_window < 1 || o.photometric_window > 256)
+    return bad_input("sim: --photometric-window must be in 1..256 pixels");
+  sc.value().dvs.photometric_window = o.photometric_window;
   SimRun run(o, sc.value(), il_ref.value(), il_run.value(), sensor.value());
   if (auto st = run.init(); !st) return st.error();
   SimResult r;

@@ -37,6 +37,7 @@ struct SimOptions {
   // (none | normalised, control/dvs.hpp).
   std::string illum_ref, illum;
   std::string photometric = "none";
+  int photometric_window = 16;  // local: the window's half size in pixels
   // The photon-counting sensor (drivers/sensor_model.hpp: "none", "toucan[,electrons=N,read=N]"),
   // beside or instead of the additive noise; seeded by `seed`.
   std::string sensor;

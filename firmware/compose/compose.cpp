@@ -65,11 +65,13 @@ Status compose_camera(RunGraph& g, const Clock& clock) {
     SimulatedCanBus* sb = g.simbus.get();
     WallWorld* wp = g.world.get();
     Mask* mask = &g.render_mask;
+    // The light scales with the exposure time and gain the camera runs with (auto-exposure).
+    const double nominal = cfg.camera_exposure_ms * cfg.camera_gain;
     g.camera = std::make_unique<SimulatedToucanCamera>(
         g.cal,
-        [sb, wp, mask](Cube& c) {
+        [sb, wp, mask, nominal](Cube& c, const CameraSettings& s) {
           const agilex::GroundTruth t = sb->truth();
-          wp->render({t.x_m, t.y_m, t.yaw_rad}, c, *mask);
+          wp->render({t.x_m, t.y_m, t.yaw_rad}, c, *mask, nominal > 0 ? s.exposure_ms * s.gain / nominal : 1.0);
           return ok_status();
         },
         clock);
@@ -149,9 +151,18 @@ Status compose_loop(RunGraph& g, const Clock& clock) {
   const RunConfig& cfg = g.cfg;
   g.can = std::make_unique<CanWorker>(*g.bus, base_config(cfg), clock);
   const CameraSettings cs{cfg.camera_exposure_ms, cfg.camera_gain, cfg.camera_frame_rate_hz};
+  AutoExposureConfig ae;
+  ae.enabled = cfg.camera_auto_exposure;
+  ae.target = cfg.camera_ae_target;
+  ae.deadband = cfg.camera_ae_deadband;
+  ae.max_saturated = cfg.camera_ae_max_saturated;
+  ae.min_ms = cfg.camera_ae_min_ms;
+  ae.max_ms = cfg.camera_ae_max_ms;
+  ae.settle_frames = cfg.camera_ae_settle_frames;
+  if (auto st = validate(ae); !st) return bad_input("camera: " + st.error().message);
   g.cam =
       std::make_unique<CameraWorker>(*g.camera, g.cal, cs, static_cast<std::int64_t>(cfg.camera_late_after_ms * 1e6),
-                                     cfg.camera_max_saturated, clock, cfg.camera_transport == "sim");
+                                     cfg.camera_max_saturated, clock, cfg.camera_transport == "sim", ae);
   g.loop = std::make_unique<ServoLoop>(cfg, *g.cam, *g.can, *g.fusion);
   if (auto st = g.loop->init(); !st) return st;
   if (!cfg.telemetry_record.empty() || !cfg.telemetry_ws.empty()) {  // before a stored reference is installed

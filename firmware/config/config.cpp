@@ -104,6 +104,18 @@ std::vector<Binding> camera_bindings() {
       num("camera.late_after_ms", &C::camera_late_after_ms, "ms", 1, 10000, false, "a frame older than this is late"),
       num("camera.max_saturated", &C::camera_max_saturated, "fraction", 0, 1, false,
           "frames with more saturated pixels are refused"),
+      flag("camera.auto_exposure", &C::camera_auto_exposure, false,
+           "keep the mean level within ae_deadband of ae_target by the exposure time"),
+      num("camera.ae_target", &C::camera_ae_target, "fraction", 0, 0.95, false,
+          "auto-exposure: the mean level held, of full scale (0: the first frame's)"),
+      num("camera.ae_deadband", &C::camera_ae_deadband, "fraction", 0.05, 0.9, false,
+          "auto-exposure: relative half-width of the level band left alone"),
+      num("camera.ae_max_saturated", &C::camera_ae_max_saturated, "fraction", 0, 1, false,
+          "auto-exposure: a larger saturated fraction shortens the exposure"),
+      num("camera.ae_min_ms", &C::camera_ae_min_ms, "ms", 0.01, 1000, false, "auto-exposure: shortest exposure"),
+      num("camera.ae_max_ms", &C::camera_ae_max_ms, "ms", 0.01, 1000, false, "auto-exposure: longest exposure"),
+      integer("camera.ae_settle_frames", &C::camera_ae_settle_frames, "frames", 0, 100, false,
+              "auto-exposure: frames held back after a change (the sensor applies it late)"),
       {{"camera.replay_files", ParamType::kStringList, "", 0, 0, {}, false, "cube files replayed in order (replay)"},
        &C::camera_replay_files},
   };
@@ -473,6 +485,7 @@ Status validate_run_config(const RunConfig& c, const std::string& origin) {
     return bad_input(w + "camera.transport = \"replay\" needs camera.replay_files");
   if (c.camera_transport == "v4l2" && c.camera_calibration.empty())
     return bad_input(w + "camera.transport = \"v4l2\" needs camera.calibration (the unit's sensor size and mosaic)");
+  if (c.camera_ae_min_ms > c.camera_ae_max_ms) return bad_input(w + "camera.ae_min_ms must be <= camera.ae_max_ms");
   if (c.servo_adaptive_gain_at_zero < c.servo_adaptive_gain_at_infinity)
     return bad_input(w + "servo.adaptive_gain_at_zero must be >= servo.adaptive_gain_at_infinity (the gain rises)");
   if (c.camera_transport == "sim" && c.can_interface != "sim")

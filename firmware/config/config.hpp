@@ -51,6 +51,10 @@ struct RunConfig {
   double camera_frame_rate_hz = 30;
   double camera_late_after_ms = 200;
   double camera_max_saturated = 0.05;  // (the simulated configs raise it: additive noise clips)
+  bool camera_auto_exposure = false;   // drivers/auto_exposure.hpp
+  double camera_ae_target = 0.4, camera_ae_deadband = 0.25, camera_ae_max_saturated = 0.05;
+  double camera_ae_min_ms = 0.02, camera_ae_max_ms = 200;
+  int camera_ae_settle_frames = 1;
   std::vector<std::string> camera_replay_files;
   // [mount]
   double mount_forward_m = 0.2;

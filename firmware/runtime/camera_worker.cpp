@@ -12,6 +12,8 @@ std::string CameraWorker::report() const {
     << h_.duplicated << " truncated " << h_.truncated << " late " << h_.late << " saturated " << h_.saturated
     << " reconnects " << h_.reconnects << " transport_errors " << st_.transport_errors
     << (st_.connected ? " connected" : " disconnected");
+  o << "\nexposure " << st_.exposure_ms << " ms, level " << st_.mean_level << ", auto-exposure changes "
+    << st_.exposure_changes << ", held back " << h_.exposure;
   if (!st_.last_error.empty()) o << "\nlast error: " << st_.last_error;
   return o.str();
 }

@@ -15,12 +15,10 @@
 
 namespace msvs {
 
-// Frame health for telemetry (/msvs/camera).
+// Frame health and the transport's state for telemetry (/msvs/camera).
 struct CameraTelemetry {
   FrameHealthCounters health{};
-  bool connected = false;
-  std::uint64_t transport_errors = 0;
-  std::string last_error;
+  CameraServiceStatus status{};
   std::int64_t last_frame_ns = -1;
 };
 
@@ -28,8 +26,8 @@ class CameraWorker final : public FrameSource {
  public:
   // `pace`: grab at the configured frame rate (a simulated camera that would otherwise free-run).
   CameraWorker(RawCamera& cam, const ToucanCalibration& cal, const CameraSettings& s, std::int64_t late_ns,
-               double max_sat, const Clock& clock, bool pace)
-      : svc_(cam, cal, s, late_ns, max_sat),
+               double max_sat, const Clock& clock, bool pace, const AutoExposureConfig& ae = {})
+      : svc_(cam, cal, s, late_ns, max_sat, ae),
         clock_(clock),
         period_ns_(static_cast<std::int64_t>(1e9 / s.frame_rate_hz)),
         pace_(pace) {}
@@ -56,7 +54,7 @@ class CameraWorker final : public FrameSource {
   [[nodiscard]] std::string report() const;
   [[nodiscard]] CameraTelemetry telemetry() const {
     std::lock_guard<std::mutex> l(m_);
-    return {h_, st_.connected, st_.transport_errors, st_.last_error, last_ns_.load()};
+    return {h_, st_, last_ns_.load()};
   }
 
  private:

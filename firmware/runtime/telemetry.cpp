@@ -103,7 +103,11 @@ std::string camera_schema() {
                         {"late", integer},
                         {"saturated", integer},
                         {"reconnects", integer},
+                        {"exposure_held", integer},
                         {"transport_errors", integer},
+                        {"exposure_ms", {{"type", "number"}}},
+                        {"mean_level", {{"type", "number"}}},
+                        {"exposure_changes", integer},
                         {"last_error", {{"type", "string"}}},
                         {"frame_age_ms", {{"type", "number"}}}});
 }
@@ -331,7 +335,7 @@ void TelemetryPublisher::camera(const CameraTelemetry& c, std::int64_t t_ns) {
   const FrameHealthCounters& h = c.health;
   const json j = {
       {"timestamp", stamp(t)},
-      {"connected", c.connected},
+      {"connected", c.status.connected},
       {"frames", h.frames},
       {"good", h.good},
       {"dropped", h.dropped},
@@ -340,8 +344,12 @@ void TelemetryPublisher::camera(const CameraTelemetry& c, std::int64_t t_ns) {
       {"late", h.late},
       {"saturated", h.saturated},
       {"reconnects", h.reconnects},
-      {"transport_errors", c.transport_errors},
-      {"last_error", c.last_error},
+      {"exposure_held", h.exposure},
+      {"transport_errors", c.status.transport_errors},
+      {"exposure_ms", c.status.exposure_ms},
+      {"mean_level", c.status.mean_level},
+      {"exposure_changes", c.status.exposure_changes},
+      {"last_error", c.status.last_error},
       {"frame_age_ms", c.last_frame_ns < 0 ? json(nullptr) : json(1e-6 * static_cast<double>(t_ns - c.last_frame_ns))}};
   send(kChCamera, t, j.dump());
 }

@@ -131,17 +131,16 @@ Status V4l2Camera::open_and_stream() {
   return ok_status();
 }
 
-Status V4l2Camera::apply_settings(const CameraSettings& s) {
-  notes_.clear();
-  applied_ = {0, 0, 0};
-  auto note = [this](const std::string& n) { notes_ += (notes_.empty() ? "" : "; ") + n; };
+void V4l2Camera::add_note(const std::string& n) { notes_ += (notes_.empty() ? "" : "; ") + n; }
+
+Status V4l2Camera::apply_exposure(const CameraSettings& s, bool note_missing) {
   // A control the device lacks is a note (the loop can run on the device's own setting); a control
   // it has but refuses is an error.
   auto set_ctrl = [&](std::uint32_t id, double want, const char* what, double* got) -> Status {
     v4l2_queryctrl q{};
     q.id = id;
     if (xioctl(fd_, VIDIOC_QUERYCTRL, &q) < 0 || (q.flags & V4L2_CTRL_FLAG_DISABLED) != 0) {
-      note(std::string("no ") + what + " control");
+      if (note_missing) add_note(std::string("no ") + what + " control");
       return ok_status();
     }
     v4l2_control c{};
@@ -159,7 +158,13 @@ Status V4l2Camera::apply_settings(const CameraSettings& s) {
   applied_.exposure_ms = exp_units / 10.0;
   if (auto st = set_ctrl(V4L2_CID_AUTOGAIN, 0, "auto-gain", nullptr); !st) return st;
   if (auto st = set_ctrl(V4L2_CID_GAIN, s.gain, "gain", &applied_.gain); !st) return st;
+  return ok_status();
+}
 
+Status V4l2Camera::apply_settings(const CameraSettings& s) {
+  notes_.clear();
+  applied_ = {0, 0, 0};
+  if (auto st = apply_exposure(s, true); !st) return st;
   v4l2_streamparm p{};
   p.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
   if (xioctl(fd_, VIDIOC_G_PARM, &p) == 0 && (p.parm.capture.capability & V4L2_CAP_TIMEPERFRAME) != 0) {
@@ -169,8 +174,15 @@ Status V4l2Camera::apply_settings(const CameraSettings& s) {
     const auto& t = p.parm.capture.timeperframe;
     applied_.frame_rate_hz = t.numerator > 0 ? static_cast<double>(t.denominator) / t.numerator : 0;
   } else {
-    note("no frame-rate control");
+    add_note("no frame-rate control");
   }
+  return ok_status();
+}
+
+Status V4l2Camera::set_exposure(const CameraSettings& s) {
+  if (fd_ < 0 || !streaming_) return runtime_error("v4l2 " + o_.device + ": not streaming");
+  if (auto st = apply_exposure(s, false); !st) return st;
+  if (applied_.exposure_ms <= 0) return runtime_error("v4l2 " + o_.device + ": no exposure control");
   return ok_status();
 }
 

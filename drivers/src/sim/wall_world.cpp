@@ -14,6 +14,7 @@ Result<std::unique_ptr<WallWorld>> WallWorld::create(const WallWorldConfig& cfg)
   w->wMo_ = cfg.bMc * make_pose({0, 0, cfg.wall_distance_m}, {0, 0, 0});
   w->cam_ = std::make_unique<SimCamera>(cfg.cam, &w->target_);
   w->cam_->set_noise(cfg.noise);
+  w->light_ = cfg.illum;
   w->cam_->set_illumination(cfg.illum);
   return w;
 }
@@ -28,11 +29,21 @@ void WallWorld::set_illumination(const Illumination& il) {
   pending_ = il;
 }
 
-void WallWorld::render(const BasePose2& b, Cube& out, Mask& valid) {
+void WallWorld::render(const BasePose2& b, Cube& out, Mask& valid, double exposure) {
+  bool relit = exposure != exposure_;
   {
     std::lock_guard<std::mutex> l(m_);
-    if (pending_) cam_->set_illumination(*pending_);
+    if (pending_) {
+      light_ = *pending_;
+      relit = true;
+    }
     pending_.reset();
+  }
+  if (relit) {  // the camera's exposure scales the light before the noise and the clipping
+    Illumination il = light_;
+    il.exposure *= exposure;
+    cam_->set_illumination(il);
+    exposure_ = exposure;
   }
   cam_->set_pose(camera_pose(b));
   cam_->render(out, valid);

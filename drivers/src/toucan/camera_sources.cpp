@@ -19,6 +19,14 @@ Status SimulatedToucanCamera::configure(const CameraSettings& s) {
   return ok_status();
 }
 
+Status SimulatedToucanCamera::set_exposure(const CameraSettings& s) {
+  if (unplugged_ || !configured_) return runtime_error("toucan-sim: camera not configured");
+  if (!(s.exposure_ms > 0) || s.gain < 0) return bad_input("toucan-sim: exposure must be > 0 ms and gain >= 0");
+  applied_.exposure_ms = s.exposure_ms;
+  applied_.gain = s.gain;
+  return ok_status();
+}
+
 Result<bool> SimulatedToucanCamera::grab(RawFrame& out, std::int64_t deadline_ns) {
   if (unplugged_) {
     // As the vendor driver: a reconnect comes back with default settings.
@@ -37,7 +45,7 @@ Result<bool> SimulatedToucanCamera::grab(RawFrame& out, std::int64_t deadline_ns
   // The exposure time stamp is when the scene was sampled (before rendering), as a sensor stamps
   // the start of exposure: a frame rendered across a change of the world is older than that change.
   const std::int64_t exposure = clock_.now_ns();
-  if (auto st = render_(cube_); !st) return st.error();
+  if (auto st = render_(cube_, applied_); !st) return st.error();
   if (auto st = mosaic(cube_, cal_, out); !st) return st.error();
   out.sequence = ++seq_;
   out.timestamp_ns = exposure;
@@ -94,6 +102,7 @@ Result<bool> CameraService::next(Cube& out, std::int64_t now_ns, std::int64_t de
       return false;
     }
     st_.connected = true;
+    st_.exposure_ms = settings_.exposure_ms;
     if (ever_connected_) health_.count_reconnect();
     ever_connected_ = true;
   }
@@ -109,7 +118,34 @@ Result<bool> CameraService::next(Cube& out, std::int64_t now_ns, std::int64_t de
   if (auto st = demosaic(raw_, cal_, {}, out, &sat_); !st) return st.error();
   std::size_t n = 0;
   for (std::size_t i = 0; i < sat_.size(); ++i) n += sat_.data()[i] == 0 ? 1u : 0u;
+  if (ae_.config().enabled && !ae_off_ && !meter(out, n)) return false;
   return health_.check_saturation(n, sat_.size()) == FrameVerdict::kGood;
+}
+
+bool CameraService::meter(const Cube& c, std::size_t saturated) {
+  double sum = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) sum += static_cast<double>(c.data()[i]);
+  st_.mean_level = c.empty() ? 0 : sum / static_cast<double>(c.size());
+  if (settling_ > 0) {  // exposed before the last change reached the sensor
+    --settling_;
+    health_.count_exposure_hold();
+    return false;
+  }
+  const double sat = sat_.size() == 0 ? 0 : static_cast<double>(saturated) / static_cast<double>(sat_.size());
+  const CameraSettings want = ae_.next(settings_, st_.mean_level, sat);
+  if (want.exposure_ms == settings_.exposure_ms) return true;
+  if (auto s = cam_.set_exposure(want); !s) {
+    // A transport that cannot (the shared-memory ring, whose bridge owns the camera; a replay):
+    // the auto-exposure stops, named, and the frames go on at the configured exposure.
+    ae_off_ = true;
+    st_.last_error = "auto-exposure off: " + s.error().message;
+    return true;
+  }
+  settings_ = want;  // also what a reconnect applies
+  st_.exposure_ms = want.exposure_ms;
+  ++st_.exposure_changes;
+  settling_ = ae_.config().settle_frames;
+  return true;  // this frame was taken at the old exposure: still good
 }
 
 }  // namespace msvs

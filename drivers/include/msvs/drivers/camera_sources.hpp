@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "msvs/drivers/auto_exposure.hpp"
 #include "msvs/drivers/toucan.hpp"
 #include "msvs/hal/camera.hpp"
 #include "msvs/hal/can.hpp"  // Clock
@@ -19,10 +20,12 @@ namespace msvs {
 
 class SimulatedToucanCamera final : public RawCamera {
  public:
-  using Render = std::function<Status(Cube&)>;
+  // Renders the scene as seen with the applied settings (exposure and gain scale the light).
+  using Render = std::function<Status(Cube&, const CameraSettings&)>;
   SimulatedToucanCamera(ToucanCalibration cal, Render render, const Clock& clock)
       : cal_(std::move(cal)), render_(std::move(render)), clock_(clock) {}
   Status configure(const CameraSettings& s) override;
+  Status set_exposure(const CameraSettings& s) override;
   Result<bool> grab(RawFrame& out, std::int64_t deadline_ns) override;
   [[nodiscard]] const char* name() const override { return "toucan-sim"; }
 
@@ -73,25 +76,36 @@ struct CameraServiceStatus {
   bool connected = false;
   std::uint64_t transport_errors = 0;
   std::string last_error;
+  double exposure_ms = 0;  // what the camera was last configured with
+  double mean_level = 0;   // the last good frame's mean (fraction of full scale)
+  std::uint64_t exposure_changes = 0;
 };
 
 // The camera path the loop reads: only good, fresh, demosaicked cubes come out; anything else is
-// "no fresh frame" (false) with the reason counted.
+// "no fresh frame" (false) with the reason counted. With auto-exposure (msvs/drivers/auto_exposure.hpp)
+// every demosaicked frame is metered first, so a saturated view still shortens the exposure.
 class CameraService {
  public:
   CameraService(RawCamera& cam, ToucanCalibration cal, CameraSettings settings, std::int64_t late_after_ns,
-                double max_saturated = 0.05)
-      : cam_(cam), cal_(std::move(cal)), settings_(settings), health_(late_after_ns, max_saturated) {}
+                double max_saturated = 0.05, AutoExposureConfig ae = {})
+      : cam_(cam), cal_(std::move(cal)), settings_(settings), health_(late_after_ns, max_saturated), ae_(ae) {}
   Result<bool> next(Cube& out, std::int64_t now_ns, std::int64_t deadline_ns);
   [[nodiscard]] const FrameHealthCounters& health() const { return health_.counters(); }
   [[nodiscard]] const CameraServiceStatus& status() const { return st_; }
   [[nodiscard]] const RawFrame& last_frame() const { return raw_; }
 
  private:
+  // Auto-exposure on a demosaicked frame with `saturated` pixels; false: the frame is held back
+  // (taken while a new exposure settles).
+  bool meter(const Cube& c, std::size_t saturated);
+
   RawCamera& cam_;
   ToucanCalibration cal_;
   CameraSettings settings_;
   FrameHealth health_;
+  AutoExposure ae_;
+  int settling_ = 0;     // frames still to hold back after an exposure change
+  bool ae_off_ = false;  // the transport cannot change the exposure while streaming
   CameraServiceStatus st_;
   bool ever_connected_ = false;
   RawFrame raw_;

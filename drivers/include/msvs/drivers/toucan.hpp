@@ -81,6 +81,7 @@ const char* to_string(FrameVerdict v);
 struct FrameHealthCounters {
   std::uint64_t frames = 0, good = 0, dropped = 0, duplicated = 0, truncated = 0, late = 0, saturated = 0,
                 reconnects = 0;
+  std::uint64_t exposure = 0;  // held back while a new exposure settles (auto-exposure)
 };
 class FrameHealth {
  public:
@@ -90,6 +91,11 @@ class FrameHealth {
   FrameVerdict check(const RawFrame& f, std::int64_t now_ns, int expected_width, int expected_height);
   FrameVerdict check_saturation(std::size_t saturated_pixels, std::size_t pixels);
   void count_reconnect() { ++c_.reconnects; }
+  // A good frame held back because the exposure changes (the auto-exposure's).
+  void count_exposure_hold() {
+    ++c_.exposure;
+    if (c_.good > 0) --c_.good;
+  }
   [[nodiscard]] const FrameHealthCounters& counters() const { return c_; }
 
  private:

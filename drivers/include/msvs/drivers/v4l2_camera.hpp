@@ -39,6 +39,8 @@ class V4l2Camera final : public RawCamera {
   V4l2Camera& operator=(const V4l2Camera&) = delete;
 
   Status configure(const CameraSettings& s) override;
+  // Exposure and gain controls on the streaming device (no restart).
+  Status set_exposure(const CameraSettings& s) override;
   Result<bool> grab(RawFrame& out, std::int64_t deadline_ns) override;
   [[nodiscard]] const char* name() const override { return "v4l2"; }
 
@@ -53,6 +55,9 @@ class V4l2Camera final : public RawCamera {
  private:
   Status open_and_stream();
   Status apply_settings(const CameraSettings& s);
+  // Manual exposure and gain (a missing control is a note when note_missing).
+  Status apply_exposure(const CameraSettings& s, bool note_missing);
+  void add_note(const std::string& n);
   void close_device();
   Error fail(const std::string& what, int err);
 

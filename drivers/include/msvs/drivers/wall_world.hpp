@@ -38,8 +38,9 @@ class WallWorld {
   static Result<std::unique_ptr<WallWorld>> create(const WallWorldConfig& cfg);
   // Camera pose (cMo) of a base pose.
   [[nodiscard]] Pose camera_pose(const BasePose2& b) const;
-  // Every band as the camera on the base sees it (noise included), and the valid-pixel mask.
-  void render(const BasePose2& b, Cube& out, Mask& valid);
+  // Every band as the camera on the base sees it (noise included), and the valid-pixel mask;
+  // `exposure`: the camera's exposure time x gain relative to the configured one (auto-exposure).
+  void render(const BasePose2& b, Cube& out, Mask& valid, double exposure = 1.0);
   // The light from the next render on (any thread; render is the camera thread's).
   void set_illumination(const Illumination& il);
   [[nodiscard]] const WallWorldConfig& config() const { return cfg_; }
@@ -52,6 +53,8 @@ class WallWorld {
   std::unique_ptr<SimCamera> cam_;
   std::mutex m_;  // pending_
   std::optional<Illumination> pending_;
+  Illumination light_;     // the scene's light (the camera's exposure apart)
+  double exposure_ = 1.0;  // the camera's relative exposure the SimCamera renders with
 };
 
 }  // namespace msvs

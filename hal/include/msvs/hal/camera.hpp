@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "msvs/hal/status.hpp"
@@ -31,6 +32,12 @@ class RawCamera {
   virtual ~RawCamera() = default;
   // Applies exposure, gain and rate (again after every reconnect: the TOUCAN's vendor driver resets them).
   virtual Status configure(const CameraSettings& s) = 0;
+  // Exposure time and gain while streaming, without a reconnect (the camera service's
+  // auto-exposure); the frame rate stays. A transport that cannot says so by name.
+  virtual Status set_exposure(const CameraSettings& s) {
+    (void)s;
+    return runtime_error(std::string(name()) + ": cannot change the exposure while streaming");
+  }
   // Next frame, waiting at most until the deadline (monotonic ns). false: no frame in time.
   virtual Result<bool> grab(RawFrame& out, std::int64_t deadline_ns) = 0;
   [[nodiscard]] virtual const char* name() const = 0;
