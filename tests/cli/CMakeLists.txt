@@ -168,6 +168,12 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME cli_run_relit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_relit.sh $<TARGET_FILE:msvs> ${_tmp}/relit
                                       ${CMAKE_SOURCE_DIR})
   set_tests_properties(cli_run_relit PROPERTIES LABELS cli TIMEOUT 400)
+  # The light twice as bright: a fixed exposure saturates most of the view; the auto-exposure, which
+  # holds the reference's level, halves it (10 ms -> 5 ms).
+  add_test(NAME cli_run_relit_auto_exposure
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_relit.sh $<TARGET_FILE:msvs> ${_tmp}/relit-ae ${CMAKE_SOURCE_DIR}
+                   cct=6500,exposure=2 5.0)
+  set_tests_properties(cli_run_relit_auto_exposure PROPERTIES LABELS cli TIMEOUT 400)
 endif()
 # The committed configuration reference is the schema's (scripts/gen-config-doc.sh regenerates it).
 if(NOT CMAKE_CROSSCOMPILING)
