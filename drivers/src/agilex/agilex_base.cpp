@@ -1,6 +1,6 @@
-// SCOUT MINI base state machine. Protocol facts: AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md (detection rule from the SDK's
-// protocol detector DET: 0x221 or 0x241 means V2, 0x151 means V1, never decide on 0x211; mode
-// select 0x421 confirmed by 0x211 byte 1; fault bits of 0x211 byte 4 as the SCOUT 2.0 manual).
+// SCOUT MINI base state machine. Protocol facts: AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md
+// (detection rule from the SDK's protocol detector DET: 0x221 or 0x241 means V2, 0x151 means V1, never decide on 0x211;
+// mode select 0x421 confirmed by 0x211 byte 1; fault bits of 0x211 byte 4 as the SCOUT 2.0 manual).
 #include "msvs/drivers/agilex_base.hpp"
 
 #include <linux/can/error.h>
@@ -90,7 +90,7 @@ std::int64_t ScoutMiniBase::age_ns(Stream s, std::int64_t now_ns) const {
   return t < 0 ? -1 : now_ns - t;
 }
 
-std::uint32_t ScoutMiniBase::active_causes(std::int64_t now_ns) const {
+std::uint32_t ScoutMiniBase::active_causes(std::int64_t now_ns, bool judge_time) const {
   std::uint32_t c = 0;
   if (bus_off_) c |= kFaultBusOff;
   if (fb_.have_system) {
@@ -104,7 +104,7 @@ std::uint32_t ScoutMiniBase::active_causes(std::int64_t now_ns) const {
   for (const MotorLowSpeed& m : fb_.motor_low) {
     if (m.any_fault()) c |= kFaultMotorDriver;
   }
-  for (int s = 0; s < kStreamCount; ++s) {
+  for (int s = 0; judge_time && s < kStreamCount; ++s) {
     const auto st = static_cast<Stream>(s);
     if (cfg_.stream_period_ns[static_cast<std::size_t>(s)] <= 0) continue;
     // A stream never seen counts as stale once we are past detection.
@@ -113,7 +113,7 @@ std::uint32_t ScoutMiniBase::active_causes(std::int64_t now_ns) const {
   return c;
 }
 
-void ScoutMiniBase::evaluate(std::int64_t now_ns) {
+void ScoutMiniBase::evaluate(std::int64_t now_ns, bool judge_time) {
   switch (state_) {
     case BaseState::kDetecting:
       if (v2_seen_ && !v1_seen_) {
@@ -124,7 +124,7 @@ void ScoutMiniBase::evaluate(std::int64_t now_ns) {
         enter(BaseState::kEnabling, now_ns);
       } else if (v1_seen_ && !v2_seen_) {
         enter(BaseState::kUnsupported, now_ns);
-      } else if (now_ns - state_since_ >= cfg_.detect_timeout_ns) {
+      } else if (judge_time && now_ns - state_since_ >= cfg_.detect_timeout_ns) {
         // Nothing (or both protocols) seen: no base we can drive.
         if (v1_seen_) {
           enter(BaseState::kUnsupported, now_ns);
@@ -135,23 +135,23 @@ void ScoutMiniBase::evaluate(std::int64_t now_ns) {
       break;
     case BaseState::kEnabling: {
       // While enabling, the control mode is not yet CAN by design; every other cause is a fault.
-      const std::uint32_t c = active_causes(now_ns) & ~kFaultRcOverride;
+      const std::uint32_t c = active_causes(now_ns, judge_time) & ~kFaultRcOverride;
       if (c != 0) {
         raise(c, now_ns);
       } else if (fb_.have_system && fb_.system.control_mode == static_cast<std::uint8_t>(ControlMode::kCan)) {
         enter(BaseState::kReady, now_ns);
-      } else if (now_ns - state_since_ >= cfg_.enable_timeout_ns) {
+      } else if (judge_time && now_ns - state_since_ >= cfg_.enable_timeout_ns) {
         raise(kFaultEnableTimeout, now_ns);
       }
       break;
     }
     case BaseState::kReady: {
-      const std::uint32_t c = active_causes(now_ns);
+      const std::uint32_t c = active_causes(now_ns, judge_time);
       if (c != 0) raise(c, now_ns);
       break;
     }
     case BaseState::kFault: {
-      const std::uint32_t c = active_causes(now_ns);
+      const std::uint32_t c = active_causes(now_ns, judge_time);
       faults_ |= c & ~kFaultRcOverride;  // RC override is re-checked when enabling again
       break;
     }
@@ -168,7 +168,7 @@ void ScoutMiniBase::on_frame(const CanRx& rx) {
     ++counters_.not_data;
     if ((f.id & CAN_ERR_BUSOFF) != 0) bus_off_ = true;
     if ((f.id & CAN_ERR_RESTARTED) != 0) bus_off_ = false;
-    evaluate(t);
+    evaluate(t, false);
     return;
   }
   if (!f.extended && f.id == kIdV1MotionFeedback) v1_seen_ = true;
@@ -189,7 +189,7 @@ void ScoutMiniBase::on_frame(const CanRx& rx) {
         break;
     }
     last_decode_error_ = fail->message;
-    evaluate(t);
+    evaluate(t, false);
     return;
   }
   ++counters_.decoded;
@@ -224,13 +224,17 @@ void ScoutMiniBase::on_frame(const CanRx& rx) {
     if (fb_.version_text.size() > 256) fb_.version_text.erase(0, fb_.version_text.size() - 256);
   }
   // Host->base frames from another node (commands, requests) are decoded and otherwise ignored.
-  evaluate(t);
+  // What the frame says only: silence and timeouts are judged in poll(), once the caller has fed
+  // what was queued. A frame read late (the thread was delayed) carries its read time, so judging
+  // the other streams at it, before their frames queued behind it are read, would fault a base
+  // that never went silent.
+  evaluate(t, false);
 }
 
 void ScoutMiniBase::on_bus(const CanStats& stats, std::int64_t now_ns) {
   if (stats.bus_off_now && !bus_off_) {
     bus_off_ = true;
-    evaluate(now_ns);
+    evaluate(now_ns, false);
   }
 }
 
@@ -248,7 +252,7 @@ void ScoutMiniBase::clear_errors(std::int64_t now_ns) {
 void ScoutMiniBase::request_version() { version_pending_ = true; }
 
 void ScoutMiniBase::poll(std::int64_t now_ns, std::vector<CanFrame>& out) {
-  evaluate(now_ns);
+  evaluate(now_ns, true);
   if (clear_pending_) {
     out.push_back(encode(ErrorClear{0x00, cfg_.control_mode_dlc}));
     ++counters_.error_clears;
@@ -309,6 +313,14 @@ std::int64_t ScoutMiniBase::next_deadline() const {
 
 Status BaseLink::spin_until(std::int64_t until_mono_ns, const Clock& clock) {
   for (;;) {
+    // What is already queued first (bounded): poll() judges the feedback's silence, and frames a
+    // delayed thread has not read yet are not silence.
+    for (int k = 0; k < 256; ++k) {
+      auto rx = bus_.receive(clock.now_ns());
+      if (!rx) return rx.error();
+      if (!rx->has_value()) break;
+      base_.on_frame(**rx);
+    }
     std::int64_t now = clock.now_ns();
     out_.clear();
     base_.poll(now, out_);

@@ -278,6 +278,32 @@ TEST(AgilexBase, VersionQueryOnBothIds) {
   EXPECT_NE(l.base.feedback().version_text.find("SCOUT MINI"), std::string::npos);
 }
 
+TEST(AgilexBase, FramesReadLateAfterTheThreadWasDelayedAreNotSilence) {
+  Loop l;
+  ASSERT_TRUE(l.run_until(BaseState::kReady, 1000));
+  l.run(200, 0.2, 0, true);
+  // The host thread is delayed for 150 ms (more than three motion periods) while the base keeps
+  // publishing: its frames wait in the socket and are read, in order, at the end of the delay.
+  std::vector<CanFrame> queued;
+  for (int i = 0; i < 150; ++i) {
+    l.t += kMs;
+    l.emu.step(l.t, queued);
+  }
+  ASSERT_GT(queued.size(), 20u);
+  for (const CanFrame& f : queued) {
+    l.inject_to_base(f);
+    ASSERT_EQ(l.base.state(), BaseState::kReady) << "after " << to_string(f) << ": " << fault_names(l.base.faults());
+  }
+  std::vector<CanFrame> out;
+  l.base.poll(l.t, out);
+  EXPECT_EQ(l.base.state(), BaseState::kReady) << fault_names(l.base.faults());
+  // The same delay with nothing queued is silence: poll judges it.
+  l.t += 150 * kMs;
+  l.base.poll(l.t, out);
+  EXPECT_EQ(l.base.state(), BaseState::kFault);
+  EXPECT_TRUE(l.base.faults() & kFaultFeedbackStale) << fault_names(l.base.faults());
+}
+
 TEST(AgilexBase, NextDeadlineCoversStaleness) {
   Loop l;
   ASSERT_TRUE(l.run_until(BaseState::kReady, 1000));

@@ -90,7 +90,9 @@ class ScoutMiniBase {
 
   // Call once at start (the detection window runs from here).
   void start(std::int64_t now_ns);
-  // Feed every received frame (data or error), in order.
+  // Feed every received frame (data or error), in order. A frame's content (e-stop, RC, motor
+  // faults, the mode's confirmation) takes effect at once; silence and timeouts are judged in poll(),
+  // so feed what is queued before polling.
   void on_frame(const CanRx& rx);
   // Bus-level state from the CanBus counters.
   void on_bus(const CanStats& stats, std::int64_t now_ns);
@@ -122,8 +124,9 @@ class ScoutMiniBase {
  private:
   void enter(BaseState s, std::int64_t now_ns);
   void raise(std::uint32_t faults, std::int64_t now_ns);
-  void evaluate(std::int64_t now_ns);
-  [[nodiscard]] std::uint32_t active_causes(std::int64_t now_ns) const;
+  // judge_time: also the time-based causes (a silent stream, the detection and enable timeouts).
+  void evaluate(std::int64_t now_ns, bool judge_time);
+  [[nodiscard]] std::uint32_t active_causes(std::int64_t now_ns, bool judge_time = true) const;
   [[nodiscard]] std::int64_t stale_deadline(Stream s) const;
 
   BaseConfig cfg_;
