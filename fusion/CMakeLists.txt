@@ -18,10 +18,10 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set_property(SOURCE src/fixed_kernels_avxvnni.cpp APPEND PROPERTY COMPILE_OPTIONS -mavxvnni)
   set_property(SOURCE src/fixed_kernels_avxvnni.cpp APPEND PROPERTY COMPILE_DEFINITIONS MSVS_HAVE_AVXVNNI_TU)
   set_source_files_properties(src/float_kernels_avx512.cpp PROPERTIES COMPILE_DEFINITIONS MSVS_HAVE_AVX512_TU
-                              COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-Wno-uninitialized;-Wno-maybe-uninitialized;-Wno-sign-conversion")
+                              COMPILE_OPTIONS "-mavx512f;-mavx512dq;-mavx512bw;-mavx512vl;-Wno-uninitialized;$<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>;-Wno-sign-conversion")
   # GCC 12's AVX-512 intrinsic headers trip its own (maybe-)uninitialized warning through
   # _mm512_undefined_* (a known false positive); it is silenced for this file only.
-  set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-uninitialized -Wno-maybe-uninitialized)
+  set_property(SOURCE src/fixed_kernels_avx512.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-uninitialized $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 endif()
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
   # The dot-product extension (ARMv8.2 FEAT_DotProd) for this file only; used when the CPU reports it.

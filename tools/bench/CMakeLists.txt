@@ -13,7 +13,7 @@ if(benchmark_FOUND)
   add_executable(bench_encoder_kernels encoder_kernels.cpp)
   target_link_libraries(bench_encoder_kernels PRIVATE msvs_fusion msvs_models msvs_drivers benchmark::benchmark msvs_warnings)
   # The peak loops use AVX-512 intrinsics under target attributes (GCC 12 header false positive).
-  target_compile_options(bench_encoder_kernels PRIVATE -Wno-uninitialized -Wno-maybe-uninitialized)
+  target_compile_options(bench_encoder_kernels PRIVATE -Wno-uninitialized $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   # Issue-slot and line-crossing-load probes (inline assembly; prints, asserts nothing).
   add_executable(pipe_probe pipe_probe.cpp)
   target_link_libraries(pipe_probe PRIVATE msvs_warnings)

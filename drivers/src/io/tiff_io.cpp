@@ -19,9 +19,10 @@ namespace {
 // return names libtiff's reason (e.g. "Read error at scanline 12") next to the file.
 thread_local std::string g_tiff_msg;
 
-void tiff_error_handler(const char* module, const char* fmt, va_list ap) {
+// libtiff's printf-style format: the attribute lets the compilers check the forwarding.
+__attribute__((format(printf, 2, 0))) void tiff_error_handler(const char* module, const char* fmt, va_list ap) {
   char buf[512];
-  std::vsnprintf(buf, sizeof buf, fmt, ap);  // NOLINT(clang-diagnostic-format-nonliteral)
+  std::vsnprintf(buf, sizeof buf, fmt, ap);
   g_tiff_msg = std::string(module != nullptr ? module : "libtiff") + ": " + buf;
 }
 void tiff_warning_handler(const char* /*module*/, const char* /*fmt*/, va_list /*ap*/) {}
