@@ -140,6 +140,15 @@ TEST(HilV4l2, StreamsCountsFaultsAndReconnectsToVivid) {
               static_cast<unsigned long long>(before.frames), static_cast<unsigned long long>(before.good),
               static_cast<unsigned long long>(before.dropped));
 
+  // A new exposure while streaming (the camera service's auto-exposure): vivid has no exposure
+  // control, so the change is refused by name, and the stream goes on as configured.
+  const auto changed = cam.set_exposure(CameraSettings{20.0, 31, 10.0});
+  ASSERT_FALSE(changed);
+  EXPECT_NE(changed.error().message.find("no exposure control"), std::string::npos) << changed.error().message;
+  EXPECT_NE(changed.error().message.find(kDevice), std::string::npos) << changed.error().message;
+  EXPECT_EQ(ctl.get(V4L2_CID_GAIN), 31);
+  EXPECT_EQ(pump(svc, clock, cube, 4, 30), 4) << svc.status().last_error;
+
   // Sequence gaps: vivid drops half of its buffers (their sequence numbers are skipped). Frames
   // filled before the control took effect may still be queued (a CI run under load delivered 12
   // frames with a single gap), so pump in fours until the gaps show, up to 48 frames.
