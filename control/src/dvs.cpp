@@ -243,6 +243,56 @@ bool Dvs::compensate(ConstImageView& current, ConstImageView& gu, ConstImageView
   return true;
 }
 
+Mat6 GradientNoise::step_covariance() const {
+  const Eigen::LDLT<Mat6> f(H);
+  const Mat6 a = f.solve(sigma_g);
+  const Mat6 c = f.solve(a.transpose());
+  return 0.5 * (c + c.transpose());
+}
+
+Result<GradientNoise> Dvs::gradient_noise(const Capture& a, const Capture& b, const Mask* valid, int grid) const {
+  if (!has_ref_) return bad_input("dvs: no reference image");
+  const bool need_grad = cfg_.interaction != InteractionAt::kDesired;
+  for (const Capture* c : {&a, &b}) {
+    if (c->image.width != W_ || c->image.height != H_) return bad_input("dvs: a noise capture of the wrong size");
+    if (need_grad && (c->gu.width != W_ || c->gu.height != H_ || c->gv.width != W_ || c->gv.height != H_))
+      return bad_input("dvs: a noise capture's gradients missing or of the wrong size");
+  }
+  if (grid == 0) grid = std::clamp((std::min(W_, H_) - 2 * cfg_.border) / 16, 4, 16);
+  if (grid < 2) return bad_input("dvs: noise grid below 2 x 2");
+  const float wc = cfg_.interaction == InteractionAt::kMean      ? 0.5F
+                   : cfg_.interaction == InteractionAt::kCurrent ? 1.0F
+                                                                 : 0.0F;
+  auto row = [&](const Capture& c, int x, int y, std::size_t i) {
+    return need_grad
+               ? interaction_row(x, y, wc * c.gu(y, x) + (1 - wc) * ref_gu_[i], wc * c.gv(y, x) + (1 - wc) * ref_gv_[i])
+               : interaction_row(x, y, ref_gu_[i], ref_gv_[i]);
+  };
+  GradientNoise out;
+  const int bd = cfg_.border;
+  const int iw = W_ - 2 * bd, ih = H_ - 2 * bd;  // the blocks tile the whole inside
+  for (int by = 0; by < grid; ++by)
+    for (int bx = 0; bx < grid; ++bx) {
+      Vec6 dj = Vec6::Zero();
+      int used = 0;
+      for (int y = bd + by * ih / grid; y < bd + (by + 1) * ih / grid; ++y)
+        for (int x = bd + bx * iw / grid; x < bd + (bx + 1) * iw / grid; ++x) {
+          const auto i = static_cast<std::size_t>(y * W_ + x);
+          if (rvalid_[i] == 0 || (valid != nullptr && (*valid)(y, x) == 0)) continue;
+          const Vec6 la = row(a, x, y, i);
+          dj += la * static_cast<double>(a.image(y, x) - ref_[i]) -
+                row(b, x, y, i) * static_cast<double>(b.image(y, x) - ref_[i]);
+          out.H += la * la.transpose();
+          ++used;
+        }
+      if (used == 0) continue;
+      out.sigma_g += 0.5 * dj * dj.transpose();
+      ++out.blocks;
+    }
+  if (out.blocks < 6 || !out.sigma_g.allFinite()) return runtime_error("dvs: too few valid blocks for the noise");
+  return out;
+}
+
 double photometric_sse_255(ConstImageView current, ConstImageView desired, const Mask* current_valid,
                            const Mask* desired_valid, int border) {
   double s = 0;

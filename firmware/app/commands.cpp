@@ -383,7 +383,7 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
       res.fusion_ms_mean, res.control_ms_mean);
   if (!res.camera_report.empty()) std::printf("%s\n", res.camera_report.c_str());
   // A replay is open loop: it succeeds when every recorded frame went through the controller.
-  if (res.open_loop) return res.stop_reason == "replay ended" ? 0 : 1;
+  if (res.open_loop) return res.stop_kind == StopKind::kReplayEnded ? 0 : 1;
   return res.converged ? 0 : 1;
 }
 
@@ -416,6 +416,17 @@ void add_sim_command(CLI::App& app, SimCli& c) {
   sim->add_option("--size", c.size, "Camera resolution WxH (same field of view)");
   sim->add_option("--law", c.options.law, "visp (L at desired, ViSP gains) | paper (0.1/0.05) | esm (mean L)")
       ->check(CLI::IsMember({"visp", "paper", "esm"}));
+  sim->add_option("--background", c.options.background,
+                  "What the camera sees beyond the plane: wall (grey plaster around it) | dark")
+      ->check(CLI::IsMember({"wall", "dark"}));
+  sim->add_option("--tol-mm", c.options.tol_mm, "Success tolerance on the true translation error (mm)")
+      ->check(CLI::NonNegativeNumber);
+  sim->add_option("--tol-deg", c.options.tol_deg, "Success tolerance on the true rotation error (deg)")
+      ->check(CLI::NonNegativeNumber);
+  sim->add_option("--noise-gain", c.options.noise_gain,
+                  "on: the law averages frames at the image noise floor (measured on a second reference capture) | "
+                  "off: it follows every frame")
+      ->check(CLI::IsMember({"on", "off"}));
   sim->add_option("--sse-threshold", c.options.sse_threshold, "Stop when the SSE (8-bit grey levels) is at most this");
   sim->add_option("--blur", c.options.blur_sigma, "Gaussian blur sigma (pixels) of the fused image before the law");
   sim->add_option("--supersampling", c.options.supersampling,

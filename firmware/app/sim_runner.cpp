@@ -13,6 +13,7 @@
 
 #include "compose.hpp"
 #include "fusion_factory.hpp"
+#include "msvs/control/noise_floor.hpp"
 #include "msvs/control/servo_phases.hpp"
 #include "msvs/drivers/camera_sources.hpp"
 #include "msvs/drivers/cube_io.hpp"
@@ -45,9 +46,8 @@ struct Scenario {
   double drift_t_threshold = 0;  // m per iteration (0: rule off)
   double drift_r_threshold = 0;  // rad per iteration
   int drift_window = 20;
-  // Ground-truth acceptance in simulation.
-  double truth_t_m = 0.005;
-  double truth_r_deg = 0.5;
+  // Ground-truth acceptance in simulation (the one definition: drivers/sim_outcome.hpp).
+  Tolerance tol{0.005, 0.5};
   int bit_depth = 0;      // camera quantisation (0 = float)
   int supersampling = 1;  // samples per pixel axis
   double blur = 0;        // Gaussian sigma of the control image (pixels)
@@ -136,6 +136,10 @@ Result<Scenario> make_scenario(const SimOptions& o) {
     s.dt = 0.04;
     s.max_iters = 400;
     s.sse_threshold = 1e4;
+    // ViSP's SSE stop cannot fire under noise (the noise alone sums above it): the no-drift rule
+    // ends a noisy run at its fixed point, as in the default scenario.
+    s.drift_t_threshold = 1e-5;
+    s.drift_r_threshold = deg2rad(1e-3);
     s.bit_depth = 8;  // ViSP's example renders 8-bit grey images (vpImage<unsigned char>)
     s.dvs.border = 10;
     set_law(s.dvs, s.blur, o.law.empty() ? "esm" : o.law);
@@ -185,6 +189,8 @@ Result<Scenario> make_scenario(const SimOptions& o) {
   if (o.sse_threshold >= 0) s.sse_threshold = o.sse_threshold;
   if (o.mu_final >= 0) s.dvs.mu_final = o.mu_final;
   if (o.blur_sigma >= 0) s.blur = o.blur_sigma;
+  if (o.tol_mm >= 0) s.tol.t_m = o.tol_mm / 1000;
+  if (o.tol_deg >= 0) s.tol.r_deg = o.tol_deg;
   s.dvs.cam = s.cam;
   // The target plane Z_o = 0 in the desired camera frame: n = R (0,0,1), d = n . t.
   Eigen::Vector3d n = s.cdMo.linear().col(2);
@@ -315,11 +321,24 @@ Result<std::unique_ptr<PhaseController>> make_phases(const SimOptions& o, const 
 
 // The photometric law's stopping rules (its phase only): the SSE threshold, or no drift over the
 // last drift_window steps. Sets the result and returns true when the run ends here.
+// Under image noise the law's noise-floor filter (noise_floor.hpp) replaces the drift rule: the run
+// is done when the filter has averaged for `floor_window` iterations in a row at a gain below
+// `floor_gain` (its steady state: the steps are the noise, averaged), `floor_count` so far.
+constexpr int kFloorWindow = 50;
 bool photometric_stop(const Scenario& s, bool replay, const SimIteration& it, const Vec6& velocity,
-                      std::vector<Vec6>& steps, SimResult& r) {
+                      std::vector<Vec6>& steps, int floor_count, SimResult& r) {
   if (!replay && it.sse_255 <= s.sse_threshold) {
-    r.converged = true;
-    r.stop_reason = "photometric error below threshold";
+    r.stop_kind = StopKind::kPhotometricFloor;
+    r.stop_reason = "photometric floor: the error below its threshold";
+    return true;
+  }
+  if (floor_count >= 0) {
+    if (floor_count < kFloorWindow) return false;
+    r.stop_kind = StopKind::kNoiseFloor;
+    char b[160];
+    std::snprintf(b, sizeof b, "noise floor: the law averaging the image noise (gain %.3f) for %d iterations",
+                  it.noise_gain, kFloorWindow);
+    r.stop_reason = b;
     return true;
   }
   steps.push_back(velocity * s.dt);
@@ -328,23 +347,31 @@ bool photometric_stop(const Scenario& s, bool replay, const SimIteration& it, co
     for (auto it2 = steps.end() - s.drift_window; it2 != steps.end(); ++it2) mean += *it2;
     mean /= s.drift_window;
     if (mean.head<3>().norm() < s.drift_t_threshold && mean.tail<3>().norm() < s.drift_r_threshold) {
-      r.converged = true;
-      r.stop_reason = "no drift: mean step over " + std::to_string(s.drift_window) + " iterations below threshold";
+      r.stop_kind = StopKind::kNoDrift;
+      r.stop_reason = "no drift: the mean step over " + std::to_string(s.drift_window) + " iterations below threshold";
       return true;
     }
   }
   return false;
 }
 
-// Final numbers of a run. The controller's rule said "done"; the simulator knows the truth and does
-// not call a stall in a local minimum converged.
+// Final numbers of a run, judged by the one definition (drivers/sim_outcome.hpp): the controller's
+// rule said "done" and the simulator, which knows the truth, finds it within the tolerance.
 void finish_sim(const Scenario& s, double fusion_sum, double control_sum, double cycle_sum, SimResult& r) {
   const auto& last = r.history.back();
-  if (r.converged && (last.translation_error_m > s.truth_t_m || last.rotation_error_deg > s.truth_r_deg)) {
-    r.converged = false;
-    r.stop_reason += "; stalled: ground truth error above " + std::to_string(s.truth_t_m * 1000) + " mm / " +
-                     std::to_string(s.truth_r_deg) + " deg";
+  r.tolerance = s.tol;
+  if (!r.open_loop) {
+    std::vector<TruthSample> truth;
+    truth.reserve(r.history.size());
+    for (const auto& h : r.history) truth.push_back({h.t_err, h.tu_err});
+    r.outcome = judge_run(r.stop_kind, truth, s.tol);
+    if (stop_rule_fired(r.stop_kind) && !r.outcome.truth_within_tolerance) {
+      char b[128];
+      std::snprintf(b, sizeof b, "; stalled: the truth outside %.3g mm / %.3g deg", s.tol.t_m * 1000, s.tol.r_deg);
+      r.stop_reason += b;
+    }
   }
+  r.converged = r.outcome.success;
   r.final_translation_error_m = last.translation_error_m;
   r.final_rotation_error_deg = last.rotation_error_deg;
   r.final_photometric_rmse = last.rmse;
@@ -382,6 +409,10 @@ class SimRun {
     cam_.set_sensor(sensor_);
     cam_.set_bit_depth(s_.bit_depth);
     cam_.set_supersampling(o_.supersampling > 0 ? o_.supersampling : s_.supersampling);
+    Background bg{};
+    if (!parse_background(o_.background, bg))
+      return bad_input("sim: --background '" + o_.background + "' (wall, dark)");
+    cam_.set_background(bg);
     auto path = SimCameraPath::create(o_, s_, cam_);
     if (!path) return path.error();
     camera_ = std::move(path.value());
@@ -390,6 +421,7 @@ class SimRun {
 
   void describe(SimResult& r) const {
     r.scenario = o_.scenario;
+    r.seed = o_.seed;
     r.fusion = std::string(f_.fusion->name());
     r.scene = s_.scene_name;
     r.law = o_.law.empty() ? "esm" : o_.law;
@@ -400,8 +432,15 @@ class SimRun {
 
   // Iteration k; true when the run ends here (r.stop_reason says why).
   Result<bool> iterate(int k, SimResult& r, const SimProgress& progress);
+  // The stop rules after iteration k's step; true (r.stop_kind, r.stop_reason set) to end the run.
+  bool stop_here(int k, const PhaseStep& ps, const SimIteration& it, const DvsStep& step, SimResult& r);
 
   void finish(SimResult& r) const {
+    if (filter_.active()) {
+      const Mat6 R = filter_.noise();
+      r.step_noise_t_m = std::sqrt(R.topLeftCorner<3, 3>().trace());
+      r.step_noise_r_deg = std::sqrt(R.bottomRightCorner<3, 3>().trace()) * 180 / std::numbers::pi;
+    }
     finish_sim(s_, fusion_sum_, control_sum_, cycle_sum_, r);
     r.camera_report = camera_->report(o_.camera);
   }
@@ -419,6 +458,8 @@ class SimRun {
   }
   // Reference view at the desired pose (noisy too when noise is on: the reference is a capture).
   Status set_reference();
+  // Two more captures at the desired pose: the noise of the law's step (control/noise_floor.hpp).
+  Status measure_noise();
   // The twist of this iteration: the phase controller's (REGISTER / TRACK) or the photometric law's
   // (whose failure ends the run with its message as the stop reason).
   Status control(ConstImageView ci, const PhaseStep& ps, DvsStep& step);
@@ -438,9 +479,12 @@ class SimRun {
   Illumination illum_ref_, illum_run_;  // the light of the reference capture and of the run
   SensorModel sensor_;
   int support_ = 0;
-  int dvs_k_ = 0;            // DVS iterations (its damping schedule counts from the hand-over)
+  int dvs_k_ = 0;  // DVS iterations (its damping schedule counts from the hand-over)
+  NoiseFloorFilter<6> filter_;
+  double dvs_rmse0_ = -1;    // the photometric error at the law's first iteration (--phases dvs)
+  int rising_ = 0;           // iterations in a row above twice that
+  int floor_ = 0;            // iterations in a row with the noise-floor filter in its steady state
   std::vector<Vec6> steps_;  // applied displacement per iteration (m, rad), for the drift rule
-  std::size_t first_pixels_ = 0;
   double fusion_sum_ = 0, control_sum_ = 0, cycle_sum_ = 0;
 };
 
@@ -466,9 +510,42 @@ Status SimRun::set_reference() {
   auto made = make_phases(o_, s_, ci, ref_valid_);
   if (!made) return made.error();
   phases_ = std::move(made.value());
+  if (o_.noise_gain != "on" && o_.noise_gain != "off")
+    return bad_input("sim: --noise-gain '" + o_.noise_gain + "' (on, off)");
+  if (o_.noise_gain == "on" && !camera_->replay())
+    if (auto st = measure_noise(); !st) return st;
   cam_.set_pose(s_.cMo_init);
   cam_.set_illumination(illum_run_);
   steps_.reserve(static_cast<std::size_t>(s_.max_iters) + 1);
+  return ok_status();
+}
+
+Status SimRun::measure_noise() {
+  // Two captures (the reference's own noise is common to both; their difference is fresh noise).
+  Image img[2], gu[2], gv[2];
+  Mask v;
+  for (int k = 0; k < 2; ++k) {
+    if (auto got = camera_->acquire(cube_, valid_); !got || !*got)
+      return got ? Status(bad_input("sim: no noise capture of the reference")) : Status(got.error());
+    if (auto st = f_.fusion->fuse(cube_, fused_); !st) return st;
+    const ConstImageView ci = control_image();
+    img[k] = Image(ci.width, ci.height);
+    for (int y = 0; y < ci.height; ++y) std::copy(ci.row(y), ci.row(y) + ci.width, img[k].data() + y * ci.width);
+    if (auto gs = image_gradients(img[k].view()); !gs) return gs;
+    gu[k] = gu_;
+    gv[k] = gv_;
+    Mask e = valid_;
+    erode_mask(e, support_, erode_tmp_);
+    if (k == 0) {
+      v = e;
+    } else {
+      for (std::size_t i = 0; i < v.size(); ++i) v.data()[i] &= e.data()[i];
+    }
+  }
+  auto gn =
+      dvs_.gradient_noise({img[0].view(), gu[0].view(), gv[0].view()}, {img[1].view(), gu[1].view(), gv[1].view()}, &v);
+  if (!gn) return gn.error();
+  filter_.set_noise(gn->step_covariance());
   return ok_status();
 }
 
@@ -481,10 +558,66 @@ Status SimRun::control(ConstImageView ci, const PhaseStep& ps, DvsStep& step) {
     step.rmse = std::sqrt(step.sse_255 / std::max<double>(1.0, static_cast<double>(step.pixels))) / 255.0;
     return ok_status();
   }
+  if (dvs_k_ == 0 || ps.switched) filter_.reset();  // a new approach to the goal
   Status st = dvs_.step(ci, gu_.view(), gv_.view(), &law_valid_, dvs_k_, s_.dt, step);
   ++dvs_k_;
+  if (st.ok() && filter_.active()) {
+    // At the noise floor the law averages the frames (noise_floor.hpp) instead of following each.
+    const Vec6 x = filter_.update(step.delta);
+    const Vec6 u = s_.dvs.gain.cwiseProduct(x) * step.gain_boost;
+    filter_.applied(u);
+    step.velocity = -u / s_.dt;
+  }
   if (phases_ && st.ok()) phases_->dvs_done(step.rmse, step.velocity, s_.dt);
   return st;
+}
+
+bool SimRun::stop_here(int k, const PhaseStep& ps, const SimIteration& it, const DvsStep& step, SimResult& r) {
+  const bool replay = camera_->replay();
+  if (ps.lost) {
+    r.stop_kind = StopKind::kLost;
+    r.stop_reason = "lost: the reference was not found (registration refused " +
+                    std::to_string(phases_->config().max_register_failures) + " times)";
+    return true;
+  }
+  // The photometric law alone (no phase controller to fall back on) climbing away from the
+  // reference, judged from the images: its error above twice its first for kRise iterations in a row.
+  constexpr int kRise = 20;
+  if (!phases_ && !replay) {
+    if (dvs_rmse0_ < 0) dvs_rmse0_ = step.rmse;
+    rising_ = step.rmse > 2 * dvs_rmse0_ ? rising_ + 1 : 0;
+    if (rising_ >= kRise) {
+      r.stop_kind = StopKind::kDiverged;
+      char b[160];
+      std::snprintf(b, sizeof b,
+                    "diverged: the photometric error above twice its start (%.4f > 2 x %.4f) for %d iterations",
+                    step.rmse, dvs_rmse0_, kRise);
+      r.stop_reason = b;
+      return true;
+    }
+  }
+  // The stopping rules are the photometric law's: they apply in its phase only, and after a hand-over
+  // once its damping schedule has switched and kSettle iterations at the low damping have run (from
+  // inside the basin the photometric floor is reached within a few iterations, before the weakly
+  // observable modes have settled).
+  constexpr int kSettle = 5;
+  const bool in_dvs = !phases_ || (ps.phase == ServoPhase::kDvs && dvs_k_ > s_.dvs.mu_switch_iteration + kSettle);
+  if (ps.switched) steps_.clear();
+  // Under noise (the filter active) the noise-floor rule: the filter's gain below twice its steady
+  // state's, sqrt(q), for kFloorWindow iterations in a row.
+  int floor_count = -1;
+  if (filter_.active()) {
+    const double k_floor = 2 * std::sqrt(NoiseFloorFilter<6>::Config{}.process);
+    floor_ = ps.has_twist || it.noise_gain > k_floor ? 0 : floor_ + 1;
+    floor_count = floor_;
+  }
+  if (in_dvs && photometric_stop(s_, replay, it, step.velocity, steps_, floor_count, r)) return true;
+  if (k >= s_.max_iters) {
+    r.stop_kind = StopKind::kIterationCap;
+    r.stop_reason = "iteration cap: " + std::to_string(s_.max_iters) + " iterations";
+    return true;
+  }
+  return false;
 }
 
 Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
@@ -506,6 +639,7 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
   if (!got) return got.error();
   r.iterations = k;
   if (!*got) {
+    r.stop_kind = StopKind::kReplayEnded;
     r.stop_reason = "replay ended";
     if (k == 0) return bad_input("sim: the replay holds only the reference frame");
     return true;
@@ -545,6 +679,7 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
                    ? photometric_sse_255(stop_view, ref_fused_.view(), &valid_, &ref_valid_, s_.dvs.border)
                    : step.sse_255;
   it.rmse = step.rmse;
+  it.noise_gain = ps.has_twist ? 1.0 : filter_.gain();
   it.pixels = step.pixels;
   it.velocity = step.velocity;
   it.t_s = k * s_.dt;
@@ -555,40 +690,17 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
     live.reference = &ref_fused_;
     progress(live);
   }
+  ++r.phase_iterations[static_cast<int>(ps.has_twist ? ps.phase : ServoPhase::kDvs)];
   if (!st.ok()) {
-    r.stop_reason = st.error().message;
+    r.stop_kind = StopKind::kLawFailed;
+    r.stop_reason = "law failed: " + st.error().message;
     return true;
   }
   if (k > 0) {
     fusion_sum_ += it.fusion_ms;
     control_sum_ += it.control_ms;
   }
-  if (ps.lost) {
-    r.stop_reason = "the reference was not found (registration refused " +
-                    std::to_string(phases_->config().max_register_failures) + " times)";
-    return true;
-  }
-  // The camera has left the plane (diverged far enough that under a tenth of the first view's
-  // pixels remain; with phases, of the reference's, as a far start may see less of the plane
-  // than it will): the photometric error of what is left says nothing, so no stopping rule on it.
-  if (k == 0) first_pixels_ = phases_ ? ref_law_valid_.count() : step.pixels;
-  if (step.pixels * 10 < first_pixels_) {
-    r.stop_reason =
-        "the plane left the view (" + std::to_string(step.pixels) + " of " + std::to_string(first_pixels_) + " pixels)";
-    return true;
-  }
-  // The stopping rules are the photometric law's: they apply in its phase only, and after a hand-over
-  // once its damping schedule has switched and kSettle iterations at the low damping have run (from
-  // inside the basin the photometric floor is reached within a few iterations, before the weakly
-  // observable modes have settled).
-  constexpr int kSettle = 5;
-  const bool in_dvs = !phases_ || (ps.phase == ServoPhase::kDvs && dvs_k_ > s_.dvs.mu_switch_iteration + kSettle);
-  if (ps.switched) steps_.clear();
-  if (in_dvs && photometric_stop(s_, replay, it, step.velocity, steps_, r)) return true;
-  if (k >= s_.max_iters) {
-    r.stop_reason = "maximum iterations";
-    return true;
-  }
+  if (stop_here(k, ps, it, step, r)) return true;
   cam_.apply_velocity(step.velocity, s_.dt);
   if (k > 0) cycle_sum_ += ms_since(t_cycle);
   return false;
@@ -632,13 +744,25 @@ std::string sim_json(const SimResult& r) {
   j["scenario"] = r.scenario;
   j["fusion"] = r.fusion;
   j["scene"] = r.scene;
+  j["seed"] = r.seed;
   j["law"] = r.law;
   j["width"] = r.width;
   j["height"] = r.height;
   j["converged"] = r.converged;
   if (r.open_loop) j["open_loop"] = true;  // replay: the error fields are null (no ground truth)
   j["stop_reason"] = r.stop_reason;
+  j["stop_rule"] = to_string(r.stop_kind);
   j["iterations"] = r.iterations;
+  j["phase_iterations"] = {
+      {"register", r.phase_iterations[0]}, {"track", r.phase_iterations[1]}, {"dvs", r.phase_iterations[2]}};
+  j["truth_within_tolerance"] = r.outcome.truth_within_tolerance;
+  j["settle_iteration"] = r.outcome.settle_iteration ? nlohmann::json(*r.outcome.settle_iteration) : nlohmann::json();
+  j["tolerance_m"] = r.tolerance.t_m;
+  j["tolerance_deg"] = r.tolerance.r_deg;
+  j["jitter_translation_m"] = r.outcome.jitter_t_m;
+  j["jitter_rotation_deg"] = r.outcome.jitter_r_deg;
+  j["step_noise_translation_m"] = r.step_noise_t_m;
+  j["step_noise_rotation_deg"] = r.step_noise_r_deg;
   j["final_translation_error_m"] = r.final_translation_error_m;
   j["final_rotation_error_deg"] = r.final_rotation_error_deg;
   j["final_photometric_rmse"] = r.final_photometric_rmse;
@@ -653,14 +777,14 @@ std::string sim_csv(const SimResult& r) {
   std::ostringstream o;
   o.precision(9);
   o << "iteration,tx_m,ty_m,tz_m,rx_deg,ry_deg,rz_deg,translation_error_m,rotation_error_deg,sse_255,rmse,"
-       "vx,vy,vz,wx,wy,wz,pixels,fusion_ms,control_ms,render_ms,phase,zncc\n";
+       "vx,vy,vz,wx,wy,wz,pixels,fusion_ms,control_ms,render_ms,phase,zncc,noise_gain\n";
   for (const auto& it : r.history) {
     o << it.iteration << ',' << it.t_err.x() << ',' << it.t_err.y() << ',' << it.t_err.z() << ',' << it.tu_err.x()
       << ',' << it.tu_err.y() << ',' << it.tu_err.z() << ',' << it.translation_error_m << ',' << it.rotation_error_deg
       << ',' << it.sse_255 << ',' << it.rmse;
     for (int a = 0; a < 6; ++a) o << ',' << it.velocity(a);
     o << ',' << it.pixels << ',' << it.fusion_ms << ',' << it.control_ms << ',' << it.render_ms << ',' << it.phase
-      << ',' << it.zncc << '\n';
+      << ',' << it.zncc << ',' << it.noise_gain << '\n';
   }
   return o.str();
 }

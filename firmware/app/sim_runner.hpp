@@ -12,6 +12,7 @@
 
 #include "msvs/control/dvs.hpp"
 #include "msvs/drivers/sim_camera.hpp"
+#include "msvs/drivers/sim_outcome.hpp"
 #include "msvs/fusion/fusion.hpp"
 #include "msvs/hal/status.hpp"
 
@@ -63,6 +64,13 @@ struct SimOptions {
   double track_min_zncc = -1;
   double max_image_motion_px = -1;
   double pbvs_gain = -1;
+  // What the camera sees beyond the plane (drivers/sim_camera.hpp): "wall" or "dark".
+  std::string background = "wall";
+  // The success tolerance on the ground truth (< 0: the scenario's).
+  double tol_mm = -1, tol_deg = -1;
+  // The law's gain at the noise floor (control/noise_floor.hpp): "on" (measured on a second
+  // capture of the reference) or "off" (the plain law at every frame).
+  std::string noise_gain = "on";
 };
 
 struct SimIteration {
@@ -83,6 +91,7 @@ struct SimIteration {
   const char* why = "";       // ... because
   double zncc = -1;           // registration or tracking score (REGISTER, TRACK)
   double t_s = 0;             // simulated time (iteration x the law's period)
+  double noise_gain = 1;      // the noise-floor filter's mean gain (1: the plain law)
   // During the progress callback only (null in SimResult::history): this iteration's fused image and
   // the fused reference (telemetry, msvs sim --record).
   const Image* fused = nullptr;
@@ -91,11 +100,21 @@ struct SimIteration {
 
 struct SimResult {
   std::string scenario, fusion, scene, law;
+  std::uint64_t seed = 1;
   std::vector<SimIteration> history;  // index 0 = before the first command
+  // The one definition (drivers/sim_outcome.hpp): the stop rule fired and the truth is within the
+  // tolerance.
   bool converged = false;
   bool open_loop = false;  // replay: the commands do not move the recorded camera; no ground truth
   std::string stop_reason;
+  StopKind stop_kind = StopKind::kIterationCap;
+  Outcome outcome;
+  Tolerance tolerance;
   int iterations = 0;
+  int phase_iterations[3] = {0, 0, 0};  // register, track, dvs (servo_phases.hpp)
+  // The step covariance one frame's noise gives, as the RMS of its translation (m) and rotation
+  // (deg): the plain law's jitter at the goal (0: a clean camera).
+  double step_noise_t_m = 0, step_noise_r_deg = 0;
   double final_translation_error_m = 0;
   double final_rotation_error_deg = 0;
   double final_photometric_rmse = 0;

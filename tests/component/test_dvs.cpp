@@ -173,6 +173,76 @@ TEST(LmLaw, HandSolvedCase) {
   EXPECT_EQ(s.pixels, 15U * 15U);
 }
 
+// The noise of the law's step measured on two more captures of the reference (Dvs::gradient_noise)
+// predicts the spread of the steps that fresh noisy frames at the goal give: the input of the
+// noise-floor filter (control/noise_floor.hpp).
+TEST(GradientNoise, PredictsTheSpreadOfTheStepsAtTheGoal) {
+  const PlanarTarget target = smooth_target();
+  const Intrinsics cam{300, 300, 80, 60, 160, 120};
+  SimCamera sc(cam, &target);
+  const Pose cdMo = make_pose({0, 0, 0.9}, {0, 0, 0});
+  sc.set_pose(cdMo);
+  const Image clean = render_grey(sc);
+  GaussianRng rng(42);
+  const double var = 0.02 * 0.02;
+  auto noisy = [&] {
+    Cube c(1, clean.width(), clean.height());
+    std::copy(clean.data(), clean.data() + clean.size(), c.data());
+    add_noise(c, 0, var, rng);
+    Image im(c.width(), c.height());
+    std::copy(c.data(), c.data() + c.size(), im.data());
+    return im;
+  };
+  for (const InteractionAt at : {InteractionAt::kDesired, InteractionAt::kMean}) {
+    DvsConfig cfg;
+    cfg.cam = cam;
+    cfg.interaction = at;
+    cfg.plane = {{0, 0, 1}, 0.9};
+    cfg.mu_initial = cfg.mu_final = 0;
+    cfg.gain = Vec6::Constant(1.0);
+    Dvs dvs;
+    ASSERT_TRUE(dvs.configure(cfg).ok());
+    const Image ref = noisy();
+    Image gu, gv;
+    gradients(ref.view(), gu, gv);
+    ASSERT_TRUE(dvs.set_reference(ref.view(), gu.view(), gv.view(), nullptr).ok());
+    // Clean: nothing to measure.
+    const Dvs::Capture same{ref.view(), gu.view(), gv.view()};
+    auto none = dvs.gradient_noise(same, same, nullptr);
+    ASSERT_TRUE(none.ok());
+    EXPECT_EQ(none->sigma_g.norm(), 0.0);
+    const Image second = noisy(), third = noisy();
+    Image g2u, g2v, g3u, g3v;
+    gradients(second.view(), g2u, g2v);
+    gradients(third.view(), g3u, g3v);
+    auto gn = dvs.gradient_noise({second.view(), g2u.view(), g2v.view()}, {third.view(), g3u.view(), g3v.view()},
+                                 nullptr, 16);
+    ASSERT_TRUE(gn.ok());
+    EXPECT_EQ(gn->blocks, 256);
+    const Mat6 R = gn->step_covariance();
+    // The steps of 300 fresh frames at the goal: their spread about their mean (the reference's own
+    // noise is a fixed offset).
+    std::vector<Vec6> z;
+    for (int k = 0; k < 300; ++k) {
+      const Image cur = noisy();
+      Image a, b;
+      gradients(cur.view(), a, b);
+      DvsStep st;
+      ASSERT_TRUE(dvs.step(cur.view(), a.view(), b.view(), nullptr, 200, 0.04, st).ok());
+      z.push_back(st.delta);
+    }
+    Vec6 m = Vec6::Zero();
+    for (const auto& v : z) m += v;
+    m /= static_cast<double>(z.size());
+    Mat6 C = Mat6::Zero();
+    for (const auto& v : z) C += (v - m) * (v - m).transpose();
+    C /= static_cast<double>(z.size() - 1);
+    for (int i = 0; i < 6; ++i)
+      EXPECT_NEAR(std::sqrt(R(i, i)), std::sqrt(C(i, i)), 0.25 * std::sqrt(C(i, i)))
+          << "DoF " << i << (at == InteractionAt::kMean ? " (mean L)" : " (L at desired)");
+  }
+}
+
 TEST(AdaptiveGain, MatchesVispFormula) {
   const AdaptiveGain g{4.0, 0.4, 30.0};
   for (double x : {0.0, 0.01, 0.1, 1.0, 10.0}) {

@@ -7,6 +7,7 @@
 namespace msvs {
 
 namespace {
+constexpr float kDarkReflectance = 0.02F;
 std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
 std::uint64_t splitmix(std::uint64_t& s) {
   std::uint64_t z = (s += 0x9E3779B97F4A7C15ULL);
@@ -48,6 +49,41 @@ double GaussianRng::normal() {
 }
 
 SimCamera::SimCamera(const Intrinsics& cam, const PlanarTarget* target) : cam_(cam), target_(target) {}
+
+bool parse_background(const std::string& name, Background& out) {
+  if (name == "wall") {
+    out = Background::kWall;
+  } else if (name == "dark") {
+    out = Background::kDark;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+namespace {
+// A hash of an integer lattice point to [0, 1) (splitmix64 of the packed coordinates).
+double lattice(std::int64_t i, std::int64_t j, std::uint64_t octave) {
+  std::uint64_t s = (static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ULL) ^
+                    (static_cast<std::uint64_t>(j) * 0xC2B2AE3D27D4EB4FULL) ^ (octave << 56U);
+  return static_cast<double>(splitmix(s) >> 11U) * (1.0 / 9007199254740992.0);
+}
+// Bilinear value noise in [-1, 1] with cells of `cell` metres.
+double value_noise(double X, double Y, double cell, std::uint64_t octave) {
+  const double x = X / cell, y = Y / cell;
+  const double fx = std::floor(x), fy = std::floor(y);
+  const auto i = static_cast<std::int64_t>(fx), j = static_cast<std::int64_t>(fy);
+  const double a = x - fx, b = y - fy;
+  const double v00 = lattice(i, j, octave), v10 = lattice(i + 1, j, octave);
+  const double v01 = lattice(i, j + 1, octave), v11 = lattice(i + 1, j + 1, octave);
+  const double top = v00 + a * (v10 - v00), bot = v01 + a * (v11 - v01);
+  return 2 * (top + b * (bot - top)) - 1;
+}
+}  // namespace
+
+float wall_reflectance(double X, double Y) {
+  return static_cast<float>(0.45 + 0.02 * value_noise(X, Y, 0.03, 1) + 0.01 * value_noise(X, Y, 0.01, 2));
+}
 
 void add_noise(Cube& cube, double mean, double variance, GaussianRng& rng) {
   const double sd = std::sqrt(std::max(0.0, variance));
@@ -117,13 +153,17 @@ void SimCamera::render(Cube& out, Mask& valid) {
     return shadow.at((tx + 0.5) / sx - target_->width_m / 2, (ty + 0.5) / sy - target_->height_m / 2);
   };
   const double r2max = cam_.u0 * cam_.u0 + cam_.v0 * cam_.v0;
+  const bool wall = background_ == Background::kWall;
+  auto band_gain = [&](int c, float shade) {
+    const auto cc = static_cast<std::size_t>(c);
+    return lit ? gains_.lit[cc] - shade * (gains_.lit[cc] - gains_.shade[cc]) : 1.0F;
+  };
   for (int v = 0; v < H; ++v) {
     for (int u = 0; u < W; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(W) + static_cast<std::size_t>(u);
-      bool ok = true;
       for (int c = 0; c < nb; ++c) odata[static_cast<std::size_t>(c) * oplane + i] = 0.0F;
-      for (int jy = 0; jy < ss && ok; ++jy)
-        for (int jx = 0; jx < ss && ok; ++jx) {
+      for (int jy = 0; jy < ss; ++jy)
+        for (int jx = 0; jx < ss; ++jx) {
           const double uu = u + (jx + 0.5) / ss - 0.5;
           const double vv = v + (jy + 0.5) / ss - 0.5;
           const double hx = G(0, 0) * uu + G(0, 1) * vv + G(0, 2);
@@ -133,9 +173,16 @@ void SimCamera::render(Cube& out, Mask& valid) {
           const bool in_front = hz * oz < 0;
           const double tx = hx / hz;
           const double ty = hy / hz;
+          const float shade = lit && in_front ? shade_at(tx, ty) : 0.0F;
           if (!in_front || !(tx >= 0) || !(ty >= 0) || tx > tw - 1 || ty > th - 1) {
-            ok = false;
-            break;
+            // Beyond the target: the wall around it, or darkness (no plane in front of the camera).
+            const float r =
+                wall && in_front && std::isfinite(tx) && std::isfinite(ty)
+                    ? wall_reflectance((tx + 0.5) / sx - target_->width_m / 2, (ty + 0.5) / sy - target_->height_m / 2)
+                    : kDarkReflectance;
+            for (int c = 0; c < nb; ++c)
+              odata[static_cast<std::size_t>(c) * oplane + i] += wss * band_gain(c, shade) * r;
+            continue;
           }
           const int x0 = std::min(static_cast<int>(tx), tw - 2);
           const int y0 = std::min(static_cast<int>(ty), th - 2);
@@ -143,22 +190,14 @@ void SimCamera::render(Cube& out, Mask& valid) {
           const auto fy = static_cast<float>(ty - y0);
           const std::size_t k =
               static_cast<std::size_t>(y0) * static_cast<std::size_t>(tw) + static_cast<std::size_t>(x0);
-          const float shade = lit ? shade_at(tx, ty) : 0.0F;
           for (int c = 0; c < nb; ++c) {
             const float* p = tdata + static_cast<std::size_t>(c) * tplane + k;
             const float top = p[0] + fx * (p[1] - p[0]);
             const float bot = p[tw] + fx * (p[tw + 1] - p[tw]);
-            const float gain =
-                lit ? gains_.lit[static_cast<std::size_t>(c)] -
-                          shade * (gains_.lit[static_cast<std::size_t>(c)] - gains_.shade[static_cast<std::size_t>(c)])
-                    : 1.0F;
-            odata[static_cast<std::size_t>(c) * oplane + i] += wss * gain * (top + fy * (bot - top));
+            odata[static_cast<std::size_t>(c) * oplane + i] += wss * band_gain(c, shade) * (top + fy * (bot - top));
           }
         }
-      valid.data()[i] = ok ? 1 : 0;
-      if (!ok)
-        for (int c = 0; c < nb; ++c) odata[static_cast<std::size_t>(c) * oplane + i] = 0.0F;
-      if (ok && illum_.vignetting > 0) {  // the lens' fall-off, 1 - k r^2 with r = 1 at the corners
+      if (illum_.vignetting > 0) {  // the lens' fall-off, 1 - k r^2 with r = 1 at the corners
         const double du = u - cam_.u0, dv = v - cam_.v0;
         const auto f = static_cast<float>(1.0 - illum_.vignetting * (du * du + dv * dv) / r2max);
         for (int c = 0; c < nb; ++c) odata[static_cast<std::size_t>(c) * oplane + i] *= f;
@@ -173,6 +212,12 @@ void SimCamera::render(Cube& out, Mask& valid) {
   if (bits_ > 0) {
     const auto levels = static_cast<float>((1U << static_cast<unsigned>(bits_)) - 1U);
     for (std::size_t j = 0; j < out.size(); ++j) odata[j] = std::nearbyint(odata[j] * levels) / levels;
+  }
+  // Valid unless saturated in every band (from the image alone, as a real camera's frame is judged).
+  for (std::size_t i = 0; i < oplane; ++i) {
+    bool all = nb > 0;
+    for (int c = 0; c < nb && all; ++c) all = odata[static_cast<std::size_t>(c) * oplane + i] >= 1.0F;
+    valid.data()[i] = all ? 0 : 1;
   }
 }
 

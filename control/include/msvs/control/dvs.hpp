@@ -83,6 +83,16 @@ struct DvsStep {
 double photometric_sse_255(ConstImageView current, ConstImageView desired, const Mask* current_valid,
                            const Mask* desired_valid, int border);
 
+// The noise of the law's normal equations (noise_floor.hpp uses it): Sigma_g, the covariance of
+// g = L^T e that one fresh frame's noise gives, and H = L*^T L* over the same pixels.
+struct GradientNoise {  // (Dvs::gradient_noise)
+  Mat6 sigma_g = Mat6::Zero();
+  Mat6 H = Mat6::Zero();
+  int blocks = 0;  // independent blocks the estimate sums
+  // The covariance of the full Gauss-Newton step, H^-1 Sigma_g H^-1.
+  [[nodiscard]] Mat6 step_covariance() const;
+};
+
 class Dvs {
  public:
   Status configure(const DvsConfig& cfg);
@@ -91,6 +101,18 @@ class Dvs {
   // Reference image and its gradients (du, dv in pixel units); `valid` may be null. Masks must
   // already exclude pixels whose filters (blur, derivative) read invalid samples (erode_mask).
   Status set_reference(ConstImageView desired, ConstImageView gu, ConstImageView gv, const Mask* valid);
+
+  // Measured on two more captures of the reference's view (the camera standing still), a and b,
+  // each with its gradients: over a grid of `grid` x `grid` blocks tiling the inside of the border
+  // (0: blocks of about 16 pixels, 4 to 16 a side, wider than the fused image's noise correlation), the law's g_j =
+  // L_j^T e_j of each capture (e = capture - I*, L the law's own: at the reference's gradients, the capture's, or their
+  // mean) differ by the fresh noise alone, as the reference's own noise is common to both; the blocks are independent,
+  // so Sigma_g = 1/2 sum_j (g_j(a) - g_j(b)) (g_j(a) - g_j(b))^T. A clean camera gives 0.
+  struct Capture {
+    ConstImageView image, gu, gv;
+  };
+  [[nodiscard]] Result<GradientNoise> gradient_noise(const Capture& a, const Capture& b, const Mask* valid,
+                                                     int grid = 0) const;
 
   // The interaction row of pixel (u, v) with image gradients (gu, gv) in pixel units.
   [[nodiscard]] Vec6 interaction_row(int u, int v, float gu, float gv) const;

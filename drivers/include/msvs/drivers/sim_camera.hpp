@@ -1,11 +1,15 @@
 // Simulated camera over a textured plane: a pinhole camera with a full SE(3) pose looking at a
 // planar target that carries a cube (every band). Rendering goes through the plane-to-image
-// homography with bilinear interpolation; pixels that see outside the plane are invalid. Per-band
-// Gaussian noise is added to every frame (seeded). The camera integrates a commanded 6-DoF twist
-// over the sample time with the exponential map.
+// homography with bilinear interpolation. Beyond the target's edge the camera sees what a real
+// camera would: the wall the target hangs on (a grey plaster texture in the same plane) or a dark
+// background, never a mask: the controller gets no hint of where the target ends. Every pixel is
+// valid unless saturated in every band (a blown-out pixel carries nothing). Per-band Gaussian noise
+// is added to every frame (seeded). The camera integrates a commanded 6-DoF twist over the sample
+// time with the exponential map.
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "msvs/drivers/illumination.hpp"
@@ -25,6 +29,13 @@ struct PlanarTarget {
   double width_m = 1.0;
   double height_m = 1.0;
 };
+
+// What surrounds the target: the wall it hangs on (the plane Z = 0 beyond the target, a grey
+// plaster texture of 1 and 3 cm grain, the same reflectance in every band), or darkness (a black
+// surround, reflectance 0.02); rays that meet no plane in front of the camera see darkness.
+enum class Background : std::uint8_t { kWall, kDark };
+// "wall" | "dark"; false for any other name.
+bool parse_background(const std::string& name, Background& out);
 
 struct NoiseSpec {
   double mean = 0.0;
@@ -69,8 +80,11 @@ class SimCamera {
   // n x n bilinear samples per pixel, averaged: the pixel integrates light over its area as a real
   // sensor does (n = 1: point sampling, as ViSP's vpImageSimulator).
   void set_supersampling(int n) { ss_ = n < 1 ? 1 : n; }
+  void set_background(Background b) { background_ = b; }
+  [[nodiscard]] Background background() const { return background_; }
 
-  // Render every band at the current pose into `out` (sized once, reused) and the validity mask.
+  // Render every band at the current pose into `out` (sized once, reused) and the validity mask
+  // (from the image alone: 0 where every band is saturated).
   void render(Cube& out, Mask& valid);
   // Move with the camera-frame twist (v in m/s, w in rad/s) for dt seconds.
   void apply_velocity(const Vec6& twist, double dt);
@@ -87,6 +101,10 @@ class SimCamera {
   GaussianRng rng_{1};
   int bits_ = 0;
   int ss_ = 1;
+  Background background_ = Background::kWall;
 };
+
+// The wall's reflectance at (X, Y) on the plane Z = 0 (object metres): deterministic value noise.
+float wall_reflectance(double X, double Y);
 
 }  // namespace msvs
