@@ -318,10 +318,17 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
 
   out.photometric_gain = 1;
   out.photometric_bias = 0;
+  out.noise_scale = 1;
   if (cfg_.photometric != Photometric::kNone &&
       !compensate(current, gu, gv, valid, out.photometric_gain, out.photometric_bias)) {
     out.velocity.setZero();
     return runtime_error("dvs: a flat image: no photometric normalisation");
+  }
+  if (cfg_.photometric == Photometric::kNormalised) out.noise_scale = out.photometric_gain * out.photometric_gain;
+  if (cfg_.photometric == Photometric::kLocal && !comp_.gain().empty()) {
+    double s2 = 0;
+    for (const float g : comp_.gain()) s2 += static_cast<double>(g) * static_cast<double>(g);
+    out.noise_scale = s2 / static_cast<double>(comp_.gain().size());
   }
   double Hacc[21] = {};
   double g[6] = {};

@@ -563,6 +563,7 @@ Status SimRun::control(ConstImageView ci, const PhaseStep& ps, DvsStep& step) {
   ++dvs_k_;
   if (st.ok() && filter_.active()) {
     // At the noise floor the law averages the frames (noise_floor.hpp) instead of following each.
+    filter_.set_noise_scale(step.noise_scale);
     const Vec6 x = filter_.update(step.delta);
     const Vec6 u = s_.dvs.gain.cwiseProduct(x) * step.gain_boost;
     filter_.applied(u);
@@ -603,12 +604,13 @@ bool SimRun::stop_here(int k, const PhaseStep& ps, const SimIteration& it, const
   constexpr int kSettle = 5;
   const bool in_dvs = !phases_ || (ps.phase == ServoPhase::kDvs && dvs_k_ > s_.dvs.mu_switch_iteration + kSettle);
   if (ps.switched) steps_.clear();
-  // Under noise (the filter active) the noise-floor rule: the filter's gain below twice its steady
-  // state's, sqrt(q), for kFloorWindow iterations in a row.
+  // Under noise (the filter active) the noise-floor rule: for kFloorWindow iterations in a row the
+  // filter's gain below twice its steady state's, sqrt(q), and the error it estimates is left to
+  // command within one frame's noise (a law with small gains is still on its way otherwise).
   int floor_count = -1;
   if (filter_.active()) {
     const double k_floor = 2 * std::sqrt(NoiseFloorFilter<6>::Config{}.process);
-    floor_ = ps.has_twist || it.noise_gain > k_floor ? 0 : floor_ + 1;
+    floor_ = ps.has_twist || it.noise_gain > k_floor || filter_.remaining() > 1 ? 0 : floor_ + 1;
     floor_count = floor_;
   }
   if (in_dvs && photometric_stop(s_, replay, it, step.velocity, steps_, floor_count, r)) return true;

@@ -16,6 +16,10 @@ int main(int argc, char** argv) {
   dvs->add_option("--reps", d.reps, "Repetitions per timing (median)");
   dvs->add_option("--json", d.json, "Write the numbers as JSON");
   dvs->add_option("--klimt", d.klimt, "Klimt.pgm (default: Debian's visp-images-data)");
+  dvs->add_option("--init", d.init, "ViSP's servo from this start: \"tx ty tz rx ry rz\" (msvs sim's --init, cdMc)");
+  dvs->add_option("--max-iters", d.max_iters, "ViSP's servo: the iteration cap (its example: 400)")
+      ->check(CLI::Range(2, 100000));
+  dvs->add_flag("--servo-only", d.servo_only, "ViSP's servo run alone, no timings");
   msvs::EncoderBenchOptions eo;
   auto* enc = app.add_subcommand("encoder", "The fusion encoder: float, fixed-point and LibTorch side by side");
   enc->add_option("--size", eo.size, "Frame size S (S x S x 10)");

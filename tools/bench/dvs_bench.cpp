@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <sstream>
 #include <vector>
 
 #include "bench_timing.hpp"
@@ -20,7 +21,6 @@
 
 namespace msvs::bench {
 namespace {
-
 
 struct Views {
   Intrinsics cam;
@@ -116,30 +116,21 @@ double time_visp(const Views& v, int reps) {
   return visp_time_feature_law(Id.data(), I.data(), v.cam.width, v.cam.height, v.cam.px, v.cam.py, v.cam.u0, v.cam.v0,
                                reps);
 }
-VispServoResult run_visp_servo(const std::string& klimt) {
+VispServoResult run_visp_servo(const std::string& klimt, const CdMc* start, int max_iters) {
   const auto tex = read_cube(klimt);
-  if (!tex) return {-1, 0, 0, 0};
+  if (!tex) return {};
   std::vector<unsigned char> t(tex->plane_size());
   for (std::size_t i = 0; i < t.size(); ++i) t[i] = static_cast<unsigned char>(std::lround(tex->band(0)[i] * 255.0F));
-  return visp_run_servo(t.data(), tex->width(), tex->height());
+  return visp_run_servo(t.data(), tex->width(), tex->height(), start, max_iters);
 }
 #endif
 
-}  // namespace
-
-int run_dvs_bench(const DvsBenchOptions& o) {
-  const std::string klimt = o.klimt.empty() ? "/usr/share/visp-images-data/ViSP-images/Klimt/Klimt.pgm" : o.klimt;
-  auto tex = read_cube(klimt);
-  if (!tex) {
-    std::fprintf(stderr, "msvs-bench: %s\n", tex.error().message.c_str());
-    return 2;
-  }
-  nlohmann::json j;
-  j["sizes"] = nlohmann::json::array();
+// The per-iteration timings at two sizes, msvs beside ViSP (printed and into j["sizes"]).
+void time_all(const Cube& tex, const DvsBenchOptions& o, nlohmann::json& j) {
   std::printf("%-9s %16s %16s %14s %14s %12s\n", "size", "msvs esm+blur ms", "msvs visp-law ms", "visp ms", "ratio esm",
               "ratio law");
   for (const auto& [W, H] : {std::pair{320, 240}, std::pair{512, 512}}) {
-    const Views v = make_views(tex.value(), W, H);
+    const Views v = make_views(tex, W, H);
     const int reps = o.reps > 0 ? o.reps : (W * H > 100000 ? 60 : 200);
     const MsvsTimes m = time_msvs(v, reps);
     double visp = -1;
@@ -159,11 +150,40 @@ int run_dvs_bench(const DvsBenchOptions& o) {
          {"visp_ms", visp > 0 ? nlohmann::json(visp) : nlohmann::json(nullptr)},
          {"ratio_visp_over_msvs_esm", visp > 0 ? nlohmann::json(visp / m.esm_ms) : nlohmann::json(nullptr)}});
   }
+}
+
+}  // namespace
+
+int run_dvs_bench(const DvsBenchOptions& o) {
+  const std::string klimt = o.klimt.empty() ? "/usr/share/visp-images-data/ViSP-images/Klimt/Klimt.pgm" : o.klimt;
+  auto tex = read_cube(klimt);
+  if (!tex) {
+    std::fprintf(stderr, "msvs-bench: %s\n", tex.error().message.c_str());
+    return 2;
+  }
+  nlohmann::json j;
+  double a[6] = {0, 0, 0, 0, 0, 0};
+  if (!o.init.empty()) {
+    std::istringstream is(o.init);
+    for (double& x : a) is >> x;
+    std::string rest;
+    if (!is || (is >> rest)) {
+      std::fprintf(stderr, "msvs-bench dvs: --init: expected six numbers \"tx ty tz rx ry rz\", got '%s'\n",
+                   o.init.c_str());
+      return 2;
+    }
+  }
+  j["sizes"] = nlohmann::json::array();
+  if (!o.servo_only) time_all(tex.value(), o, j);
 #ifdef MSVS_HAVE_VISP
-  const VispServoResult r = run_visp_servo(klimt);
-  std::printf("ViSP 3.5 servo on its Klimt example: %d iterations, final %.3f mm, %.4f deg, SSE %.0f\n", r.iterations,
-              r.t_mm, r.r_deg, r.sse);
-  j["visp_servo"] = {{"iterations", r.iterations},
+  const CdMc start{a[0], a[1], a[2], a[3], a[4], a[5]};
+  const VispServoResult r = run_visp_servo(klimt, o.init.empty() ? nullptr : &start, o.max_iters);
+  std::printf("ViSP 3.5 servo on its Klimt example from %s: %d iterations (%s), final %.3f mm, %.4f deg, SSE %.0f\n",
+              o.init.empty() ? "its own start" : ("--init \"" + o.init + "\"").c_str(), r.iterations,
+              r.stopped ? "its SSE stop" : "the iteration cap", r.t_mm, r.r_deg, r.sse);
+  j["visp_servo"] = {{"init", o.init},
+                     {"iterations", r.iterations},
+                     {"stopped", r.stopped},
                      {"final_translation_error_mm", r.t_mm},
                      {"final_rotation_error_deg", r.r_deg},
                      {"final_sse", r.sse}};

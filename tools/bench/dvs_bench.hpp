@@ -11,6 +11,10 @@ struct DvsBenchOptions {
   int reps = 0;  // 0: automatic
   std::string json;
   std::string klimt;  // Klimt.pgm path
+  // ViSP's servo from this start (msvs sim's --init: cdMc, m and theta-u degrees); empty: ViSP's own.
+  std::string init;
+  int max_iters = 400;
+  bool servo_only = false;  // no timings: ViSP's servo run alone
 };
 
 int run_dvs_bench(const DvsBenchOptions& o);

@@ -12,5 +12,5 @@ if(OpenCV_FOUND)
   add_test(NAME eval_quick COMMAND ${CMAKE_COMMAND} -DLAB=$<TARGET_FILE:msvs-lab> -DOUT=${CMAKE_BINARY_DIR}/eval-quick
                                    -P ${CMAKE_CURRENT_SOURCE_DIR}/eval_check.cmake)
   set_tests_properties(eval_quick PROPERTIES LABELS eval TIMEOUT 1200 PASS_REGULAR_EXPRESSION
-                                             "ok: 16/16 clean runs converged, [0-9]+ figures, report regenerated")
+                                             "ok: 16/16 clean runs converged, [0-9]+/8 of lb's noisy runs at the noise floor, [0-9]+ figures, report regenerated")
 endif()

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <sstream>
 #include <thread>
@@ -51,58 +52,70 @@ double oscillation(const std::vector<double>& e) {
   return *mx - *mn > 1e-12 ? tv / (*mx - *mn) : 1.0;
 }
 
+// One run of the evaluation: what differs between runs (the rest is the section's).
+struct Case {
+  std::string family, method;
+  double noise_var = 0;
+  std::optional<std::array<double, 6>> init;
+  std::uint64_t seed = 1;
+  std::string pipeline = "full";           // full | dvs | paper (eval_results.hpp)
+  std::string keep_as;                     // kept for the convergence figures
+  std::function<void(SimOptions&)> tweak;  // changes the run's options last (illumination)
+};
+
 struct Runner {
   EvalOptions o;
   int size = 128, max_iters = 300;
+  std::mutex kept_m;
   std::map<std::string, SimResult> kept;  // runs whose curves are plotted
 
-  // `tweak` changes the run's options last (the illumination section's light, sensor, compensation).
-  Result<Row> run(const std::string& family, const std::string& method, double noise_var,
-                  const std::optional<std::array<double, 6>>& init, std::uint64_t seed, const std::string& keep_as = "",
-                  const std::function<void(SimOptions&)>& tweak = {}) {
+  Result<Row> run(const Case& c) {
     SimOptions s;
     s.scenario = "default";
-    s.scene = family;
-    s.fusion = method;
-    s.noise_mean = noise_var > 0 ? kPaperNoiseMean : 0;
-    s.noise_var = noise_var;
-    s.seed = seed;
-    s.init = init;
+    s.scene = c.family;
+    s.fusion = c.method;
+    s.noise_mean = c.noise_var > 0 ? kPaperNoiseMean : 0;
+    s.noise_var = c.noise_var;
+    s.seed = c.seed;
+    s.init = c.init;
     s.max_iters = max_iters;
     s.width = s.height = size;
     s.threads = o.threads;
     s.plane_extent = kPlaneExtent;
-    if (tweak) tweak(s);
+    s.tol_mm = kSuccessT * 1000;
+    s.tol_deg = kSuccessR;
+    if (c.pipeline != "full") s.phases = "dvs";
+    if (c.pipeline == "paper") s.law = "paper";
+    if (c.tweak) c.tweak(s);
     auto r = run_sim(s);
     if (!r) return r.error();
     const SimResult& res = r.value();
     Row row;
-    row.family = family;
-    row.method = method;
-    row.noise_var = noise_var;
-    if (init) {
-      const std::array<double, 6>& x0 = *init;
+    row.family = c.family;
+    row.method = c.method;
+    row.pipeline = c.pipeline;
+    row.seed = c.seed;
+    row.noise_var = c.noise_var;
+    if (c.init) {
+      const std::array<double, 6>& x0 = *c.init;
       row.rot_deg = std::sqrt(x0[3] * x0[3] + x0[4] * x0[4] + x0[5] * x0[5]);
       row.t_m = std::sqrt(x0[0] * x0[0] + x0[1] * x0[1] + x0[2] * x0[2]);
     } else if (!res.history.empty()) {  // the scenario's start (index 0: before the first command)
       row.rot_deg = res.history.front().rotation_error_deg;
       row.t_m = res.history.front().translation_error_m;
     }
-    // Success is judged on ground truth, as the paper's figures do: the run ends within 1 cm and
-    // 1 degree; its iterations are those to settle there (the first after which it stays inside).
-    // The simulator's own stopping rule (photometric floor or drift) is kept as stop_reason.
-    row.converged = res.final_translation_error_m < kSuccessT && res.final_rotation_error_deg < kSuccessR;
+    // The one definition (drivers/sim_outcome.hpp): the run's own stop rule fired and the truth
+    // ended within 1 cm and 1 degree.
+    row.converged = res.converged;
+    row.truth_within = res.outcome.truth_within_tolerance;
     row.iterations = res.iterations;
-    if (row.converged) {
-      int settle = static_cast<int>(res.history.size()) - 1;
-      while (settle > 0 && res.history[static_cast<std::size_t>(settle - 1)].translation_error_m < kSuccessT &&
-             res.history[static_cast<std::size_t>(settle - 1)].rotation_error_deg < kSuccessR)
-        --settle;
-      row.iterations = settle;
-    }
+    row.settle = res.outcome.settle_iteration.value_or(-1);
+    for (int k = 0; k < 3; ++k) row.phase_iters[k] = res.phase_iterations[k];
     row.t_mm = res.final_translation_error_m * 1000;
     row.r_deg = res.final_rotation_error_deg;
     row.rmse = res.final_photometric_rmse;
+    row.jitter_t_mm = res.outcome.jitter_t_m * 1000;
+    row.jitter_r_deg = res.outcome.jitter_r_deg;
     std::vector<double> te, re;
     for (const auto& h : res.history) {
       te.push_back(h.translation_error_m);
@@ -112,12 +125,41 @@ struct Runner {
     row.fusion_ms = res.fusion_ms_mean;
     row.control_ms = res.control_ms_mean;
     row.stop = res.stop_reason;
-    if (!keep_as.empty()) kept[keep_as] = res;
-    std::printf("eval: %-7s %-4s noise %.3f t %.2f m rot %5.1f deg: %s in %d it, %.2f mm %.3f deg, osc %.2f\n",
-                family.c_str(), method.c_str(), noise_var, row.t_m, row.rot_deg,
-                row.converged ? "converged" : "NOT converged", row.iterations, row.t_mm, row.r_deg, row.oscillation);
-    std::fflush(stdout);
+    row.stop_rule = to_string(res.stop_kind);
+    if (!c.keep_as.empty()) {
+      std::lock_guard<std::mutex> l(kept_m);
+      kept[c.keep_as] = res;
+    }
+    if (!o.quiet) {
+      std::printf(
+          "eval: %-7s %-4s %-5s noise %.3f seed %llu t %.2f m rot %5.1f deg: %s in %d it (%s), %.2f mm %.3f deg\n",
+          c.family.c_str(), c.method.c_str(), c.pipeline.c_str(), c.noise_var, static_cast<unsigned long long>(c.seed),
+          row.t_m, row.rot_deg, row.converged ? "converged" : "NOT converged", row.iterations, row.stop_rule.c_str(),
+          row.t_mm, row.r_deg);
+      std::fflush(stdout);
+    }
     return row;
+  }
+
+  // The cases' runs, `o.jobs` at a time (each run owns its camera, noise generator and fusion, so
+  // the results do not depend on the order); the rows in the cases' order.
+  Result<std::vector<Row>> run_all(const std::vector<Case>& cases) {
+    std::vector<std::optional<Result<Row>>> rows(cases.size());
+    std::atomic<std::size_t> next{0};
+    auto work = [&] {
+      for (std::size_t k = next++; k < cases.size(); k = next++) rows[k] = run(cases[k]);
+    };
+    {
+      std::vector<std::jthread> workers;
+      for (int w = 1; w < std::max(1, o.jobs); ++w) workers.emplace_back(work);
+      work();
+    }
+    std::vector<Row> out;
+    for (auto& r : rows) {
+      if (!r->ok()) return r->error();
+      out.push_back(std::move(r->value()));
+    }
+    return out;
   }
 };
 
@@ -202,6 +244,8 @@ std::array<double, 6> domain_start(GaussianRng& g, double tm, double rd) {
 struct Plan {
   int size = 0, sweep_size = 0, max_iters = 0;
   std::vector<double> rotations;                  // reproduction: 0.4 m + each rotation (deg)
+  std::vector<std::string> pipelines;             // reproduction: full, dvs, paper (eval_results.hpp)
+  int repro_seeds = 0;                            // reproduction: noise seeds per noisy cell
   std::vector<std::pair<double, double>> levels;  // domain: (m, deg)
   int per_level = 0;
   std::vector<std::string> dom_methods, dom_families;
@@ -218,6 +262,8 @@ Plan make_plan(const EvalOptions& o) {
   p.sweep_size = o.sweep_size > 0 ? o.sweep_size : 128;
   p.max_iters = o.quick ? 300 : 800;
   p.rotations = o.quick ? std::vector<double>{15} : std::vector<double>{15, 45, 90, 150};
+  p.pipelines = o.quick ? std::vector<std::string>{"full", "dvs"} : std::vector<std::string>{"full", "dvs", "paper"};
+  p.repro_seeds = o.quick ? 2 : 5;
   p.levels = o.quick ? std::vector<std::pair<double, double>>{{0.05, 5}, {0.2, 20}}
                      : std::vector<std::pair<double, double>>{{0.05, 5}, {0.1, 10}, {0.2, 20}, {0.3, 30},
                                                               {0.4, 40}, {0.6, 90}, {0.0, 180}};
@@ -225,13 +271,13 @@ Plan make_plan(const EvalOptions& o) {
   p.dom_methods = o.quick ? std::vector<std::string>{"lb", "ps"} : std::vector<std::string>{"lb", "ps", "mean", "pca"};
   p.dom_families = o.quick ? std::vector<std::string>{"vehicle"} : std::vector<std::string>{"vehicle", "forest"};
   p.vars = o.quick ? std::vector<double>{0.005, 0.04} : std::vector<double>{0.005, 0.01, 0.02, 0.04, 0.08};
-  p.noise_seeds = o.quick ? 1 : 5;
-  p.lights = o.quick ? std::vector<int>{4} : std::vector<int>{0, 1, 2, 3, 4};
+  p.noise_seeds = o.quick ? 2 : 5;
+  p.lights = o.quick ? std::vector<int>{0} : std::vector<int>{0, 1, 2, 3, 4};
   p.il_noises = !o.illum_noises.empty() ? o.illum_noises
                 : o.quick               ? std::vector<std::string>{"paper"}
                                         : std::vector<std::string>{"clean", "paper", "sensor"};
-  p.il_photometric =
-      o.quick ? std::vector<std::string>{"none", "local"} : std::vector<std::string>{"none", "normalised", "local"};
+  p.il_photometric = o.quick ? std::vector<std::string>{"none", "normalised"}
+                             : std::vector<std::string>{"none", "normalised", "local"};
   p.il_methods = o.quick ? std::vector<std::string>{"lb", "ps"} : std::vector<std::string>{"lb", "ps", "mean", "pca"};
   p.il_families =
       o.quick ? std::vector<std::string>{"vehicle"} : std::vector<std::string>{"vehicle", "forest", "rocks", "field"};
@@ -269,8 +315,11 @@ nlohmann::json setup_json(const EvalOptions& o, const Plan& p) {
           {"max_iterations", p.max_iters},
           {"plane_extent", kPlaneExtent},
           {"noise", {{"mean", kPaperNoiseMean}, {"variance", kPaperNoiseVar}}},
+          {"tolerance", {{"translation_m", kSuccessT}, {"rotation_deg", kSuccessR}}},
+          {"pipelines", p.pipelines},
+          {"reproduction_seeds", p.repro_seeds},
           {"disturbance", "0.4 m along the optical axis (away from the plane) + rotation about it"},
-          {"law", "esm (L from the mean of current and desired gradients, LM)"},
+          {"law", "esm (L from the mean of current and desired gradients, LM); paper: per-DoF gains 0.1 / 0.05"},
           {"rotations_deg", p.rotations},
           {"domain_levels", levels},
           {"domain_poses_per_level", p.per_level},
@@ -289,20 +338,36 @@ nlohmann::json setup_json(const EvalOptions& o, const Plan& p) {
             {"families", p.il_families}}}};
 }
 
-// 1. Reproduce: families x methods x clean/noisy x rotations; the noisy runs at the first rotation
-// are kept for the convergence figures.
+// A noisy cell's k-th seed (the reference's noise and the run's are drawn from it).
+std::uint64_t noise_seed(std::uint64_t base, int k) { return base + 1000 * static_cast<std::uint64_t>(k); }
+
+// 1. Reproduce: rotations x families x pipelines x methods, clean once and noisy with each seed;
+// the full pipeline's first noisy seed at the first rotation is kept for the convergence figures.
 Status run_reproduction(Runner& R, const Plan& p, nlohmann::json& J) {
   R.size = p.size;
-  J["reproduce"] = nlohmann::json::array();
+  std::vector<Case> cases;
   for (const double rot : p.rotations)
     for (const char* fam : kFamilies)
-      for (const double nv : {0.0, kPaperNoiseVar})
+      for (const std::string& pipe : p.pipelines)
         for (const char* m : kMethods) {
-          const std::string keep = rot == p.rotations.front() && nv > 0 ? std::string(fam) + "/" + m : "";
-          auto r = R.run(fam, m, nv, std::array<double, 6>{0, 0, -0.4, 0, 0, rot}, R.o.seed, keep);
-          if (!r) return r.error();
-          J["reproduce"].push_back(to_json(r.value()));
+          const std::array<double, 6> init{0, 0, -0.4, 0, 0, rot};
+          cases.push_back({fam, m, 0.0, init, R.o.seed, pipe, "", {}});
+          for (int k = 0; k < p.repro_seeds; ++k) {
+            const bool keep = rot == p.rotations.front() && pipe == "full" && k == 0;
+            cases.push_back({fam,
+                             m,
+                             kPaperNoiseVar,
+                             init,
+                             noise_seed(R.o.seed, k),
+                             pipe,
+                             keep ? std::string(fam) + "/" + m : "",
+                             {}});
+          }
         }
+  auto rows = R.run_all(cases);
+  if (!rows) return rows.error();
+  J["reproduce"] = nlohmann::json::array();
+  for (const Row& r : rows.value()) J["reproduce"].push_back(to_json(r));
   return ok_status();
 }
 
@@ -385,23 +450,28 @@ std::vector<std::string> level_labels(const Plan& p) {
 // servoing runs, so at their own (smaller) image size.
 Status run_domain(Runner& R, const Plan& p, nlohmann::json& J, std::vector<std::string>& figures) {
   R.size = p.sweep_size;
-  J["domain"] = nlohmann::json::array();
-  std::map<std::string, std::map<std::string, std::vector<double>>> rate;  // family -> method -> per level
   GaussianRng g(R.o.seed * 7919 + 11);
   std::vector<std::array<double, 6>> poses;
   for (const auto& [tm, rd] : p.levels)
     for (int k = 0; k < p.per_level; ++k) poses.push_back(domain_start(g, tm, rd));
+  std::vector<Case> cases;
   for (const std::string& fam : p.dom_families)
-    for (const std::string& m : p.dom_methods) {
-      std::size_t pi = 0;
+    for (const std::string& m : p.dom_methods)
+      for (const auto& pose : poses) cases.push_back({fam, m, 0.0, pose, R.o.seed, "full", "", {}});
+  auto rows = R.run_all(cases);
+  if (!rows) return rows.error();
+  J["domain"] = nlohmann::json::array();
+  std::map<std::string, std::map<std::string, std::vector<double>>> rate;  // family -> method -> per level
+  std::size_t ri = 0;
+  for (const std::string& fam : p.dom_families)
+    for (const std::string& m : p.dom_methods)
       for (const auto& [tm, rd] : p.levels) {
         int ok = 0;
         double it_sum = 0;
-        for (int k = 0; k < p.per_level; ++k, ++pi) {
-          auto r = R.run(fam, m, 0, poses[pi], R.o.seed);
-          if (!r) return r.error();
-          ok += r->converged ? 1 : 0;
-          it_sum += r->converged ? r->iterations : 0;
+        for (int k = 0; k < p.per_level; ++k, ++ri) {
+          const Row& r = rows.value()[ri];
+          ok += r.converged ? 1 : 0;
+          it_sum += r.converged ? r.iterations : 0;
         }
         const double success = static_cast<double>(ok) / p.per_level;
         rate[fam][m].push_back(success);
@@ -410,10 +480,10 @@ Status run_domain(Runner& R, const Plan& p, nlohmann::json& J, std::vector<std::
                                {"translation_m", tm},
                                {"rotation_deg", rd},
                                {"poses", p.per_level},
+                               {"successes", ok},
                                {"success_rate", success},
                                {"mean_iterations_converged", ok ? it_sum / ok : 0.0}});
       }
-    }
   std::vector<Panel> panels;
   for (const std::string& fam : p.dom_families) {
     Panel pn{"success rate (fraction of starts, clean, " + fam + ")", {}, false, 0.0, 1.0};
@@ -431,28 +501,40 @@ Status run_domain(Runner& R, const Plan& p, nlohmann::json& J, std::vector<std::
 }
 
 // 3. Noise sweep (vehicle, the reproduction's disturbance): per level, runs with independent noise
-// seeds; success rate and the mean final error of the runs that converged.
+// seeds; success rate and the median final error of the runs that converged.
 Status run_noise_sweep(Runner& R, const Plan& p, nlohmann::json& J, std::vector<std::string>& figures) {
+  std::vector<Case> cases;
+  for (const std::string& m : p.dom_methods)
+    for (const double v : p.vars)
+      for (int k = 0; k < p.noise_seeds; ++k)
+        cases.push_back({"vehicle",
+                         m,
+                         v,
+                         std::array<double, 6>{0, 0, -0.4, 0, 0, p.rotations.front()},
+                         noise_seed(R.o.seed, k),
+                         "full",
+                         "",
+                         {}});
+  auto rows = R.run_all(cases);
+  if (!rows) return rows.error();
   J["noise_sweep"] = nlohmann::json::array();
   std::map<std::string, std::vector<double>> err, rate;
+  std::size_t ri = 0;
   for (const std::string& m : p.dom_methods)
-    for (const double v : p.vars) {
+    for (std::size_t vi = 0; vi < p.vars.size(); ++vi) {
       int ok = 0;
-      double e = 0;
-      for (int k = 0; k < p.noise_seeds; ++k) {
-        const std::uint64_t seed = R.o.seed + 1000 * static_cast<std::uint64_t>(k);
-        auto r = R.run("vehicle", m, v, std::array<double, 6>{0, 0, -0.4, 0, 0, p.rotations.front()}, seed);
-        if (!r) return r.error();
-        nlohmann::json jr = to_json(r.value());
-        jr["noise_seed"] = seed;
-        J["noise_sweep"].push_back(jr);
-        if (r->converged) {
+      std::vector<double> e;
+      for (int k = 0; k < p.noise_seeds; ++k, ++ri) {
+        const Row& r = rows.value()[ri];
+        J["noise_sweep"].push_back(to_json(r));
+        if (r.converged) {
           ++ok;
-          e += r->t_mm;
+          e.push_back(r.t_mm);
         }
       }
+      std::sort(e.begin(), e.end());
       rate[m].push_back(static_cast<double>(ok) / p.noise_seeds);
-      err[m].push_back(ok > 0 ? e / ok : std::nan(""));
+      err[m].push_back(e.empty() ? std::nan("") : e[e.size() / 2]);
     }
   Panel pr{"success rate (fraction of runs, vehicle, 0.4 m + " + std::to_string(static_cast<int>(p.rotations.front())) +
                " deg)",
@@ -460,7 +542,7 @@ Status run_noise_sweep(Runner& R, const Plan& p, nlohmann::json& J, std::vector<
            false,
            0.0,
            1.0};
-  Panel pe{"mean final error of the converged runs (mm, log)", {}, true};
+  Panel pe{"median final error of the converged runs (mm, log)", {}, true};
   for (const auto& [m, v] : rate) pr.series.push_back({m, v});
   for (const auto& [m, v] : err) pe.series.push_back({m, v});
   for (const double v : p.vars) {
@@ -478,34 +560,81 @@ Status run_noise_sweep(Runner& R, const Plan& p, nlohmann::json& J, std::vector<
   return ok_status();
 }
 
-// 4. The ViSP scenario, msvs beside ViSP itself.
+// 4. The ViSP scenario from ViSP's own start and the large-displacement starts: ViSP 3.5's own servo
+// (vpImageSimulator, its LM law), msvs with ViSP's law alone, msvs' law alone, and msvs' full
+// pipeline, each judged by the one definition at 1 cm / 1 degree.
+constexpr const char* kVispStarts[] = {"",
+                                       "0 0 -0.4 0 0 -150",
+                                       "0 0 -0.3 0 0 -40",
+                                       "0 0 -0.4 0 0 90",
+                                       "0 0 0.4 0 0 150",
+                                       "0.1732 0.1456 -0.1281 10 -6 -20"};
+
+std::optional<std::array<double, 6>> parse_six(const std::string& text) {
+  if (text.empty()) return std::nullopt;
+  std::array<double, 6> a{};
+  std::istringstream is(text);
+  for (double& x : a) is >> x;
+  return a;
+}
+
 Status run_visp_scenario(const EvalOptions& o, nlohmann::json& J) {
-  SimOptions s;
-  s.scenario = "visp";
-  s.fusion = "ps";
-  s.threads = o.threads;
-  nlohmann::json v;
-  for (const std::string law : {"esm", "visp"}) {
-    s.law = law;
-    auto r = run_sim(s);
-    if (!r) return r.error();
-    v["msvs_" + law] = {{"converged", r->converged},
-                        {"iterations", r->iterations},
-                        {"final_translation_error_mm", r->final_translation_error_m * 1000},
-                        {"final_rotation_error_deg", r->final_rotation_error_deg}};
-  }
+  J["visp_scenario"] = nlohmann::json::array();
 #ifdef MSVS_HAVE_VISP
   auto tex = read_cube("/usr/share/visp-images-data/ViSP-images/Klimt/Klimt.pgm");
-  if (tex) {
-    std::vector<unsigned char> px(tex->plane_size());
-    for (std::size_t i = 0; i < px.size(); ++i)
-      px[i] = static_cast<unsigned char>(std::lround(std::clamp(tex->band(0)[i], 0.0F, 1.0F) * 255.0F));
-    const bench::VispServoResult vr = bench::visp_run_servo(px.data(), tex->width(), tex->height());
-    v["visp"] = {
-        {"iterations", vr.iterations}, {"final_translation_error_mm", vr.t_mm}, {"final_rotation_error_deg", vr.r_deg}};
-  }
+  if (!tex) return tex.error();
+  std::vector<unsigned char> px(tex->plane_size());
+  for (std::size_t i = 0; i < px.size(); ++i)
+    px[i] = static_cast<unsigned char>(std::lround(std::clamp(tex->band(0)[i], 0.0F, 1.0F) * 255.0F));
 #endif
-  J["visp_scenario"] = v;
+  for (const char* start : kVispStarts) {
+    nlohmann::json pose = {{"init", start}};
+    struct Variant {
+      const char* key;
+      const char* law;
+      const char* phases;
+    };
+    for (const Variant v : {Variant{"msvs_visp_law", "visp", "dvs"}, Variant{"msvs_law", "esm", "dvs"},
+                            Variant{"msvs_pipeline", "esm", "auto"}}) {
+      SimOptions s;
+      s.scenario = "visp";
+      s.fusion = "ps";
+      s.threads = o.threads;
+      s.law = v.law;
+      s.phases = v.phases;
+      s.init = parse_six(start);
+      s.tol_mm = kSuccessT * 1000;
+      s.tol_deg = kSuccessR;
+      auto r = run_sim(s);
+      if (!r) return r.error();
+      std::string cmd = std::string("msvs sim --scenario visp") +
+                        (*start ? std::string(" --init \"") + start + "\"" : "") +
+                        (std::string(v.law) == "visp" ? " --law visp" : "") +
+                        (std::string(v.phases) == "dvs" && std::string(v.law) != "visp" ? " --phases dvs" : "");
+      pose[v.key] = {{"command", cmd},
+                     {"converged", r->converged},
+                     {"stop_rule", to_string(r->stop_kind)},
+                     {"iterations", r->iterations},
+                     {"final_translation_error_mm", r->final_translation_error_m * 1000},
+                     {"final_rotation_error_deg", r->final_rotation_error_deg}};
+    }
+#ifdef MSVS_HAVE_VISP
+    bench::CdMc c;
+    const auto a = parse_six(start);
+    if (a) c = {(*a)[0], (*a)[1], (*a)[2], (*a)[3], (*a)[4], (*a)[5]};
+    const bench::VispServoResult vr =
+        bench::visp_run_servo(px.data(), tex->width(), tex->height(), a ? &c : nullptr, 1500);
+    const bool within = vr.t_mm <= kSuccessT * 1000 && vr.r_deg <= kSuccessR;
+    pose["visp"] = {{"command", std::string("msvs-bench dvs --servo-only") +
+                                    (*start ? std::string(" --init \"") + start + "\"" : "")},
+                    {"converged", vr.stopped && within},
+                    {"stop_rule", vr.stopped ? "photometric floor" : "iteration cap"},
+                    {"iterations", vr.iterations},
+                    {"final_translation_error_mm", vr.t_mm},
+                    {"final_rotation_error_deg", vr.r_deg}};
+#endif
+    J["visp_scenario"].push_back(pose);
+  }
   return ok_status();
 }
 
@@ -514,46 +643,37 @@ Status run_visp_scenario(const EvalOptions& o, nlohmann::json& J) {
 // each photometric compensation, clean, under the paper's noise and under the photon-counting sensor.
 Status run_illumination(Runner& R, const Plan& p, nlohmann::json& J) {
   R.size = p.sweep_size;
-  struct Case {
+  struct Tag {
     int light;
-    std::string noise, family, method, comp;
+    std::string noise, comp;
   };
   std::vector<Case> cases;
+  std::vector<Tag> tags;
   for (const int li : p.lights)
     for (const std::string& noise : p.il_noises)
       for (const std::string& fam : p.il_families)
         for (const std::string& m : p.il_methods)
-          for (const std::string& comp : p.il_photometric) cases.push_back({li, noise, fam, m, comp});
-  // The runs are independent (each its own camera, noise generator and fusion): `jobs` workers take
-  // the next case in turn and write its own slot, so the results keep the cases' order.
-  std::vector<std::optional<Result<Row>>> rows(cases.size());
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t k = next++; k < cases.size(); k = next++) {
-      const Case& c = cases[k];
-      auto tweak = [&](SimOptions& s) {
-        s.plane_extent = 1;
-        s.max_iters = std::max(p.max_iters, 500);  // the local field converges slowly under the shadow
-        s.illum_ref = kIllumReference;
-        s.illum = kLights[c.light].spec;
-        s.photometric = c.comp;
-        if (c.noise == "sensor") s.sensor = kSensorSpec;
-      };
-      rows[k] = R.run(c.family, c.method, c.noise == "paper" ? kPaperNoiseVar : 0.0, std::nullopt, R.o.seed, "", tweak);
-    }
-  };
-  {
-    std::vector<std::jthread> workers;
-    for (int w = 1; w < std::max(1, R.o.jobs); ++w) workers.emplace_back(work);
-    work();
-  }
+          for (const std::string& comp : p.il_photometric) {
+            auto tweak = [&p, li, noise, comp](SimOptions& s) {
+              s.plane_extent = 1;
+              s.max_iters = std::max(p.max_iters, 500);  // the local field converges slowly under the shadow
+              s.illum_ref = kIllumReference;
+              s.illum = kLights[li].spec;
+              s.photometric = comp;
+              if (noise == "sensor") s.sensor = kSensorSpec;
+            };
+            cases.push_back(
+                {fam, m, noise == "paper" ? kPaperNoiseVar : 0.0, std::nullopt, R.o.seed, "full", "", tweak});
+            tags.push_back({li, noise, comp});
+          }
+  auto rows = R.run_all(cases);
+  if (!rows) return rows.error();
   J["illumination"] = nlohmann::json::array();
   for (std::size_t k = 0; k < cases.size(); ++k) {
-    if (!rows[k]->ok()) return rows[k]->error();
-    nlohmann::json j = to_json(rows[k]->value());
-    j["light"] = kLights[cases[k].light].name;
-    j["noise"] = cases[k].noise;
-    j["photometric"] = cases[k].comp;
+    nlohmann::json j = to_json(rows.value()[k]);
+    j["light"] = kLights[tags[k].light].name;
+    j["noise"] = tags[k].noise;
+    j["photometric"] = tags[k].comp;
     J["illumination"].push_back(j);
   }
   return ok_status();

@@ -21,9 +21,10 @@ struct EvalOptions {
   int sweep_size = 0;  // domain and noise sweeps (hundreds of runs); 0: 128
   // The sections to run (kSections' names); empty: all. The report covers the sections run.
   std::vector<std::string> sections;
-  // Simulations of the illumination section run `jobs` at a time (each with `threads` fusion
-  // workers): its runs are independent, and their results do not depend on the order.
+  // Simulations run `jobs` at a time (each with `threads` fusion workers): the runs are independent,
+  // and their results do not depend on the order.
   int jobs = 1;
+  bool quiet = false;  // no line per run
   // The illumination section's noise models (clean, paper, sensor); empty: the plan's.
   std::vector<std::string> illum_noises;
 };

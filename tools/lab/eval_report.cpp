@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "eval_results.hpp"
+#include "msvs/drivers/sim_outcome.hpp"
 
 namespace msvs::lab {
 namespace {
@@ -30,13 +31,13 @@ struct Results {
   nlohmann::json setup;
   std::vector<Row> repro;
   std::vector<double> rotations, vars;
+  std::vector<std::string> pipelines;
   std::vector<std::pair<double, double>> levels;
   std::vector<std::string> dom_families, figures;
   std::map<std::string, Rates> dom_rate;  // family -> method -> per level
   Rates noise_rate, noise_err;
   nlohmann::json timing, visp;
-  int per_level = 0, noise_seeds = 0;
-  int conv_total[2][4] = {}, runs_total[2][4] = {};  // [noisy][method]
+  int per_level = 0, noise_seeds = 0, repro_seeds = 0;
 };
 
 // A section that was not run (`msvs-lab eval --sections`) is absent from results.json: empty here.
@@ -47,6 +48,8 @@ Results read_results(const nlohmann::json& J) {
   const auto section = [&](const char* key) -> const nlohmann::json& { return J.contains(key) ? J.at(key) : none; };
   for (const auto& j : section("reproduce")) R.repro.push_back(row_from_json(j));
   R.rotations = R.setup.at("rotations_deg").get<std::vector<double>>();
+  R.pipelines = R.setup.at("pipelines").get<std::vector<std::string>>();
+  R.repro_seeds = R.setup.at("reproduction_seeds").get<int>();
   R.vars = R.setup.at("noise_variances").get<std::vector<double>>();
   for (const auto& l : R.setup.at("domain_levels")) R.levels.emplace_back(l.at(0).get<double>(), l.at(1).get<double>());
   R.dom_families = R.setup.at("domain_families").get<std::vector<std::string>>();
@@ -54,34 +57,278 @@ Results read_results(const nlohmann::json& J) {
   R.noise_seeds = R.setup.at("noise_seeds").get<int>();
   R.figures = J.at("figures").get<std::vector<std::string>>();
   R.timing = section("timing");
-  R.visp = J.contains("visp_scenario") ? J.at("visp_scenario") : nlohmann::json::object();
+  R.visp = section("visp_scenario");
   for (const auto& d : section("domain"))
     R.dom_rate[d.at("family").get<std::string>()][d.at("method").get<std::string>()].push_back(
         d.at("success_rate").get<double>());
-  // Noise sweep: per method and level, the success rate and the mean final error of the converged.
-  std::map<std::string, std::map<double, std::pair<int, double>>> acc;
+  // Noise sweep: per method and level, the success rate and the median final error of the converged.
+  std::map<std::string, std::map<double, std::vector<double>>> acc;
+  std::map<std::string, std::map<double, int>> n;
   for (const auto& j : section("noise_sweep")) {
     const Row r = row_from_json(j);
-    auto& a = acc[r.method][r.noise_var];
-    if (r.converged) {
-      ++a.first;
-      a.second += r.t_mm;
-    }
+    ++n[r.method][r.noise_var];
+    if (r.converged) acc[r.method][r.noise_var].push_back(r.t_mm);
   }
-  for (const auto& [m, per_var] : acc)
+  for (const auto& [m, per_var] : n)
     for (const double v : R.vars) {
-      const auto it = per_var.find(v);
-      const int ok = it == per_var.end() ? 0 : it->second.first;
-      R.noise_rate[m].push_back(static_cast<double>(ok) / R.noise_seeds);
-      R.noise_err[m].push_back(ok > 0 ? it->second.second / ok : std::nan(""));
+      auto e = acc[m][v];
+      std::sort(e.begin(), e.end());
+      R.noise_rate[m].push_back(static_cast<double>(e.size()) / R.noise_seeds);
+      R.noise_err[m].push_back(e.empty() ? std::nan("") : e[e.size() / 2]);
     }
-  for (const Row& r : R.repro)
-    for (int mi = 0; mi < 4; ++mi)
-      if (r.method == kMethods[mi]) {
-        ++R.runs_total[r.noise_var > 0][mi];
-        R.conv_total[r.noise_var > 0][mi] += r.converged ? 1 : 0;
-      }
   return R;
+}
+
+template <typename F>
+std::vector<const Row*> select(const Results& R, F&& keep) {
+  std::vector<const Row*> out;
+  for (const Row& r : R.repro)
+    if (keep(r)) out.push_back(&r);
+  return out;
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+int successes(const std::vector<const Row*>& rows) {
+  int k = 0;
+  for (const Row* r : rows) k += r->converged ? 1 : 0;
+  return k;
+}
+
+// "19/20 (75-99 %)": successes with the 95 % Wilson interval.
+std::string rate_text(int k, int n) {
+  const auto [lo, hi] = wilson_interval(k, n);
+  char b[64];
+  std::snprintf(b, sizeof b, "%s%d/%d%s (%d-%d %%)", k == n ? "" : "**", k, n, k == n ? "" : "**", pct(lo), pct(hi));
+  return b;
+}
+
+// One cell of runs (one clean run, or a noisy cell's seeds): successes, median iterations to the
+// stop, median final error [min-max], median jitter.
+std::string cell(const std::vector<const Row*>& rows) {
+  if (rows.empty()) return "-";
+  std::vector<double> it, t, j;
+  for (const Row* r : rows) {
+    it.push_back(r->iterations);
+    t.push_back(r->t_mm);
+    j.push_back(r->jitter_t_mm);
+  }
+  const int k = successes(rows);
+  const auto [tlo, thi] = std::minmax_element(t.begin(), t.end());
+  char b[160];
+  if (rows.size() == 1)
+    std::snprintf(b, sizeof b, "%s, %d it, %.2f mm", k ? "yes" : ("**no**: " + rows[0]->stop_rule).c_str(),
+                  rows[0]->iterations, rows[0]->t_mm);
+  else
+    std::snprintf(b, sizeof b, "%s%d/%zu%s, %.0f it, %.2f mm [%.2f-%.2f], j %.2f mm",
+                  k == static_cast<int>(rows.size()) ? "" : "**", k, rows.size(),
+                  k == static_cast<int>(rows.size()) ? "" : "**", median_of(it), median_of(t), *tlo, *thi,
+                  median_of(j));
+  return b;
+}
+
+const char* pipeline_label(const std::string& p) {
+  return p == "full"  ? "msvs' full pipeline (register, track, then its DVS law)"
+         : p == "dvs" ? "msvs' DVS law alone (--phases dvs)"
+                      : "the paper's law alone (gains 0.1 / 0.05, --law paper --phases dvs)";
+}
+
+void header(std::ostream& md, const Results& R, double elapsed_s) {
+  const auto& s = R.setup;
+  const bool quick = s.at("quick").get<bool>();
+  md << "# msvs evaluation" << (quick ? " (quick)" : "") << "\n\n"
+     << "Generated by `" << s.at("command").get<std::string>() << "` in " << static_cast<int>(elapsed_s)
+     << " s. Every number below comes from that run (`results.json`); the paper's are quoted as the paper's."
+     << (quick ? " The quick plan keeps " + std::to_string(R.repro_seeds) +
+                     " noise seeds per noisy cell, one rotation and short sweeps."
+               : std::string())
+     << "\n\n";
+  // The setup of the reproduction and the sweeps (a run of other sections alone describes its own).
+  if (s.contains("sections")) {
+    const auto run = s.at("sections").get<std::vector<std::string>>();
+    if (std::find(run.begin(), run.end(), "reproduction") == run.end()) return;
+  }
+  md << "Setup: the simulated camera (" << s.at("image_size").get<int>() << "x" << s.at("image_size").get<int>()
+     << ", 40-degree field of view) over a planar multispectral scene 0.8 m away (the plane and its scene enlarged "
+     << s.at("plane_extent").get<double>() << "x around the same centre; beyond it the camera sees a wall, never a "
+     << "mask); start 0.4 m further along the optical axis and rotated about it; noise: N(0.05, 0.020) added "
+     << "independently to every band of every frame (the paper's), the reference's noise and the run's drawn from "
+     << "each seed (" << R.repro_seeds << " seeds per noisy cell). At most " << s.at("max_iterations").get<int>()
+     << " iterations.\n\n"
+     << "**Success, by the one definition:** the run's own stop rule fired (the photometric floor, no drift, or under "
+     << "noise the noise floor: the law averaging frames in its steady state; never the iteration cap, a loss of the "
+     << "reference or a divergence) and the ground truth ended within "
+     << s.at("tolerance").at("translation_m").get<double>() * 1000 << " mm and "
+     << s.at("tolerance").at("rotation_deg").get<double>() << "°. \"it\": iterations to the stop, every phase "
+     << "counted; j: the steady-state jitter, the RMS distance of the true pose from its mean over the last 50 "
+     << "iterations. A noisy cell: successes, median iterations, median final error [min-max], median jitter.\n\n";
+}
+
+void full_tables(std::ostream& md, const Results& R) {
+  for (const double rot : R.rotations) {
+    md << "### 0.4 m + " << rot << "°: " << pipeline_label("full")
+       << "\n\n| scene | noise | lb | ps | mean | pca |\n|---|---|---|---|---|---|\n";
+    for (const char* fam : kFamilies)
+      for (const bool noisy : {false, true}) {
+        md << "| " << fam << " | " << (noisy ? "paper's" : "clean") << " |";
+        for (const char* m : kMethods)
+          md << " " << cell(select(R, [&](const Row& r) {
+            return r.pipeline == "full" && r.family == fam && r.method == m && (r.noise_var > 0) == noisy &&
+                   std::abs(r.rot_deg - rot) < 1e-9;
+          })) << " |";
+        md << "\n";
+      }
+    md << "\n";
+  }
+}
+
+// Successes per pipeline, rotation and noise, over the four families, with the Wilson interval.
+void success_tables(std::ostream& md, const Results& R) {
+  md << "### Successes over the four families\n\n| pipeline | start | noise | lb | ps | mean | pca |\n"
+        "|---|---|---|---|---|---|---|\n";
+  for (const std::string& p : R.pipelines)
+    for (const double rot : R.rotations)
+      for (const bool noisy : {false, true}) {
+        md << "| " << p << " | 0.4 m + " << rot << "° | " << (noisy ? "paper's" : "clean") << " |";
+        for (const char* m : kMethods) {
+          const auto rows = select(R, [&](const Row& r) {
+            return r.pipeline == p && r.method == m && (r.noise_var > 0) == noisy && std::abs(r.rot_deg - rot) < 1e-9;
+          });
+          md << " " << rate_text(successes(rows), static_cast<int>(rows.size())) << " |";
+        }
+        md << "\n";
+      }
+  md << "\nPipelines: full = " << pipeline_label("full") << "; dvs = " << pipeline_label("dvs")
+     << "; paper = " << pipeline_label("paper") << ".\n\n";
+}
+
+// The paper's quantity: iterations of the law to its stop, with noise, beside the paper's.
+void paper_iterations(std::ostream& md, const Results& R) {
+  md << "### Iterations to the stop under the paper's noise, beside the paper's\n\n"
+     << "Median iterations to the run's own stop over the successful noisy runs (successes / runs in brackets), per "
+        "pipeline; the paper counts its DVS law's iterations from 0.4 m + 150° on its own scene.\n\n"
+     << "| pipeline | method |";
+  for (const double rot : R.rotations) md << " 0.4 m + " << rot << "° |";
+  md << " the paper (0.4 m + 150°) |\n|---|---|";
+  for (std::size_t k = 0; k <= R.rotations.size(); ++k) md << "---|";
+  md << "\n";
+  for (const std::string& p : R.pipelines)
+    for (const char* m : kMethods) {
+      md << "| " << p << " | " << m << " |";
+      for (const double rot : R.rotations) {
+        const auto rows = select(R, [&](const Row& r) {
+          return r.pipeline == p && r.method == m && r.noise_var > 0 && std::abs(r.rot_deg - rot) < 1e-9;
+        });
+        std::vector<double> it;
+        for (const Row* r : rows)
+          if (r->converged) it.push_back(r->iterations);
+        char b[64];
+        if (it.empty())
+          std::snprintf(b, sizeof b, " - (0/%zu) |", rows.size());
+        else
+          std::snprintf(b, sizeof b, " %.0f (%zu/%zu) |", median_of(it), it.size(), rows.size());
+        md << b;
+      }
+      const std::string mm(m);
+      md << " "
+         << (mm == "lb"   ? "about " + std::to_string(kPaperItersLb)
+             : mm == "ps" ? "about " + std::to_string(kPaperItersPs)
+                          : std::string("-"))
+         << " |\n";
+    }
+  md << "\n";
+}
+
+// Steady state under noise: each method's final error and jitter (the full pipeline's noisy runs).
+void steady_state(std::ostream& md, const Results& R) {
+  md << "### Steady state under the paper's noise\n\n"
+     << "Over the noisy runs of each pipeline that stopped by their own rule: the median final error, and the "
+        "median and largest jitter of the true pose over the last 50 iterations.\n\n"
+     << "| pipeline | method | runs | final error (median) | jitter t (median, max) | jitter r (median, max) |\n"
+        "|---|---|---|---|---|---|\n";
+  for (const std::string& p : R.pipelines)
+    for (const char* m : kMethods) {
+      std::vector<double> e, jt, jr;
+      for (const Row* r : select(R, [&](const Row& r) { return r.pipeline == p && r.method == m && r.noise_var > 0; }))
+        if (r->stop_rule == "noise floor" || r->stop_rule == "no drift" || r->stop_rule == "photometric floor") {
+          e.push_back(r->t_mm);
+          jt.push_back(r->jitter_t_mm);
+          jr.push_back(r->jitter_r_deg);
+        }
+      if (e.empty()) continue;
+      char b[200];
+      std::snprintf(b, sizeof b, "| %s | %s | %zu | %.2f mm | %.3f, %.3f mm | %.4f, %.4f° |\n", p.c_str(), m, e.size(),
+                    median_of(e), median_of(jt), *std::max_element(jt.begin(), jt.end()), median_of(jr),
+                    *std::max_element(jr.begin(), jr.end()));
+      md << b;
+    }
+  md << "\n";
+}
+
+// How the runs ended: the count of each stop rule per pipeline and method.
+void stop_tally(std::ostream& md, const Results& R) {
+  std::map<std::string, std::map<std::string, std::map<std::string, int>>> n;  // pipeline -> method -> rule
+  std::vector<std::string> rules;
+  for (const Row& r : R.repro) {
+    ++n[r.pipeline][r.method][r.stop_rule];
+    if (std::find(rules.begin(), rules.end(), r.stop_rule) == rules.end()) rules.push_back(r.stop_rule);
+  }
+  std::sort(rules.begin(), rules.end());
+  md << "### How the runs stopped\n\n| pipeline | method |";
+  for (const auto& k : rules) md << " " << k << " |";
+  md << "\n|---|---|";
+  for (std::size_t k = 0; k < rules.size(); ++k) md << "---|";
+  md << "\n";
+  for (const std::string& p : R.pipelines)
+    for (const char* m : kMethods) {
+      md << "| " << p << " | " << m << " |";
+      for (const auto& k : rules) md << " " << n[p][m][k] << " |";
+      md << "\n";
+    }
+  md << "\n";
+}
+
+// The full pipeline's failures, each with the command that repeats it.
+void failures(std::ostream& md, const Results& R) {
+  const int size = R.setup.at("image_size").get<int>();
+  const auto rows = select(R, [](const Row& r) { return r.pipeline == "full" && !r.converged; });
+  md << "### The full pipeline's failures (" << rows.size() << ")\n\n";
+  if (rows.empty()) {
+    md << "None.\n\n";
+    return;
+  }
+  md << "| scene | method | start | seed | stop | final error | repeat |\n|---|---|---|---|---|---|---|\n";
+  for (const Row* r : rows) {
+    char b[480];
+    std::snprintf(b, sizeof b,
+                  "| %s | %s | 0.4 m + %.0f° | %llu | %s | %.2f mm, %.3f° | `msvs sim --scene %s --fusion %s --size "
+                  "%dx%d --plane-extent %g --init \"0 0 -0.4 0 0 %.0f\"%s --seed %llu --max-iters %d --tol-mm %g "
+                  "--tol-deg %g` |\n",
+                  r->family.c_str(), r->method.c_str(), r->rot_deg, static_cast<unsigned long long>(r->seed),
+                  r->stop.c_str(), r->t_mm, r->r_deg, r->family.c_str(), r->method.c_str(), size, size,
+                  R.setup.at("plane_extent").get<double>(), r->rot_deg,
+                  r->noise_var > 0 ? " --noise-mean 0.05 --noise-var 0.02" : "",
+                  static_cast<unsigned long long>(r->seed), R.setup.at("max_iterations").get<int>(),
+                  R.setup.at("tolerance").at("translation_m").get<double>() * 1000,
+                  R.setup.at("tolerance").at("rotation_deg").get<double>());
+    md << b;
+  }
+  md << "\n";
+}
+
+void reproduction(std::ostream& md, const Results& R) {
+  md << "## Reproduction: the paper's disturbance\n\n";
+  success_tables(md, R);
+  paper_iterations(md, R);
+  steady_state(md, R);
+  full_tables(md, R);
+  stop_tally(md, R);
+  failures(md, R);
 }
 
 // " lb 100% and 0%; mean ...": each method's success rate at the first and the last sweep level.
@@ -94,97 +341,6 @@ std::string first_last_rates(const Rates& rates) {
     sep = "; ";
   }
   return out;
-}
-
-std::string cell(const Row& r) {
-  char b[96];
-  if (r.converged)
-    std::snprintf(b, sizeof b, "yes, %d it, %.2f mm, %.3f°", r.iterations, r.t_mm, r.r_deg);
-  else
-    std::snprintf(b, sizeof b, "**no** (%.0f mm, %.1f°)", r.t_mm, r.r_deg);
-  return b;
-}
-
-void header(std::ostream& md, const Results& R, double elapsed_s) {
-  const auto& s = R.setup;
-  const bool quick = s.at("quick").get<bool>();
-  md << "# msvs evaluation" << (quick ? " (quick)" : "") << "\n\n"
-     << "Generated by `" << s.at("command").get<std::string>() << "` in " << static_cast<int>(elapsed_s)
-     << " s. Every number below comes from that run (`results.json`); the paper's are quoted as the paper's.\n\n";
-  // The setup of the reproduction and the sweeps (a run of other sections alone describes its own).
-  if (s.contains("sections")) {
-    const auto run = s.at("sections").get<std::vector<std::string>>();
-    if (std::find(run.begin(), run.end(), "reproduction") == run.end()) return;
-  }
-  md << "Setup: the simulated camera (" << s.at("image_size").get<int>() << "x" << s.at("image_size").get<int>()
-     << ", 40-degree field of view) over a planar "
-     << "multispectral scene 0.8 m away (the plane and its scene enlarged " << s.at("plane_extent").get<double>()
-     << "x around the same "
-     << "centre, so that no start sees its edge); msvs' servo in phases: global registration of the fused image "
-     << "against the reference, tracking under position-based servoing, then msvs' DVS law (ESM-style interaction, "
-     << "Levenberg-Marquardt) for the last centimetre; start 0.4 m "
-     << "further along the optical axis and rotated about it; noise: N(0.05, 0.020) added independently to every "
-     << "band of every frame (the paper's). Stop: photometric error at its floor, or "
-     << s.at("max_iterations").get<int>()
-     << " iterations. Success: the final ground-truth error is within 1 cm and 1°; \"it\" is the iterations to "
-     << "settle there (stay inside from then on).\n\n";
-}
-
-const Row* find_row(const Results& R, const std::string& fam, const std::string& m, bool noisy, double rot) {
-  for (const Row& r : R.repro)
-    if (r.family == fam && r.method == m && (r.noise_var > 0) == noisy && std::abs(r.rot_deg - rot) < 1e-9) return &r;
-  return nullptr;
-}
-
-void reproduction(std::ostream& md, const Results& R) {
-  for (const double rot : R.rotations) {
-    md << "## Reproduction: 0.4 m + " << rot
-       << "°\n\n| scene | noise | lb | ps | mean | pca |\n|---|---|---|---|---|---|\n";
-    for (const char* fam : kFamilies)
-      for (const bool noisy : {false, true}) {
-        md << "| " << fam << " | " << (noisy ? "noisy" : "clean") << " |";
-        for (const char* m : kMethods)
-          if (const Row* r = find_row(R, fam, m, noisy, rot)) md << " " << cell(*r) << " |";
-        md << "\n";
-      }
-    md << "\n";
-  }
-  md << "Converged runs out of " << R.runs_total[0][0]
-     << " per method:\n\n| | lb | ps | mean | pca |\n|---|---|---|---|---|\n";
-  for (int n = 0; n < 2; ++n) {
-    md << "| " << (n ? "noisy" : "clean") << " |";
-    for (int mi = 0; mi < 4; ++mi) md << " " << R.conv_total[n][mi] << " |";
-    md << "\n";
-  }
-  // The paper's headline: iterations to converge with noise from 0.4 m + its largest rotation.
-  const double rot = R.rotations.back();
-  md << "\nWith the paper's noise from 0.4 m + " << rot
-     << "°: iterations to settle within 1 cm / 1°, per family, beside the paper's (quoted; its own scene).\n\n"
-     << "| method | vehicle | forest | rocks | field | the paper |\n|---|---|---|---|---|---|\n";
-  for (const char* m : kMethods) {
-    md << "| " << m << " |";
-    for (const char* fam : kFamilies)
-      if (const Row* r = find_row(R, fam, m, true, rot))
-        md << " " << (r->converged ? std::to_string(r->iterations) : std::string("no")) << " |";
-    md << " "
-       << (std::string(m) == "lb"   ? "about " + std::to_string(kPaperItersLb)
-           : std::string(m) == "ps" ? "about " + std::to_string(kPaperItersPs)
-                                    : std::string("-"))
-       << " |\n";
-  }
-  md << "\nOscillation (total variation of the error curves over their range; 1 = monotonic), mean over the noisy "
-        "runs that converged:";
-  for (const char* m : kMethods) {
-    double s = 0;
-    int n = 0;
-    for (const Row& r : R.repro)
-      if (r.method == m && r.noise_var > 0 && r.converged) {
-        s += r.oscillation;
-        ++n;
-      }
-    md << " " << m << " " << (n ? std::to_string(s / n).substr(0, 4) : std::string("-"));
-  }
-  md << ".\n\n";
 }
 
 void figures_and_timing(std::ostream& md, const Results& R) {
@@ -231,8 +387,8 @@ void domain_table(std::ostream& md, const Results& R) {
 
 void noise_table(std::ostream& md, const Results& R) {
   md << "## Noise sweep (vehicle, 0.4 m + " << R.rotations.front() << "°)\n\n"
-     << R.noise_seeds << " runs per level with independent noise seeds (noise mean 0.05): success rate, and the mean "
-     << "final error of the runs that converged.\n\n| method |";
+     << R.noise_seeds << " runs per level with independent noise seeds (noise mean 0.05): success rate (the one "
+     << "definition), and the median final error of the runs that succeeded.\n\n| method |";
   for (const double v : R.vars) md << " var " << v << " |";
   md << "\n|---|";
   for (std::size_t k = 0; k < R.vars.size(); ++k) md << "---|";
@@ -252,18 +408,38 @@ void noise_table(std::ostream& md, const Results& R) {
 }
 
 void visp_table(std::ostream& md, const Results& R) {
-  md << "\n## ViSP's example scenario\n\n| | iterations | final error |\n|---|---|---|\n";
-  for (const std::string k : {"msvs_esm", "msvs_visp", "visp"}) {
-    if (!R.visp.contains(k)) continue;
-    char b[128];
-    std::snprintf(b, sizeof b, "| %s | %d | %.3f mm, %.4f° |\n",
-                  k == "visp"       ? "ViSP 3.5 (its own servo)"
-                  : k == "msvs_esm" ? "msvs, esm law"
-                                    : "msvs, ViSP's law",
-                  R.visp[k].at("iterations").get<int>(), R.visp[k].at("final_translation_error_mm").get<double>(),
-                  R.visp[k].at("final_rotation_error_deg").get<double>());
-    md << b;
+  md << "\n## ViSP's example scenario, msvs beside ViSP 3.5\n\n"
+     << "Klimt on ViSP's plane, ViSP's camera (320x240, px = 870), from ViSP's own start and from large "
+        "displacements (the --init convention: the start camera in the desired camera's frame). ViSP 3.5 runs its "
+        "own servo (vpImageSimulator, its LM law, its SSE stop, at most 1500 iterations); msvs runs ViSP's law "
+        "rebuilt on msvs' parts, its own law alone, and its full pipeline. Each cell: iterations to the stop (the "
+        "stop rule), the final error; success by the one definition at 1 cm / 1°.\n\n"
+     << "| start | ViSP 3.5 | msvs, ViSP's law | msvs' law alone | msvs' full pipeline |\n|---|---|---|---|---|\n";
+  for (const auto& pose : R.visp) {
+    const std::string init = pose.at("init").get<std::string>();
+    md << "| " << (init.empty() ? std::string("ViSP's own") : "`" + init + "`") << " |";
+    for (const char* k : {"visp", "msvs_visp_law", "msvs_law", "msvs_pipeline"}) {
+      if (!pose.contains(k)) {
+        md << " - |";
+        continue;
+      }
+      const auto& v = pose.at(k);
+      char b[160];
+      std::snprintf(b, sizeof b, " %s%d it (%s), %.3f mm, %.4f°%s |",
+                    v.at("converged").get<bool>() ? "" : "**no**: ", v.at("iterations").get<int>(),
+                    v.at("stop_rule").get<std::string>().c_str(), v.at("final_translation_error_mm").get<double>(),
+                    v.at("final_rotation_error_deg").get<double>(), "");
+      md << b;
+    }
+    md << "\n";
   }
+  md << "\nEach number repeats alone:";
+  if (!R.visp.empty()) {
+    const auto& last = R.visp.back();
+    for (const char* k : {"visp", "msvs_visp_law", "msvs_law", "msvs_pipeline"})
+      if (last.contains(k)) md << " `" << last.at(k).at("command").get<std::string>() << "`;";
+  }
+  md << " (the last start's commands; the others differ by `--init`).\n";
 }
 
 void sweeps(std::ostream& md, const Results& R) {
@@ -274,71 +450,33 @@ void sweeps(std::ostream& md, const Results& R) {
 
 // Discussion of the reproduction: every sentence is chosen by the counts.
 void discuss_reproduction(std::ostream& md, const Results& R) {
-  const auto& conv = R.conv_total;
-  const int lb_noisy = conv[1][0], ps_noisy = conv[1][1], runs = R.runs_total[1][0];
-  md << "- With the paper's noise, learned fusion converged in " << lb_noisy << " of " << runs << " runs, Pixel "
-     << "Selection in " << ps_noisy << ", the band mean in " << conv[1][2] << ", PCA in " << conv[1][3] << ". ";
-  if (lb_noisy > ps_noisy)
-    md << "Against the paper's baseline learned fusion wins where noise matters: Pixel Selection picks, per pixel, "
-          "the band with the strongest gradient, and with noise that is the noisiest band, so its image keeps (and "
-          "its gradients amplify) the noise that the denoising encoder was trained to remove.";
-  else if (lb_noisy == ps_noisy)
-    md << "Against Pixel Selection it is a tie on convergence; compare final errors and oscillation above.";
-  else
-    md << "Here Pixel Selection did better than learned fusion; see the per-run table for where.";
-  const int best_simple = std::max(conv[1][2], conv[1][3]);
-  if (best_simple > lb_noisy)
-    md << " The simple fusions did better than the encoder here (" << best_simple << " vs " << lb_noisy
-       << "): with noise independent per band, the mean of 10 bands already divides its variance by 10, and "
-          "the encoder's denoising buys no more than that on these scenes; its margin is over Pixel Selection only.";
-  else if (best_simple == lb_noisy)
-    md << " The band mean or PCA matched it (" << best_simple
-       << "): averaging 10 bands with independent noise is itself a strong denoiser, so the encoder's win is over "
-          "Pixel Selection, not over every fusion.";
-  else
-    md << " It also beat the band mean and PCA (" << conv[1][2] << ", " << conv[1][3] << ").";
-  md << "\n";
-  // Per family: where learned fusion converged and Pixel Selection did not, and the reverse.
-  std::string lb_only, ps_only, none;
-  for (const Row& a : R.repro) {
-    if (a.method != "lb") continue;
-    const Row* b = find_row(R, a.family, "ps", a.noise_var > 0, a.rot_deg);
-    if (b == nullptr || b->noise_var != a.noise_var) continue;
-    char tag[96];
-    std::snprintf(tag, sizeof tag, " %s/%s/%.0f°", a.family.c_str(), a.noise_var > 0 ? "noisy" : "clean", a.rot_deg);
-    if (a.converged && !b->converged) lb_only += tag;
-    if (!a.converged && b->converged) ps_only += tag;
-    if (!a.converged && !b->converged) none += tag;
-  }
-  md << "- Learned fusion converged and Pixel Selection did not:" << (lb_only.empty() ? " none" : lb_only)
-     << ". The reverse:" << (ps_only.empty() ? " none" : ps_only)
-     << ". Neither of the two:" << (none.empty() ? " none" : none) << ".\n";
-  if (conv[0][1] < conv[0][0])
-    md << "- The gap to Pixel Selection is not only noise: clean, it converged in " << conv[0][1] << " of "
-       << R.runs_total[0][1] << " runs against learned fusion's " << conv[0][0]
-       << ". Its one-band-per-pixel image switches band (and brightness) wherever the strongest gradient "
-          "changes with the viewpoint, so the image does not move with the scene as the law assumes; from a "
-          "large scale change (0.4 m at 0.8 m) most of its pixels switch.\n";
-  md << "- Clean, converged runs: lb " << conv[0][0] << ", ps " << conv[0][1] << ", mean " << conv[0][2] << ", pca "
-     << conv[0][3] << " of " << R.runs_total[0][0] << ". ";
-  double e[4] = {}, n[4] = {};
+  int k[2][4] = {}, n[2][4] = {};  // [noisy][method], the full pipeline
   for (const Row& r : R.repro)
     for (int mi = 0; mi < 4; ++mi)
-      if (r.method == kMethods[mi] && r.converged) {
-        e[mi] += r.t_mm;
-        n[mi] += 1;
+      if (r.pipeline == "full" && r.method == kMethods[mi]) {
+        ++n[r.noise_var > 0][mi];
+        k[r.noise_var > 0][mi] += r.converged ? 1 : 0;
       }
-  md << "Mean final error of the converged runs (clean and noisy):";
-  for (int mi = 0; mi < 4; ++mi) {
-    char b[64];
-    if (n[mi] > 0)
-      std::snprintf(b, sizeof b, " %s %.2f mm", kMethods[mi], e[mi] / n[mi]);
-    else
-      std::snprintf(b, sizeof b, " %s -", kMethods[mi]);
-    md << b;
-  }
-  md << ". The encoder's image is smoother than a single band's, which widens the basin but flattens the "
-        "minimum; it also costs the most time per frame (timing table).\n";
+  md << "- The full pipeline, by the one definition: clean lb " << k[0][0] << "/" << n[0][0] << ", ps " << k[0][1]
+     << "/" << n[0][1] << ", mean " << k[0][2] << "/" << n[0][2] << ", pca " << k[0][3] << "/" << n[0][3]
+     << "; with the paper's noise lb " << k[1][0] << "/" << n[1][0] << ", ps " << k[1][1] << "/" << n[1][1] << ", mean "
+     << k[1][2] << "/" << n[1][2] << ", pca " << k[1][3] << "/" << n[1][3] << ". ";
+  if (k[1][0] > k[1][1])
+    md << "Against the paper's baseline learned fusion wins where noise matters: Pixel Selection picks, per pixel, "
+          "the band with the strongest gradient, and with noise that is the noisiest band.";
+  else if (k[1][0] == k[1][1])
+    md << "Against Pixel Selection it is a tie on success; compare final errors and jitter above.";
+  else
+    md << "Here Pixel Selection did better than learned fusion; see the per-run tables for where.";
+  const int best_simple = std::max(k[1][2], k[1][3]);
+  if (best_simple >= k[1][0])
+    md << " The band mean or PCA did as well (" << best_simple
+       << "): averaging 10 bands with independent noise is itself a strong denoiser, so the encoder's margin is "
+          "over Pixel Selection, not over every fusion.";
+  md << "\n- The iteration counts of the full pipeline are not the paper's quantity: its registration and tracking "
+        "phases bring the camera within the DVS law's basin in a number of iterations set by the rotation, and its "
+        "noisy runs end by the noise-floor rule about 50 iterations after they settle. The pure-law rows (dvs, "
+        "paper) are the paper's quantity: its law alone from the start.\n";
 }
 
 // Discussion of the sweeps: does the success rate fall with the displacement, with the noise?

@@ -21,7 +21,8 @@ CLI::App* add_eval_command(CLI::App& app, msvs::lab::EvalOptions& eo) {
   CLI::App* eval_cmd =
       app.add_subcommand("eval", "Reproduce and extend the paper's comparison: results.json, report.md, figures");
   eval_cmd->add_option("--out", eo.out, "Output folder")->required();
-  eval_cmd->add_flag("--quick", eo.quick, "Reduced version (128 px, one rotation, short sweeps)");
+  eval_cmd->add_flag("--quick", eo.quick,
+                     "Reduced version (128 px, one rotation, two noise seeds per cell, short sweeps)");
   eval_cmd->add_option("--seed", eo.seed, "Noise and pose seed");
   eval_cmd->add_option("--threads", eo.threads, "Fusion worker threads")->check(CLI::Range(1, 64));
   eval_cmd->add_option("--size", eo.size, "Reproduction image size in px (default 512; quick 128)")
@@ -33,8 +34,9 @@ CLI::App* add_eval_command(CLI::App& app, msvs::lab::EvalOptions& eo) {
                    "Sections to run (default all): reproduction, timing, domain, noise, visp, illumination")
       ->delimiter(',')
       ->check(CLI::IsMember(std::vector<std::string>(std::begin(kSections), std::end(kSections))));
-  eval_cmd->add_option("--jobs", eo.jobs, "Illumination runs at a time (each with --threads fusion workers)")
+  eval_cmd->add_option("--jobs", eo.jobs, "Simulations at a time (each with --threads fusion workers)")
       ->check(CLI::Range(1, 64));
+  eval_cmd->add_flag("--quiet", eo.quiet, "No line per run");
   eval_cmd
       ->add_option("--illum-noises", eo.illum_noises,
                    "Noise models of the illumination section (default clean,paper,sensor; quick paper)")

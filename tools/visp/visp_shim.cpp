@@ -68,7 +68,7 @@ double visp_time_feature_law(const unsigned char* desired, const unsigned char* 
 
 // ViSP's photometricVisualServoingWithoutVpServo example, rebuilt on the library: Klimt on a
 // 0.6 x 0.43 m quad, 320x240, lambda 30, mu 0.01 -> 1e-4 after 90 iterations, dt 0.04, SSE < 1e4.
-VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th) {
+VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th, const CdMc* start, int max_iters) {
   vpImage<unsigned char> Itex = wrap(texture, tw, th);
   vpColVector X[4];
   for (auto& p : X) p.resize(3);
@@ -93,6 +93,12 @@ VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th) {
   vpImage<unsigned char> Id(240, 320, 0);
   sim.getImage(Id, cam);
   vpHomogeneousMatrix cMo(0, 0, 1.2, vpMath::rad(15), vpMath::rad(-5), vpMath::rad(20));
+  if (start != nullptr) {  // msvs' convention (cdMc) to ViSP's absolute pose of the plane
+    const vpHomogeneousMatrix cdMc(
+        vpTranslationVector(start->tx, start->ty, start->tz),
+        vpThetaUVector(vpMath::rad(start->rx), vpMath::rad(start->ry), vpMath::rad(start->rz)));
+    cMo = cdMc.inverse() * cdMo;
+  }
   vpHomogeneousMatrix wMo;
   vpSimulatorCamera robot;
   robot.setSamplingTime(0.04);
@@ -120,7 +126,7 @@ VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th) {
   vpColVector error;
   double sse = 1e10;
   int iter = 1;
-  for (; iter < 400 && sse > 1e4; ++iter) {
+  for (; iter < max_iters && sse > 1e4; ++iter) {
     robot.getPosition(wMc);
     cMo = wMc.inverse() * wMo;
     sim.setCameraPosition(cMo);
@@ -133,10 +139,21 @@ VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th) {
     const vpColVector v = -lambda * H * Lsd.t() * error;
     robot.setVelocity(vpRobot::CAMERA_FRAME, v);
   }
+  // The pose the last image was rendered from (the loop's last command is not applied by then).
   const vpHomogeneousMatrix cdMc = cdMo * cMo.inverse();
   const vpTranslationVector t = cdMc.getTranslationVector();
   const vpThetaUVector tu(cdMc.getRotationMatrix());
-  return VispServoResult{iter - 1, t.frobeniusNorm() * 1000, vpMath::deg(std::sqrt(tu.sumSquare())), sse};
+  VispServoResult r;
+  r.iterations = iter - 1;
+  r.t_mm = t.frobeniusNorm() * 1000;
+  r.r_deg = vpMath::deg(std::sqrt(tu.sumSquare()));
+  r.sse = sse;
+  r.stopped = sse <= 1e4;
+  for (unsigned i = 0; i < 3; ++i) {
+    r.t[i] = t[i];
+    r.tu_deg[i] = vpMath::deg(tu[i]);
+  }
+  return r;
 }
 
 }  // namespace msvs::bench

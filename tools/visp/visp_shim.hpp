@@ -4,15 +4,27 @@
 namespace msvs::bench {
 
 struct VispServoResult {
-  int iterations;
-  double t_mm, r_deg, sse;
+  int iterations = 0;
+  double t_mm = 0, r_deg = 0, sse = 0;
+  bool stopped = false;  // its own stop rule (the SSE threshold) fired before the iteration cap
+  // The final pose error cdMc: translation (m) and theta-u (degrees).
+  double t[3] = {0, 0, 0}, tu_deg[3] = {0, 0, 0};
+};
+
+// A start pose in msvs sim's --init convention: the start camera in the desired camera's frame
+// (cdMc), metres and theta-u degrees.
+struct CdMc {
+  double tx = 0, ty = 0, tz = 0, rx = 0, ry = 0, rz = 0;
 };
 
 // Median time (ms) of ViSP's feature + LM law on 8-bit images (W x H, row-major).
 double visp_time_feature_law(const unsigned char* desired, const unsigned char* current, int W, int H, double px,
                              double py, double u0, double v0, int reps);
 
-// ViSP's own photometric servo example (LM, L at desired) on a texture; iterations and final errors.
-VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th);
+// ViSP's own photometric servo example (LM, L at desired, vpImageSimulator's rendering) on a
+// texture; iterations and final errors. Without a start, the example's own (cMo t = (0, 0, 1.2),
+// theta-u (15, -5, 20) degrees); with one, cMo = cdMc^-1 cdMo (cdMo: t = (0, 0, 1), the example's).
+VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th, const CdMc* start = nullptr,
+                               int max_iters = 400);
 
 }  // namespace msvs::bench

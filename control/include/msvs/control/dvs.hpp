@@ -72,6 +72,9 @@ struct DvsStep {
   double mu = 0;
   double gain_boost = 1;
   double photometric_gain = 1, photometric_bias = 0;  // a, b applied to the current image (kNormalised)
+  // The compensated image's noise variance relative to the current image's: a^2 (kNormalised), the
+  // mean of the gain field's squares (kLocal), 1 without compensation.
+  double noise_scale = 1;
   // The normal equations of this step (H = L^T L, g = L^T e): a reduced law (control/base_servo)
   // projects them onto the DoF a robot has.
   Mat6 H = Mat6::Zero();

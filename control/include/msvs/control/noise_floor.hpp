@@ -49,6 +49,9 @@ class NoiseFloorFilter {
     active_ = R_.allFinite() && R_.trace() > 0;
     reset();
   }
+  // The noise of this frame relative to the measured one (a photometric compensation that scales the
+  // current image by a scales its noise by a: the law reports a^2, DvsStep::noise_scale).
+  void set_noise_scale(double s) { scale_ = std::isfinite(s) && s > 0 ? s : 1.0; }
   [[nodiscard]] bool active() const { return active_; }
   [[nodiscard]] const Mat& noise() const { return R_; }
   // A new approach (a hand-over to the law): nothing known of the error yet.
@@ -59,6 +62,7 @@ class NoiseFloorFilter {
     fresh_ = true;
     k_ = 1;
     nis_ = 0;
+    remaining_ = 0;
     surprised_ = 0;
   }
   // The law's step measured this iteration -> the estimated remaining error (step units).
@@ -70,19 +74,21 @@ class NoiseFloorFilter {
     if (fresh_) {  // the first measurement: the estimate is the step itself
       fresh_ = false;
       x_ = z;
-      P_ = R_;
+      P_ = scale_ * R_;
       k_ = 1;
+      remaining_ = x_.dot(P_.ldlt().solve(x_)) / N;
       return x_;
     }
+    const Mat R = scale_ * R_;
     const Vec mu = cfg_.motion * u_;
-    Mat Pm = P_ + cfg_.process * R_ + mu * mu.transpose();
+    Mat Pm = P_ + cfg_.process * R + mu * mu.transpose();
     const Vec nu = z - x_;
-    Mat S = Pm + R_;
+    Mat S = Pm + R;
     nis_ = nu.dot(S.ldlt().solve(nu));
     surprised_ = nis_ <= cfg_.reopen ? 0 : surprised_ + 1;
     if (surprised_ >= cfg_.persist || !std::isfinite(nis_)) {
       Pm += nu * nu.transpose();
-      S = Pm + R_;
+      S = Pm + R;
       surprised_ = 0;
     }
     const Mat K = S.ldlt().solve(Pm.transpose()).transpose();  // Pm S^-1 (both symmetric)
@@ -90,6 +96,7 @@ class NoiseFloorFilter {
     P_ = (Mat::Identity() - K) * Pm;
     P_ = 0.5 * (P_ + P_.transpose());
     k_ = K.trace() / N;
+    remaining_ = x_.dot(R.ldlt().solve(x_)) / N;
     return x_;
   }
   // The displacement commanded from the estimate (the law's gains and boost applied), step units.
@@ -100,6 +107,9 @@ class NoiseFloorFilter {
   }
   // The mean of K's diagonal at the last update (1: the plain law; 1/n: averaging n frames).
   [[nodiscard]] double gain() const { return k_; }
+  // The estimated remaining error at the last update against one frame's noise, x^T R^-1 x / N
+  // (below 1: the law's fixed point is within the noise of a single frame).
+  [[nodiscard]] double remaining() const { return remaining_; }
   // The last normalised innovation squared.
   [[nodiscard]] double nis() const { return nis_; }
 
@@ -109,7 +119,7 @@ class NoiseFloorFilter {
   Mat P_ = Mat::Zero();
   Vec x_ = Vec::Zero(), u_ = Vec::Zero();
   bool active_ = false, fresh_ = true;
-  double k_ = 1, nis_ = 0;
+  double k_ = 1, nis_ = 0, remaining_ = 0, scale_ = 1;
   int surprised_ = 0;
 };
 
