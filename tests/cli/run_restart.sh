@@ -5,6 +5,7 @@
 # run 3 finds the file damaged, refuses it by name and stays without a reference.
 set -euo pipefail
 msvs=$1 work=$2
+field="/usr/bin/python3 $(cd "$(dirname "$0")/.." && pwd)/lib/json_field.py"
 mkdir -p "$work"
 ref="$work/reference.msvsref"
 rm -f "$ref"
@@ -61,9 +62,11 @@ grep -q "reference saved to $ref" "$work/run1.log" || fail "run 1 saved no refer
 operate "$work/run2.toml" "$work/run2.log" "$work/run2.json" || fail "run 2 did not converge: $(tail -3 "$work/run2.log")"
 grep -q "reference loaded from $ref" "$work/run2.log" || fail "run 2 did not load the reference"
 grep -q "reference captured" "$work/run2.log" && fail "run 2 captured a new reference"
-t=$(sed -n 's/.*"truth_translation_error_m": \([0-9.e-]*\).*/\1/p' "$work/run2.json")
-awk -v t="$t" 'BEGIN { exit !(t < 0.01) }' || fail "run 2 ended $t m from the goal"
-echo "run_restart: run 2 servoed to the saved goal, $(awk -v t="$t" 'BEGIN { printf "%.2f", 1000 * t }') mm of truth"
+# The truth must be there and finite (json_field.py fails on a missing or null value), in both.
+t=$($field "$work/run2.json" truth_translation_error_m) || fail "run 2: no truth translation"
+r=$($field "$work/run2.json" truth_rotation_error_deg) || fail "run 2: no truth rotation"
+awk -v t="$t" -v r="$r" 'BEGIN { exit !(t < 0.01 && r < 1) }' || fail "run 2 ended $t m and $r deg from the goal"
+echo "run_restart: run 2 servoed to the saved goal, $(awk -v t="$t" -v r="$r" 'BEGIN { printf "%.2f mm %.3f deg", 1000 * t, r }') of truth"
 
 # Run 3: one flipped byte.
 python3 -c "import sys; b=bytearray(open(sys.argv[1],'rb').read()); b[len(b)//2]^=0x10; open(sys.argv[1],'wb').write(b)" "$ref"

@@ -122,7 +122,7 @@ zero_until=$(wc -l <$t/can.log)
 # The killed run's recording was kept, cut; msvs mcap recover reads its complete chunks.
 rec=$(/usr/local/bin/msvs mcap recover /var/lib/msvs/run.prev.mcap $t/prev.mcap 2>&1 || true)
 echo "SD: $rec"
-case "$rec" in *"stopped: "*) n=$(echo "$rec" | sed -n 's/.*: \([0-9]*\) messages.*/\1/p'); if [ "${n:-0}" -gt 0 ]; then ok "the killed run's recording was kept and recovers $n messages"; else bad "the killed run's recording holds no message"; fi ;;
+case "$rec" in *"stopped: "*) n=$(echo "$rec" | sed -n 's/.*: \([0-9][0-9]*\) messages.*/\1/p'); if [ -n "$n" ] && [ "$n" -gt 0 ]; then ok "the killed run's recording was kept and recovers $n messages"; else bad "the killed run's recording holds no message"; fi ;;
   *) bad "the killed run's recording: $rec" ;; esac
 # The bridge found msvs again after each restart (RuntimeDirectoryPreserve=restart keeps /run/msvs).
 if wait_for 30 linked 3; then ok "the bridge relinked after the watchdog and kill -9 restarts"; else bad "the bridge linked $(bridge_links) times, not 3"; fi
@@ -135,7 +135,10 @@ echo pose >&3
 sleep 1
 pose=$(journalctl -u scout-emu -o cat --no-pager | grep '^pose ' | tail -1)
 echo "SD: emulated base: $pose"
-if echo "$pose" | awk '{x=$2; y=$3; yaw=$4; exit !(x*x < 1e-4 && y*y < 1e-4 && yaw*yaw < (0.5*3.14159/180)^2)}'; then
+# The line must hold three numbers: a missing or garbled pose is a failure, never "at the goal".
+num='-?[0-9]+(\.[0-9]+)?([eE][-+]?[0-9]+)?'
+if echo "$pose" | grep -Eq "^pose $num $num $num( |$)" &&
+  echo "$pose" | awk '{x=$2; y=$3; yaw=$4; exit !(x*x < 1e-4 && y*y < 1e-4 && yaw*yaw < (0.5*3.14159/180)^2)}'; then
   ok "back at the goal within 1 cm and 0.5 degrees of ground truth"
 else
   bad "not at the goal: $pose"

@@ -59,11 +59,13 @@ const until = async (cond, ms, what) => {
 const a = connect();
 await until(() => a.info && a.channels.length >= 7, 10000, "serverInfo and advertise");
 check(a.info.name.startsWith("msvs"), `serverInfo from "${a.info.name}", capabilities [${a.info.capabilities}]`);
+let advertised = 0;
 for (const [topic, schemaName] of Object.entries(CHANNELS)) {
   const c = a.channels.find((x) => x.topic === topic);
   if (!c || c.schemaName !== schemaName || c.encoding !== "json") fail(`advertised ${topic}: ${JSON.stringify(c?.schemaName)}`);
+  ++advertised;
 }
-check(true, "the 7 channels advertised with their schema names");
+check(advertised > 0 && advertised === Object.keys(CHANNELS).length, `the ${advertised} channels advertised with their schema names`);
 const byTopic = (s, t) => s.channels.find((c) => c.topic === t).id;
 const subscribe = (s, topics) => {
   s.subs = new Map();
@@ -93,7 +95,7 @@ await until(() => b.info && b.channels.length >= 7, 10000, "the second client's 
 subscribe(b, Object.keys(CHANNELS));
 // The reference was captured long before: it is latched for late subscribers.
 await until(() => (b.got.get(subOf(b, "/msvs/reference")) ?? 0) >= 1, 5000, "the latched reference");
-check(true, "a late subscriber received the latched reference");
+check((b.got.get(subOf(b, "/msvs/reference")) ?? 0) >= 1, "a late subscriber received the latched reference");
 b.ws._socket.pause();
 const imgA = subOf(a, "/msvs/fused_image");
 const a0 = a.got.get(imgA);

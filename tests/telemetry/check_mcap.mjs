@@ -52,9 +52,12 @@ const { records, done } = streamRecords(buf);
 check(done, "streaming reader reached the end of the file");
 const msgs = records.filter((r) => r.type === "Message");
 check(BigInt(msgs.length) === total, `streaming reader: ${msgs.length} messages`);
-for (let i = 1; i < msgs.length; i++)
+let ordered = 0;
+for (let i = 1; i < msgs.length; i++) {
   if (msgs[i].logTime < msgs[i - 1].logTime) fail(`log time decreases at message ${i}`);
-check(true, "log times never decrease in file order");
+  ++ordered;
+}
+check(msgs.length > 1 && ordered === msgs.length - 1, `log times never decrease in file order (${ordered} pairs)`);
 
 // Metadata and the calibration attachment.
 const meta = [];

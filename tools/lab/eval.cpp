@@ -343,31 +343,38 @@ std::uint64_t noise_seed(std::uint64_t base, int k) { return base + 1000 * stati
 
 // 1. Reproduce: rotations x families x pipelines x methods, clean once and noisy with each seed;
 // the full pipeline's first noisy seed at the first rotation is kept for the convergence figures.
+// A pure-law pipeline runs its noisy seeds only where its clean run succeeded (where the law alone
+// can converge from that start at all); the report says which cells were left out.
 Status run_reproduction(Runner& R, const Plan& p, nlohmann::json& J) {
   R.size = p.size;
-  std::vector<Case> cases;
+  std::vector<Case> clean, noisy;
   for (const double rot : p.rotations)
     for (const char* fam : kFamilies)
       for (const std::string& pipe : p.pipelines)
-        for (const char* m : kMethods) {
-          const std::array<double, 6> init{0, 0, -0.4, 0, 0, rot};
-          cases.push_back({fam, m, 0.0, init, R.o.seed, pipe, "", {}});
-          for (int k = 0; k < p.repro_seeds; ++k) {
-            const bool keep = rot == p.rotations.front() && pipe == "full" && k == 0;
-            cases.push_back({fam,
-                             m,
-                             kPaperNoiseVar,
-                             init,
-                             noise_seed(R.o.seed, k),
-                             pipe,
-                             keep ? std::string(fam) + "/" + m : "",
-                             {}});
-          }
-        }
-  auto rows = R.run_all(cases);
-  if (!rows) return rows.error();
+        for (const char* m : kMethods)
+          clean.push_back({fam, m, 0.0, std::array<double, 6>{0, 0, -0.4, 0, 0, rot}, R.o.seed, pipe, "", {}});
+  auto first = R.run_all(clean);
+  if (!first) return first.error();
+  std::vector<std::size_t> owner;  // the clean case each noisy case belongs to
+  for (std::size_t c = 0; c < clean.size(); ++c) {
+    const Case& k = clean[c];
+    if (k.pipeline != "full" && !first.value()[c].converged) continue;
+    for (int s = 0; s < p.repro_seeds; ++s) {
+      const bool keep = k.init->at(5) == p.rotations.front() && k.pipeline == "full" && s == 0;
+      noisy.push_back({k.family, k.method, kPaperNoiseVar, k.init, noise_seed(R.o.seed, s), k.pipeline,
+                       keep ? k.family + "/" + k.method : "", {}});
+      owner.push_back(c);
+    }
+  }
+  auto second = R.run_all(noisy);
+  if (!second) return second.error();
+  // In the plan's order: each clean run followed by its noisy seeds.
   J["reproduce"] = nlohmann::json::array();
-  for (const Row& r : rows.value()) J["reproduce"].push_back(to_json(r));
+  std::size_t n = 0;
+  for (std::size_t c = 0; c < clean.size(); ++c) {
+    J["reproduce"].push_back(to_json(first.value()[c]));
+    for (; n < noisy.size() && owner[n] == c; ++n) J["reproduce"].push_back(to_json(second.value()[n]));
+  }
   return ok_status();
 }
 

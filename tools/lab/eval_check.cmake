@@ -1,6 +1,6 @@
 # cmake -DLAB= -DOUT= -P eval_check.cmake
-# Runs `msvs-lab eval --quick --out OUT` and checks what it wrote, by value: the reproduction's 96 runs
-# (4 families x 2 pipelines x 4 methods x clean + 2 noise seeds), every clean run of the full
+# Runs `msvs-lab eval --quick --out OUT` and checks what it wrote, by value: the reproduction's runs
+# (4 families x 2 pipelines x 4 methods, clean and with 2 noise seeds), every clean run of the full
 # pipeline a success by the one definition (its own stop rule and the truth within 1 cm / 1 degree),
 # every run's record complete (seed, stop rule, phase iterations, finite errors and jitter), the noisy
 # cells' seeds distinct, the noise floor stopping lb's noisy runs with a jitter below 2 mm;
@@ -22,10 +22,11 @@ function(expect_number json path)
   endif()
 endfunction()
 string(JSON n LENGTH "${j}" reproduce)
-if(NOT n EQUAL 96)
-  message(FATAL_ERROR "reproduce has ${n} runs, expected 96")
-endif()
 math(EXPR last "${n} - 1")
+set(n_clean 0)
+set(n_full_noisy 0)
+set(n_dvs_noisy 0)
+set(dvs_clean_ok 0)
 set(clean_ok 0)
 set(noise_floor 0)
 set(seeds "")
@@ -56,7 +57,16 @@ foreach(i RANGE ${last})
       message(FATAL_ERROR "clean run ${fam}/${m} of the full pipeline did not converge (${rule}, ${t} mm)")
     endif()
   endif()
+  if(nv EQUAL 0)
+    math(EXPR n_clean "${n_clean} + 1")
+    if(pipe STREQUAL "dvs" AND conv)
+      math(EXPR dvs_clean_ok "${dvs_clean_ok} + 1")
+    endif()
+  elseif(pipe STREQUAL "dvs")
+    math(EXPR n_dvs_noisy "${n_dvs_noisy} + 1")
+  endif()
   if(pipe STREQUAL "full" AND NOT nv EQUAL 0)
+    math(EXPR n_full_noisy "${n_full_noisy} + 1")
     list(APPEND seeds ${seed})
     if(rule STREQUAL "noise floor" AND m STREQUAL "lb")
       math(EXPR noise_floor "${noise_floor} + 1")
@@ -68,6 +78,13 @@ foreach(i RANGE ${last})
     endif()
   endif()
 endforeach()
+# 32 clean runs (4 families x 2 pipelines x 4 methods); the full pipeline's 16 cells with 2 seeds
+# each; the DVS law alone's noisy seeds only where its clean run succeeded.
+math(EXPR dvs_expect "2 * ${dvs_clean_ok}")
+if(NOT n_clean EQUAL 32 OR NOT n_full_noisy EQUAL 32 OR NOT n_dvs_noisy EQUAL dvs_expect)
+  message(FATAL_ERROR "reproduce: ${n_clean} clean runs (32), ${n_full_noisy} noisy full-pipeline runs (32), "
+                      "${n_dvs_noisy} noisy dvs runs (${dvs_expect})")
+endif()
 list(REMOVE_DUPLICATES seeds)
 list(LENGTH seeds nseeds)
 if(NOT nseeds EQUAL 2)

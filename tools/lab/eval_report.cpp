@@ -199,12 +199,14 @@ void success_tables(std::ostream& md, const Results& R) {
           const auto rows = select(R, [&](const Row& r) {
             return r.pipeline == p && r.method == m && (r.noise_var > 0) == noisy && std::abs(r.rot_deg - rot) < 1e-9;
           });
-          md << " " << rate_text(successes(rows), static_cast<int>(rows.size())) << " |";
+          md << " " << (rows.empty() ? std::string("not run") : rate_text(successes(rows), static_cast<int>(rows.size())))
+             << " |";
         }
         md << "\n";
       }
   md << "\nPipelines: full = " << pipeline_label("full") << "; dvs = " << pipeline_label("dvs")
-     << "; paper = " << pipeline_label("paper") << ".\n\n";
+     << "; paper = " << pipeline_label("paper") << ". A pure-law pipeline runs its noisy seeds only where its clean "
+     << "run succeeded (\"not run\": the law alone did not converge from that start even without noise).\n\n";
 }
 
 // The paper's quantity: iterations of the law to its stop, with noise, beside the paper's.
