@@ -75,7 +75,17 @@ Status BaseServo::step(const DvsStep& dvs, double dt, BaseServoStep& out) {
   const Eigen::Vector2d g2(g3(0), g3(2));
   Eigen::Matrix2d A2 = H2;
   A2.diagonal() += cfg_.mu * H2.diagonal();
-  const Eigen::Vector2d d2 = A2.ldlt().solve(g2);
+  Eigen::Vector2d d2 = A2.ldlt().solve(g2);
+  if (sigma_g_.trace() > 0) {
+    // The step's noise from the measured noise of g = L^T e projected on (vx, wz).
+    Eigen::Matrix<double, 6, 2> J2;
+    J2.col(0) = J_.col(0);
+    J2.col(1) = J_.col(2);
+    const Eigen::Matrix2d Sg = J2.transpose() * sigma_g_ * J2;
+    const Eigen::Matrix2d Ai = A2.inverse();
+    filter_.update_noise(Ai * Sg * Ai.transpose());
+    d2 = filter_.update(d2);
+  }
   double boost = 1;
   if (cfg_.adaptive) boost = std::min(cfg_.adaptive->boost(d2.cwiseAbs().maxCoeff()), cfg_.boost_max);
   BaseCommand c;
@@ -97,6 +107,7 @@ Status BaseServo::step(const DvsStep& dvs, double dt, BaseServoStep& out) {
   out.limited = limit_command(c, last_, cfg_.limits, dt);
   out.command = c;
   last_ = c;
+  filter_.applied(Eigen::Vector2d(-c.v * dt, -c.w * dt));  // what the command takes off the estimate
   return ok_status();
 }
 

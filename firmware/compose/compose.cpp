@@ -36,7 +36,7 @@ agilex::BaseConfig base_config(const RunConfig& cfg) {
 
 Status compose_bus(RunGraph& g, const Clock& clock) {
   if (g.cfg.can_interface == "sim") {
-    g.simbus = std::make_unique<SimulatedCanBus>(clock);
+    g.simbus = std::make_unique<SimulatedCanBus>(clock, emulator_config(g.cfg));
     g.bus = g.simbus.get();
     return ok_status();
   }

@@ -152,6 +152,16 @@ std::vector<Binding> world_bindings() {
       num("world.start_yaw_deg", &C::world_start_yaw_deg, "deg", -180, 180, false, "start heading (CCW)"),
       flag("world.displace_after_reference", &C::world_displace_after_reference, false,
            "move the simulated base to the start pose once the reference is captured"),
+      num("world.odom_scale_v", &C::world_odom_scale_v, "", 0.5, 2, false,
+          "emulated base: odometry / true linear velocity (1: exact)"),
+      num("world.odom_scale_w", &C::world_odom_scale_w, "", 0.5, 2, false,
+          "emulated base: odometry / true angular velocity (a SCOUT MINI measured 1.26)"),
+      num("world.odom_slip", &C::world_odom_slip, "", 0, 0.5, false,
+          "emulated base: standard deviation of the fractional wheel slip (redrawn every 100 ms)"),
+      num("world.odom_noise_v_mps", &C::world_odom_noise_v_mps, "m/s", 0, 1, false,
+          "emulated base: white noise on the reported linear velocity (per 20 ms report)"),
+      num("world.odom_noise_w_radps", &C::world_odom_noise_w_radps, "rad/s", 0, 1, false,
+          "emulated base: white noise on the reported angular velocity (per 20 ms report)"),
   };
 }
 

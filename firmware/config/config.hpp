@@ -74,6 +74,11 @@ struct RunConfig {
   double world_start_y_m = 0.1;
   double world_start_yaw_deg = 10;
   bool world_displace_after_reference = true;
+  // The emulated base's odometry against its true motion (drivers/odometry_errors.hpp): a desk run
+  // does not get a perfect dead reckoning. scout_ros issue 5 reports a yaw scale of 1.26.
+  double world_odom_scale_v = 1.03, world_odom_scale_w = 1.10;
+  double world_odom_slip = 0.02;
+  double world_odom_noise_v_mps = 0.005, world_odom_noise_w_radps = 0.01;
   // [fusion]
   std::string fusion_method = "lb";
   std::string fusion_weights;

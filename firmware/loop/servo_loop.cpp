@@ -60,6 +60,17 @@ Intrinsics run_intrinsics(const RunConfig& c) {
   return {f, f, (n - 1) / 2.0, (n - 1) / 2.0, c.camera_size, c.camera_size};
 }
 
+agilex::EmulatorConfig emulator_config(const RunConfig& c) {
+  agilex::EmulatorConfig e;
+  e.odometry.scale_v = c.world_odom_scale_v;
+  e.odometry.scale_w = c.world_odom_scale_w;
+  e.odometry.slip = c.world_odom_slip;
+  e.odometry.noise_v = c.world_odom_noise_v_mps;
+  e.odometry.noise_w = c.world_odom_noise_w_radps;
+  e.odometry.seed = static_cast<std::uint64_t>(c.world_seed) * 2654435761ULL + 17;
+  return e;
+}
+
 WallWorldConfig wall_world_config(const RunConfig& c) {
   WallWorldConfig w;
   w.scene = c.world_scene;
@@ -307,6 +318,11 @@ Status ServoLoop::add_reference_frame(const Cube& cube, std::int64_t now, bool& 
     ref_fit_cube_ = cube;
   }
   if (auto st = prepare_image(cube); !st) return st;
+  if (ref_count_ < 2) {
+    noise_img_[ref_count_] = cfg_.fusion_blur_sigma > 0 ? smooth_ : fused_;
+    noise_gu_[ref_count_] = gu_;
+    noise_gv_[ref_count_] = gv_;
+  }
   if (ref_count_ == 0 || ref_acc_.width() != fused_.width() || ref_acc_.height() != fused_.height()) {
     ref_acc_ = fused_;
   } else {
@@ -318,6 +334,12 @@ Status ServoLoop::add_reference_frame(const Cube& cube, std::int64_t now, bool& 
   ref_count_ = 0;
   finish_image();
   if (auto st = use_reference(); !st) return st;
+  servo_.set_gradient_noise(Mat6::Zero());
+  if (cfg_.loop_reference_frames >= 2) {
+    auto gn = dvs_.gradient_noise({noise_img_[0].view(), noise_gu_[0].view(), noise_gv_[0].view()},
+                                  {noise_img_[1].view(), noise_gu_[1].view(), noise_gv_[1].view()}, &valid_);
+    if (gn) servo_.set_gradient_noise(gn->sigma_g);
+  }
   {
     std::lock_guard<std::mutex> l(captured_m_);
     captured_.method = std::string(fusion_.name());
@@ -630,6 +652,14 @@ bool ServoLoop::register_start(ConstImageView ci) {
   if (!cMcd) return false;
   // The base in the goal's base frame (the same mount at both poses).
   const PlanarPose p = planar_pose(cMcd.value(), tracker_.config().bMc);
+  // A pose that puts the camera at or past the plane, or turned away from it by more than 75
+  // degrees, cannot be where the camera saw it from: a false match (seen while searching under a
+  // drifting odometry), refused.
+  if (p.x > cfg_.servo_plane_distance_m - 0.1 || std::abs(p.yaw) > 75 * M_PI / 180) {
+    log(1, prev_stamp_, "registration refused: its pose x %.1f mm y %.1f mm yaw %.2f deg is not in front of the plane",
+        1000 * p.x, 1000 * p.y, p.yaw * 57.29577951308232);
+    return false;
+  }
   // After a search the base has turned away from its start: dock on the registered pose whatever it is.
   // Far is judged on the distance along the goal's axis, which the registration's scale measures
   // well; the split of an image offset into lateral offset and yaw is weakly observable from afar

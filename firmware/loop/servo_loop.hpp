@@ -31,6 +31,7 @@
 #include "msvs/control/planar_tracker.hpp"
 #include "msvs/control/registration.hpp"
 #include "msvs/control/safety.hpp"
+#include "msvs/drivers/scout_emulator.hpp"
 #include "msvs/drivers/wall_world.hpp"
 #include "msvs/fusion/fusion.hpp"
 #include "msvs/hal/camera_model.hpp"
@@ -47,6 +48,8 @@ Intrinsics run_intrinsics(const RunConfig& c);
 // The simulated wall world of a config ([world], [mount], the camera): the same for the in-process
 // simulation (msvs run) and the emulated base's camera (msvs-scout-emu).
 WallWorldConfig wall_world_config(const RunConfig& c);
+// The emulated base of the simulated hardware (its odometry errors from [world]).
+agilex::EmulatorConfig emulator_config(const RunConfig& c);
 
 enum class LoopState { kIdle, kReference, kServoing, kConverged, kFault, kStopped };
 const char* to_string(LoopState s);
@@ -274,6 +277,9 @@ class ServoLoop {
   StoredReference captured_;
   bool captured_pending_ = false;
   int ref_count_ = 0;
+  // The first two captures of the reference (control image and gradients): their noise, measured
+  // against the reference, sets the reduced law's noise floor (BaseServo::set_gradient_noise).
+  Image noise_img_[2], noise_gu_[2], noise_gv_[2];
   DvsStep step_{};
   BaseServoStep bstep_{};
 

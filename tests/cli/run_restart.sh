@@ -26,6 +26,8 @@ start_y_m = 0.05
 start_yaw_deg = 5
 [fusion]
 method = "pca"
+[servo]
+plane_distance_m = 1.1  # an estimate, 10 % off the simulated wall's 1 m
 [reference]
 path = "$ref"
 [safety]

@@ -46,9 +46,14 @@ struct StepClock final : Clock {
 };
 
 // Unicycle with the commanded twist applied over each period (acceleration limits are the law's).
+// Its odometry is the wheels' and its true motion differs by the configured errors
+// (drivers/odometry_errors.hpp: the [world] defaults, as the emulated base's).
 struct KinematicBase final : BaseCommander {
-  BasePose2 pose;
+  BasePose2 pose;  // the truth
+  BasePose2 odom;  // the dead reckoning the base reports
   double v = 0, w = 0;
+  double v_rep = 0, w_rep = 0;  // the last reported velocities
+  OdometryErrorModel model;
   bool ready = true;
   std::uint64_t nonzero_while_not_servoing = 0;
   void command(double v_mps, double w_radps, std::int64_t) override {
@@ -59,12 +64,12 @@ struct KinematicBase final : BaseCommander {
     BaseSnapshot s;
     s.ready = ready;
     s.state = ready ? "READY" : "FAULT";
-    s.v_measured = v;
-    s.w_measured = w;
-    s.odom_valid = true;  // the true pose as a perfect odometry
-    s.odom_x = pose.x;
-    s.odom_y = pose.y;
-    s.odom_yaw = pose.yaw;
+    s.v_measured = v_rep;
+    s.w_measured = w_rep;
+    s.odom_valid = true;
+    s.odom_x = odom.x;
+    s.odom_y = odom.y;
+    s.odom_yaw = odom.yaw;
     return s;
   }
   void clear_errors(std::int64_t) override {}
@@ -77,15 +82,25 @@ struct KinematicBase final : BaseCommander {
     const int n = std::max(1, static_cast<int>(std::lround(dt / 0.02)));
     const double h = dt / n;
     for (int i = 0; i < n; ++i) {
-      const double ym = pose.yaw + 0.5 * w * h;
-      pose.x += v * std::cos(ym) * h;
-      pose.y += v * std::sin(ym) * h;
-      pose.yaw += w * h;
-      history.push({t0 + static_cast<std::int64_t>((i + 1) * h * 1e9), pose.x, pose.y, pose.yaw});
+      const auto t = t0 + static_cast<std::int64_t>((i + 1) * h * 1e9);
+      double vt = 0, wt = 0;
+      model.truth(v, w, t, vt, wt);
+      const double ym = pose.yaw + 0.5 * wt * h;
+      pose.x += vt * std::cos(ym) * h;
+      pose.y += vt * std::sin(ym) * h;
+      pose.yaw += wt * h;
+      model.report(v, w, v_rep, w_rep);
+      const double om = odom.yaw + 0.5 * w_rep * h;
+      odom.x += v_rep * std::cos(om) * h;
+      odom.y += v_rep * std::sin(om) * h;
+      odom.yaw += w_rep * h;
+      history.push({t, odom.x, odom.y, odom.yaw});
+      truth_history.push({t, pose.x, pose.y, pose.yaw});
     }
   }
   bool keep_history = true;
-  OdomHistory history;
+  OdomHistory history;        // the odometry's, as the base reports it
+  OdomHistory truth_history;  // where the base really was (the camera renders from it)
 };
 
 struct WorldFrames final : FrameSource {
@@ -103,7 +118,7 @@ struct WorldFrames final : FrameSource {
     if (dead) return std::nullopt;
     BasePose2 p = base->pose;
     if (latency_ns > 0)
-      if (auto o = base->history.at(clock->t - latency_ns, 0)) p = {o->x, o->y, o->yaw};
+      if (auto o = base->truth_history.at(clock->t - latency_ns, 0)) p = {o->x, o->y, o->yaw};
     world->render(p, cube, valid);
     return FrameRef{&cube, clock->t - latency_ns, ++seq};
   }
@@ -132,6 +147,8 @@ struct Rig {
     cfg.loop_autostart = true;
     cfg.loop_rate_hz = 10;
     cfg.loop_reference_frames = 1;  // one capture: a clean scene needs no averaging
+    // The controller's plane distance is an estimate, 10 % off the wall's (1 m).
+    cfg.servo_plane_distance_m = 1.1 * cfg.world_wall_distance_m;
     WallWorldConfig w;
     w.cam = run_intrinsics(cfg);
     w.bMc = camera_on_base(cfg.mount_forward_m, cfg.mount_lateral_m, cfg.mount_height_m);
@@ -146,6 +163,7 @@ struct Rig {
     frames.clock = &clock;
   }
   void build() {
+    base.model = OdometryErrorModel(emulator_config(cfg).odometry);
     fusion = std::move(compose_fusion(cfg.fusion_method, "", "auto").value());
     loop = std::make_unique<ServoLoop>(cfg, frames, base, *fusion);
     ASSERT_TRUE(loop->init().ok());
@@ -207,7 +225,9 @@ TEST(ServoLoop, FromTheHilStartTheReducedLawStopsInItsValley) {
   r.build();
   const int n = r.run_until(LoopState::kConverged, 900);
   ASSERT_GT(n, 0);
-  EXPECT_LT(std::abs(r.base.pose.x), 0.03) << "the forward error must go";
+  // Most of the 0.5 m forward error goes (the valley's fixed point moves with the plane distance's
+  // 10 % error and with the odometry's: 31 mm at the last measurement).
+  EXPECT_LT(std::abs(r.base.pose.x), 0.05) << "the forward error must go";
   EXPECT_GT(std::abs(r.base.pose.y), 0.01) << "a lateral offset remains (2 DoF)";
   LoopStatus s;
   LoopPerf p;

@@ -310,6 +310,14 @@ int main(int argc, char** argv) {
   }
   Session S;
   S.bus = std::move(bus.value());
+  if (!args.world_cfg.empty()) {  // the simulated world's base: its odometry errors from [world]
+    auto cfg = load_run_config(args.world_cfg);
+    if (!cfg) {
+      std::fprintf(stderr, "msvs-scout-emu: %s\n", cfg.error().message.c_str());
+      return 2;
+    }
+    S.emu = ScoutMiniEmulator(emulator_config(cfg.value()));
+  }
   S.emu.start(monotonic_ns());
   CameraThread camera;
   if (!args.world_cfg.empty())

@@ -13,7 +13,7 @@ double approach(double current, double target, double max_step) {
 }
 }  // namespace
 
-ScoutMiniEmulator::ScoutMiniEmulator(const EmulatorConfig& cfg) : cfg_(cfg) {}
+ScoutMiniEmulator::ScoutMiniEmulator(const EmulatorConfig& cfg) : cfg_(cfg), odom_(cfg.odometry) {}
 
 void ScoutMiniEmulator::start(std::int64_t now_ns) {
   t_ = now_ns;
@@ -70,6 +70,8 @@ void ScoutMiniEmulator::teleport(double x_m, double y_m, double yaw_rad) {
   truth_.yaw_rad = yaw_rad;
   truth_.v_mps = 0;
   truth_.w_radps = 0;
+  truth_.wheel_v = 0;
+  truth_.wheel_w = 0;
 }
 
 void ScoutMiniEmulator::integrate(std::int64_t now_ns) {
@@ -84,21 +86,23 @@ void ScoutMiniEmulator::integrate(std::int64_t now_ns) {
       v_target = std::clamp(last_cmd_.linear_mps, -cfg_.limits.max_linear_mps, cfg_.limits.max_linear_mps);
       w_target = std::clamp(last_cmd_.angular_radps, -cfg_.limits.max_angular_radps, cfg_.limits.max_angular_radps);
     }
-    // E-stop stops at once; otherwise the base ramps.
+    // E-stop stops at once; otherwise the drive ramps. The body moves with the wheels less the slip
+    // and the odometry's scale error (odometry_errors.hpp).
     if (faults_.estop) {
-      truth_.v_mps = 0;
-      truth_.w_radps = 0;
+      truth_.wheel_v = 0;
+      truth_.wheel_w = 0;
     } else {
-      truth_.v_mps = approach(truth_.v_mps, v_target, cfg_.max_linear_accel * dt);
-      truth_.w_radps = approach(truth_.w_radps, w_target, cfg_.max_angular_accel * dt);
+      truth_.wheel_v = approach(truth_.wheel_v, v_target, cfg_.max_linear_accel * dt);
+      truth_.wheel_w = approach(truth_.wheel_w, w_target, cfg_.max_angular_accel * dt);
     }
+    odom_.truth(truth_.wheel_v, truth_.wheel_w, t_, truth_.v_mps, truth_.w_radps);
     // Unicycle integration at the mid-point heading (skid-steer: no lateral slip modelled).
     const double yaw_mid = truth_.yaw_rad + 0.5 * truth_.w_radps * dt;
     truth_.x_m += truth_.v_mps * std::cos(yaw_mid) * dt;
     truth_.y_m += truth_.v_mps * std::sin(yaw_mid) * dt;
     truth_.yaw_rad += truth_.w_radps * dt;
-    truth_.left_m += (truth_.v_mps - 0.5 * cfg_.track_m * truth_.w_radps) * dt;
-    truth_.right_m += (truth_.v_mps + 0.5 * cfg_.track_m * truth_.w_radps) * dt;
+    truth_.left_m += (truth_.wheel_v - 0.5 * cfg_.track_m * truth_.wheel_w) * dt;
+    truth_.right_m += (truth_.wheel_v + 0.5 * cfg_.track_m * truth_.wheel_w) * dt;
     t_ += h;
   }
 }
@@ -114,9 +118,11 @@ void ScoutMiniEmulator::publish_system(std::vector<CanFrame>& out) {
 }
 
 void ScoutMiniEmulator::publish_fast(std::vector<CanFrame>& out) {
-  out.push_back(encode(MotionState{truth_.v_mps, truth_.w_radps, 0, 0}));
-  const double wl = (truth_.v_mps - 0.5 * cfg_.track_m * truth_.w_radps) / cfg_.wheel_radius_m;  // rad/s
-  const double wr = (truth_.v_mps + 0.5 * cfg_.track_m * truth_.w_radps) / cfg_.wheel_radius_m;
+  double v = 0, w = 0;
+  odom_.report(truth_.wheel_v, truth_.wheel_w, v, w);
+  out.push_back(encode(MotionState{v, w, 0, 0}));
+  const double wl = (truth_.wheel_v - 0.5 * cfg_.track_m * truth_.wheel_w) / cfg_.wheel_radius_m;  // rad/s
+  const double wr = (truth_.wheel_v + 0.5 * cfg_.track_m * truth_.wheel_w) / cfg_.wheel_radius_m;
   const double k_rpm = cfg_.gear_ratio * 60.0 / (2.0 * M_PI);
   const double k_pulses = cfg_.gear_ratio * cfg_.pulses_per_motor_rev / (2.0 * M_PI * cfg_.wheel_radius_m);
   for (int m = 0; m < 4; ++m) {
@@ -124,7 +130,7 @@ void ScoutMiniEmulator::publish_fast(std::vector<CanFrame>& out) {
     MotorHighSpeed h;
     h.motor = m;
     h.rpm = static_cast<std::int16_t>(std::lround((right ? wr : wl) * k_rpm));
-    h.current_a = 0.5 + 2.0 * std::abs(truth_.v_mps);
+    h.current_a = 0.5 + 2.0 * std::abs(truth_.wheel_v);
     h.pulses =
         static_cast<std::int32_t>(std::llround((right ? truth_.right_m : truth_.left_m) * k_pulses) & 0xFFFFFFFF);
     out.push_back(encode(h));

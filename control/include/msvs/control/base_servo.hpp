@@ -27,6 +27,7 @@
 
 #include "msvs/control/adaptive_gain.hpp"
 #include "msvs/control/dvs.hpp"
+#include "msvs/control/noise_floor.hpp"
 #include "msvs/hal/pose.hpp"
 #include "msvs/hal/status.hpp"
 
@@ -76,14 +77,29 @@ class BaseServo {
   [[nodiscard]] const BaseServoConfig& config() const { return cfg_; }
   // One control cycle from a DVS step (its normal equations) over dt seconds since the last command.
   Status step(const DvsStep& dvs, double dt, BaseServoStep& out);
-  // The previous command is the starting point of the acceleration limit; reset after a stop.
-  void reset(BaseCommand last = {}) { last_ = last; }
+  // The previous command is the starting point of the acceleration limit; reset after a stop (the
+  // noise-floor filter starts over too).
+  void reset(BaseCommand last = {}) {
+    last_ = last;
+    filter_.reset();
+  }
+  // The noise of the law's normal equations (Dvs::gradient_noise, measured on the reference's
+  // captures): at the noise floor the reduced law averages frames (noise_floor.hpp) instead of
+  // raising its gain on every frame's noise. A zero matrix: the plain law.
+  void set_gradient_noise(const Mat6& sigma_g) {
+    sigma_g_ = sigma_g;
+    filter_.set_noise(Eigen::Matrix2d::Zero());
+  }
+  // The filter's mean gain at the last step (1: the plain law).
+  [[nodiscard]] double noise_gain() const { return filter_.gain(); }
   [[nodiscard]] BaseCommand last() const { return last_; }
 
  private:
   BaseServoConfig cfg_;
   Mat63 J_ = Mat63::Zero();
   BaseCommand last_{};
+  Mat6 sigma_g_ = Mat6::Zero();
+  NoiseFloorFilter<2> filter_;
 };
 
 // Velocity and acceleration limits (symmetric); true when one was active. NaN-free inputs assumed.

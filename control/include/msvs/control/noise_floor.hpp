@@ -49,6 +49,12 @@ class NoiseFloorFilter {
     active_ = R_.allFinite() && R_.trace() > 0;
     reset();
   }
+  // The step's noise changed (a law whose normal equations change with the image: the reduced law of
+  // a base), the estimate kept.
+  void update_noise(const Mat& R) {
+    R_ = 0.5 * (R + R.transpose());
+    active_ = R_.allFinite() && R_.trace() > 0;
+  }
   // The noise of this frame relative to the measured one (a photometric compensation that scales the
   // current image by a scales its noise by a: the law reports a^2, DvsStep::noise_scale).
   void set_noise_scale(double s) { scale_ = std::isfinite(s) && s > 0 ? s : 1.0; }

@@ -1,6 +1,6 @@
-// Emulated AgileX SCOUT MINI: speaks protocol V2 as the base does (AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md), pure like the
-// driver (frames and time in, frames out), so the same code runs in unit tests over a loopback bus
-// and as the static `msvs-scout-emu` peer on vcan in the HIL VM.
+// Emulated AgileX SCOUT MINI: speaks protocol V2 as the base does (AgileX's SCOUT MINI user manual and ugv_sdk;
+// docs/robot-link.md), pure like the driver (frames and time in, frames out), so the same code runs in unit tests over
+// a loopback bus and as the static `msvs-scout-emu` peer on vcan in the HIL VM.
 //
 // Behaviour: starts in standby and ignores motion until 0x421 selects CAN mode; a motion command
 // lapses after 500 ms (treated as zero); skid-steer kinematics with the SCOUT MINI's speed limits
@@ -8,7 +8,8 @@
 // 0x261-0x264 every 100 ms, with a rolling counter in 0x211; answers version requests on 0x411
 // (binary reply on 0x41A) and 0x4A1 (ASCII reply on 0x4A1). Fault injection: e-stop, battery
 // fault, RC override (RC takes authority: mode 3, CAN commands ignored), RC link lost, motor driver
-// fault, feedback silence.
+// fault, feedback silence. The odometry may differ from the truth (EmulatorConfig::odometry: scale,
+// slip, noise), as a real base's does.
 //
 // Assumptions where the sources are silent (stated, not facts): motors 1-2 drive the right side,
 // 3-4 the left; 4.3:1 gearing (WRD) and 4096 encoder pulses per motor turn; acceleration limits
@@ -19,6 +20,7 @@
 #include <vector>
 
 #include "msvs/drivers/agilex_v2.hpp"
+#include "msvs/drivers/odometry_errors.hpp"
 #include "msvs/hal/can.hpp"
 
 namespace msvs::agilex {
@@ -36,6 +38,8 @@ struct EmulatorConfig {
   std::int64_t fast_period_ns = 20'000'000;
   std::int64_t slow_period_ns = 100'000'000;
   double battery_v = 25.2;
+  // The odometry against the truth (drivers/odometry_errors.hpp; default: perfect).
+  OdometryErrors odometry{};
 };
 
 struct EmulatorFaults {
@@ -61,7 +65,8 @@ struct EmulatorCounters {
 struct GroundTruth {
   double x_m = 0, y_m = 0, yaw_rad = 0;  // true pose in the start frame (REP-103)
   double v_mps = 0, w_radps = 0;         // true body velocities
-  double left_m = 0, right_m = 0;        // wheel distances
+  double left_m = 0, right_m = 0;        // wheel distances (the encoders')
+  double wheel_v = 0, wheel_w = 0;       // the drive's velocities (what the encoders measure)
 };
 
 class ScoutMiniEmulator {
@@ -102,6 +107,7 @@ class ScoutMiniEmulator {
   std::uint8_t counter_ = 0;
   bool rc_was_on_ = false;
   std::vector<CanFrame> pending_replies_;
+  OdometryErrorModel odom_;
 };
 
 }  // namespace msvs::agilex
