@@ -36,7 +36,7 @@ class NoiseFloorFilter {
   using Mat = Eigen::Matrix<double, N, N>;
 
   struct Config {
-    double process = 1e-3;                                    // q: Q = q R + (m u)(m u)^T
+    double process = 1e-4;                                    // q: Q = q R + (m u)(m u)^T
     double motion = 0.5;                                      // m
     double reopen = N == 2 ? 13.82 : N == 3 ? 16.27 : 22.46;  // chi-square(N) at 0.999
     int persist = 3;
