@@ -136,9 +136,7 @@ sleep 1
 pose=$(journalctl -u scout-emu -o cat --no-pager | grep '^pose ' | tail -1)
 echo "SD: emulated base: $pose"
 # The line must hold three numbers: a missing or garbled pose is a failure, never "at the goal".
-num='-?[0-9]+(\.[0-9]+)?([eE][-+]?[0-9]+)?'
-if echo "$pose" | grep -Eq "^pose $num $num $num( |$)" &&
-  echo "$pose" | awk '{x=$2; y=$3; yaw=$4; exit !(x*x < 1e-4 && y*y < 1e-4 && yaw*yaw < (0.5*3.14159/180)^2)}'; then
+if sh /opt/msvs-test/pose_at_goal.sh "$pose" 0.01 0.5; then
   ok "back at the goal within 1 cm and 0.5 degrees of ground truth"
 else
   bad "not at the goal: $pose"

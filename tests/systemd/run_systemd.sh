@@ -23,7 +23,7 @@ tar -xf "$tar" -C "$vm_work/root"
 root=$vm_work/root
 DESTDIR=$root cmake --install "$build" >/dev/null
 mkdir -p "$root/opt/msvs-test/mod"
-cp "$here/driver.sh" "$here/desk.toml" "$here/robot.toml" "$emu" "$root/opt/msvs-test/"
+cp "$here/driver.sh" "$here/pose_at_goal.sh" "$here/desk.toml" "$here/robot.toml" "$emu" "$root/opt/msvs-test/"
 chmod +x "$root/opt/msvs-test/driver.sh"
 for m in net/can/can.ko net/can/can-raw.ko drivers/net/can/dev/can-dev.ko drivers/net/can/vcan.ko; do
   cp "$vm_mods/$m" "$root/opt/msvs-test/mod/"

@@ -20,6 +20,13 @@ node '${D}/check_sim.mjs' sim.mcap sim.csv"
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(telemetry_sim PROPERTIES LABELS telemetry TIMEOUT 300 PASS_REGULAR_EXPRESSION "PASS"
                      FAIL_REGULAR_EXPRESSION "FAIL")
+# The scripted checks fail on missing data (tests/cli/checks_fail_on_missing.sh), telemetry_sim's
+# recording among their inputs.
+add_test(NAME checks_fail_on_missing
+         COMMAND bash ${PROJECT_SOURCE_DIR}/tests/cli/checks_fail_on_missing.sh ${PROJECT_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/checks ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(checks_fail_on_missing PROPERTIES LABELS telemetry DEPENDS telemetry_sim
+                     PASS_REGULAR_EXPRESSION "PASS: every check fails on missing data")
 if(TEST telemetry_live)
   # It asserts the loop's slips and overruns with a stalled client: alone, like the stress test.
   set_tests_properties(telemetry_live PROPERTIES RUN_SERIAL TRUE)

@@ -43,18 +43,9 @@ else
   kill -TERM $pid
   rc=0
   wait $pid || rc=$?
-  field="/usr/bin/python3 $here/../lib/json_field.py"
   # Stopped by the signal before CONVERGED (loop.exit_on_converged): exit 1, the contract's, and the
   # JSON says so; converged within the 5 s: exit 0. Anything else (a fault, a missing JSON) fails.
-  state=$($field "$work/run.json" state string) || { cat "$work/msvs.log"; echo "FAIL: no run JSON (exit $rc)"; exit 1; }
-  signal=$(/usr/bin/python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("signal"))' "$work/run.json")
-  case "$rc/$state/$signal" in
-    0/CONVERGED/*|1/SERVOING/SIGTERM|1/REFERENCE/SIGTERM) ;;
-    *) cat "$work/msvs.log"; echo "FAIL: msvs run exited $rc in state $state (signal $signal)"; exit 1 ;;
-  esac
-  dropped=$(/usr/bin/python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["telemetry"]["record_dropped"])' "$work/run.json") ||
-    { echo "FAIL: no telemetry counters in the run JSON"; exit 1; }
-  [ "$dropped" = 0 ] || { cat "$work/run.json"; echo "FAIL: recorder dropped $dropped messages"; exit 1; }
+  /usr/bin/python3 "$here/run_accepted.py" "$work/run.json" "$rc" || { cat "$work/msvs.log"; exit 1; }
   node "$here/check_mcap.mjs" "$work/run.mcap" "$work/telemetry.csv"
 fi
 echo "PASS"
