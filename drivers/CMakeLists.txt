@@ -29,6 +29,7 @@ add_library(msvs_drivers STATIC
   src/sim/scene.cpp
   src/sim/sim_camera.cpp
   src/sim/sim_outcome.cpp
+  src/sim/perturbation.cpp
   src/sim/scout_emulator.cpp
   src/sim/wall_world.cpp
   src/sim/sim_can_bus.cpp

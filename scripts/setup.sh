@@ -15,6 +15,7 @@ HOST_PKGS=(
   qemu-system-x86 busybox-static can-utils cpio clang libclang-rt-14-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools libxml2-dev
   systemd stress-ng python3 mmdebstrap
+  slurmctld slurmd slurm-client munge
   cyclonedds-dev cyclonedds-tools rosidl-cmake python3-rosidl rosidl-tools
   libfastrtps-dev libfastcdr-dev fastddsgen default-jre-headless
 )

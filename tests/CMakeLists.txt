@@ -55,6 +55,16 @@ if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
   add_subdirectory(soak)
 endif()
 
+# The look-at benchmark as a Slurm job array on a one-node cluster brought up by the test itself
+# (tests/slurm/run_slurm.sh; Debian's slurmctld, slurmd, slurm-client and munge): about 3 minutes.
+find_program(SLURMCTLD slurmctld PATHS /usr/sbin)
+if(TARGET msvs-lab AND SLURMCTLD AND NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
+  add_test(NAME slurm_lookat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/run_slurm.sh ${PROJECT_SOURCE_DIR}
+                                     $<TARGET_FILE:msvs-lab> ${CMAKE_CURRENT_BINARY_DIR}/slurm)
+  set_tests_properties(slurm_lookat PROPERTIES LABELS slurm TIMEOUT 900 RUN_SERIAL TRUE
+                                               PASS_REGULAR_EXPRESSION "PASS: [0-9]+ runs merged from 4 Slurm shards")
+endif()
+
 # The safety path under full load: fusion on every core and stress-ng on every CPU for 60 s
 # (tests/stress/run_stress.sh). Serial: it loads the whole machine on purpose.
 if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")

@@ -382,6 +382,7 @@ int cmd_sim(const SimCli& c, const CliExtensions& ext) {
       res.final_translation_error_m * 1000, res.final_rotation_error_deg, res.final_photometric_rmse,
       res.fusion_ms_mean, res.control_ms_mean);
   if (!res.camera_report.empty()) std::printf("%s\n", res.camera_report.c_str());
+  if (!res.perturbation.empty()) std::printf("perturbed: %s\n", res.perturbation.c_str());
   // A replay is open loop: it succeeds when every recorded frame went through the controller.
   if (res.open_loop) return res.stop_kind == StopKind::kReplayEnded ? 0 : 1;
   return res.converged ? 0 : 1;
@@ -423,6 +424,13 @@ void add_sim_command(CLI::App& app, SimCli& c) {
       ->check(CLI::NonNegativeNumber);
   sim->add_option("--tol-deg", c.options.tol_deg, "Success tolerance on the true rotation error (deg)")
       ->check(CLI::NonNegativeNumber);
+  sim->add_option("--focal-px", c.options.focal_px,
+                  "Focal length in pixels (square pixels, principal point at the centre; default: the scenario's)");
+  sim->add_option("--plane-distance", c.options.plane_distance,
+                  "The desired camera's distance to the plane's centre (m; default scenario)");
+  sim->add_option("--perturb", c.options.perturb,
+                  "The look-at benchmark's perturbed condition drawn from this seed: the run's light, occluders, "
+                  "defocus and the paper's noise (docs/bench-lookat.md)");
   sim->add_option("--noise-gain", c.options.noise_gain,
                   "on: the law averages frames at the image noise floor (measured on a second reference capture) | "
                   "off: it follows every frame")

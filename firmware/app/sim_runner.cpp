@@ -17,6 +17,7 @@
 #include "msvs/control/servo_phases.hpp"
 #include "msvs/drivers/camera_sources.hpp"
 #include "msvs/drivers/cube_io.hpp"
+#include "msvs/drivers/perturbation.hpp"
 #include "msvs/drivers/scene.hpp"
 #include "msvs/drivers/socketcan.hpp"  // LinuxClock
 #include "msvs/drivers/thread_pool.hpp"
@@ -153,7 +154,9 @@ Result<Scenario> make_scenario(const SimOptions& o) {
     if (!cube) return cube.error();
     s.target = {std::move(cube.value()), 0.8 * o.plane_extent, 0.8 * o.plane_extent};
     s.scene_name = o.scene.empty() ? def.family + "-" + std::to_string(def.seed) : o.scene;
-    s.cdMo = make_pose({0, 0, 0.8}, {0, 0, 0});
+    if (o.plane_distance != 0 && !(o.plane_distance >= 0.1 && o.plane_distance <= 10))
+      return bad_input("sim: --plane-distance must be in [0.1, 10] m");
+    s.cdMo = make_pose({0, 0, o.plane_distance > 0 ? o.plane_distance : 0.8}, {0, 0, 0});
     const Pose cdMc = make_pose({0.05, 0.03, 0.10}, {deg2rad(4), deg2rad(-3), deg2rad(6)});
     s.cMo_init = cdMc.inverse() * s.cdMo;
     s.dt = 0.04;
@@ -180,6 +183,12 @@ Result<Scenario> make_scenario(const SimOptions& o) {
     // error (at 128 px, 0.1 grey level stopped forest 5 mm off; 0.025 ends within 0.1 mm).
     if (o.scenario == "default") s.sse_threshold *= k * k;
   }
+  if (o.focal_px != 0) {
+    if (!(o.focal_px >= 10 && o.focal_px <= 1e5)) return bad_input("sim: --focal-px must be in [10, 1e5] pixels");
+    s.cam.px = s.cam.py = o.focal_px;
+  }
+  if (o.plane_distance > 0 && o.scenario != "default")
+    return bad_input("sim: --plane-distance applies to the default scenario");
   if (o.init) {
     const auto& a = *o.init;
     const Pose cdMc = make_pose({a[0], a[1], a[2]}, {deg2rad(a[3]), deg2rad(a[4]), deg2rad(a[5])});
@@ -404,7 +413,8 @@ class SimRun {
     if (!sf) return sf.error();
     f_ = std::move(sf.value());
     if (auto st = dvs_.configure(s_.dvs); !st) return st;
-    cam_.set_noise(NoiseSpec{o_.noise_mean, o_.noise_var, o_.seed});
+    if (o_.perturb) pert_ = draw_perturbation(*o_.perturb, s_.target.texture.band_info());
+    cam_.set_noise(o_.perturb ? pert_.noise : NoiseSpec{o_.noise_mean, o_.noise_var, o_.seed});
     cam_.set_illumination(illum_ref_);  // the reference's light; the run's after set_reference()
     cam_.set_sensor(sensor_);
     cam_.set_bit_depth(s_.bit_depth);
@@ -428,6 +438,7 @@ class SimRun {
     r.width = s_.cam.width;
     r.height = s_.cam.height;
     r.open_loop = camera_->replay();
+    if (o_.perturb) r.perturbation = msvs::describe(pert_);
   }
 
   // Iteration k; true when the run ends here (r.stop_reason says why).
@@ -477,6 +488,8 @@ class SimRun {
   std::vector<std::uint8_t> erode_tmp_;
   float blur_;
   Illumination illum_ref_, illum_run_;  // the light of the reference capture and of the run
+  Perturbation pert_;                   // --perturb
+  std::vector<float> optics_tmp_;
   SensorModel sensor_;
   int support_ = 0;
   int dvs_k_ = 0;  // DVS iterations (its damping schedule counts from the hand-over)
@@ -516,6 +529,14 @@ Status SimRun::set_reference() {
     if (auto st = measure_noise(); !st) return st;
   cam_.set_pose(s_.cMo_init);
   cam_.set_illumination(illum_run_);
+  if (o_.perturb) {  // the run differs from the reference: its light, occluders, defocus
+    cam_.set_illumination(pert_.light);
+    const BandGains g = band_gains(pert_.light, s_.target.texture.band_info());
+    cam_.set_optics([this, lit = g.lit](Cube& c) {
+      paint_occluders(c, pert_.occluders, lit);
+      defocus(c, pert_.blur_sigma_px, optics_tmp_);
+    });
+  }
   steps_.reserve(static_cast<std::size_t>(s_.max_iters) + 1);
   return ok_status();
 }
@@ -719,12 +740,16 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
   if (!il_run) return Error{il_run.error().kind, "sim: --illum: " + il_run.error().message};
   auto sensor = parse_sensor(o.sensor);
   if (!sensor) return Error{sensor.error().kind, "sim: --sensor: " + sensor.error().message};
-  if (o.photometric != "none" && o.photometric != "normalised" && o.photometric != "local")
-    return bad_input("sim: --photometric '" + o.photometric + "' (none, normalised, local)");
+  // The perturbed condition changes the run's light: the law compensates a gain and bias unless told.
+  const std::string photometric = !o.photometric.empty() ? o.photometric : o.perturb ? "normalised" : "none";
+  if (photometric != "none" && photometric != "normalised" && photometric != "local")
+    return bad_input("sim: --photometric '" + photometric + "' (none, normalised, local)");
+  if (o.perturb && (!o.illum.empty() || o.noise_var > 0 || o.noise_mean != 0))
+    return bad_input("sim: --perturb draws the run's light and noise: no --illum, --noise-mean or --noise-var with it");
   auto sc = make_scenario(o);
   if (!sc) return sc.error();
-  if (o.photometric == "normalised") sc.value().dvs.photometric = Photometric::kNormalised;
-  if (o.photometric == "local") sc.value().dvs.photometric = Photometric::kLocal;
+  if (photometric == "normalised") sc.value().dvs.photometric = Photometric::kNormalised;
+  if (photometric == "local") sc.value().dvs.photometric = Photometric::kLocal;
   if (o.photometric_window < 1 || o.photometric_window > 256)
     return bad_input("sim: --photometric-window must be in 1..256 pixels");
   sc.value().dvs.photometric_window = o.photometric_window;
@@ -747,6 +772,7 @@ std::string sim_json(const SimResult& r) {
   j["fusion"] = r.fusion;
   j["scene"] = r.scene;
   j["seed"] = r.seed;
+  if (!r.perturbation.empty()) j["perturbation"] = r.perturbation;
   j["law"] = r.law;
   j["width"] = r.width;
   j["height"] = r.height;

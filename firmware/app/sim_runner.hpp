@@ -37,7 +37,7 @@ struct SimOptions {
   // energy; an empty run light is the reference's), and the law's photometric compensation
   // (none | normalised, control/dvs.hpp).
   std::string illum_ref, illum;
-  std::string photometric = "none";
+  std::string photometric;      // "": none, or normalised under --perturb
   int photometric_window = 16;  // local: the window's half size in pixels
   // The photon-counting sensor (drivers/sensor_model.hpp: "none", "toucan[,electrons=N,read=N]"),
   // beside or instead of the additive noise; seeded by `seed`.
@@ -71,6 +71,13 @@ struct SimOptions {
   // The law's gain at the noise floor (control/noise_floor.hpp): "on" (measured on a second
   // capture of the reference) or "off" (the plain law at every frame).
   std::string noise_gain = "on";
+  // The look-at benchmark's camera and start (docs/bench-lookat.md): square pixels of this focal
+  // length (principal point at the centre; 0: the scenario's, scaled with --size), the desired
+  // camera this far from the plane's centre (0: the scenario's), and the perturbed condition drawn
+  // from a seed (drivers/perturbation.hpp: the run's light, occluders, defocus, the paper's noise).
+  double focal_px = 0;
+  double plane_distance = 0;
+  std::optional<std::uint64_t> perturb;
 };
 
 struct SimIteration {
@@ -121,6 +128,7 @@ struct SimResult {
   double fusion_ms_mean = 0, control_ms_mean = 0, cycle_ms_mean = 0;
   int width = 0, height = 0;
   std::string camera_report;  // frame-health counters of the camera path (toucan)
+  std::string perturbation;   // --perturb: what was drawn
 };
 
 using SimProgress = std::function<void(const SimIteration&)>;

@@ -6,6 +6,7 @@
 #include "msvs/drivers/silios_xml.hpp"
 
 #include "basin.hpp"
+#include "bench_lookat.hpp"
 #include "commands.hpp"
 #include "eval.hpp"
 #include "eval_report.hpp"
@@ -45,6 +46,52 @@ CLI::App* add_eval_command(CLI::App& app, msvs::lab::EvalOptions& eo) {
   return eval_cmd;
 }
 
+// `msvs-lab bench lookat|merge|report|starts`: the look-at benchmark (docs/bench-lookat.md).
+struct BenchCommands {
+  msvs::lab::LookatOptions lo;
+  std::vector<std::string> merge_dirs;
+  std::string merge_out, report_dir, starts_dir;
+  CLI::App *bench = nullptr, *lookat = nullptr, *merge = nullptr, *report = nullptr, *starts = nullptr;
+  void add(CLI::App& app) {
+    // msvs' own `bench` (encoder) gets the benchmarks from the literature beside it.
+    bench = app.get_subcommand("bench");
+    lookat = bench->add_subcommand("lookat", "The look-at benchmark (or one shard of it)");
+    lookat->add_option("--out", lo.out, "Output folder")->required();
+    lookat->add_option("--shard", lo.shard, "K/N: the runs whose index is K-1 modulo N");
+    lookat->add_flag("--quick", lo.quick, "Every 21st start of each set (the default tests)");
+    lookat->add_option("--starts", lo.starts, "Only the first N starts of each set (tests)")->check(CLI::Range(1, 500));
+    lookat->add_option("--only", lo.only, "Run this one run of the plan (a failure's repeat)")
+        ->check(CLI::NonNegativeNumber);
+    lookat->add_option("--jobs", lo.jobs, "Simulations at a time")->check(CLI::Range(1, 64));
+    lookat->add_option("--threads", lo.threads, "Fusion workers per simulation")->check(CLI::Range(1, 64));
+    lookat->add_option("--max-iters", lo.max_iters, "Iterations per run")->check(CLI::Range(10, 100000));
+    lookat->add_option("--rolls", lo.rolls, "Roll sets (degrees)")->delimiter(',')->check(CLI::IsMember({120, 180}));
+    lookat->add_option("--conditions", lo.conditions, "clean, perturbed")
+        ->delimiter(',')
+        ->check(CLI::IsMember({"clean", "perturbed"}));
+    lookat->add_option("--methods", lo.methods, "Fusions")
+        ->delimiter(',')
+        ->check(CLI::IsMember({"lb", "ps", "mean", "pca", "snr"}));
+    lookat->add_flag("!--no-peers", lo.peers, "Without msvs' DVS law alone and ViSP on the clean +-120 set");
+    lookat->add_flag("--quiet", lo.quiet, "No progress line");
+    merge = bench->add_subcommand("merge", "Join the shards' results into one results.json and its report");
+    merge->add_option("DIRS", merge_dirs, "The shards' output folders")->required();
+    merge->add_option("--out", merge_out, "Output folder")->required();
+    report = bench->add_subcommand("report", "DIR/report.md and the figure from DIR/results.json");
+    report->add_option("DIR", report_dir, "The benchmark's folder")->required();
+    starts = bench->add_subcommand("starts", "Write the start sets (starts-120.csv, starts-180.csv)");
+    starts->add_option("--out", starts_dir, "Output folder")->required();
+  }
+  // -1: none of these (msvs' own bench subcommand ran).
+  [[nodiscard]] int run() const {
+    if (*lookat) return msvs::lab::run_lookat(lo);
+    if (*merge) return msvs::lab::run_lookat_merge(merge_dirs, merge_out);
+    if (*report) return msvs::lab::run_lookat_report(report_dir);
+    if (*starts) return msvs::lab::write_lookat_starts(starts_dir);
+    return -1;
+  }
+};
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -66,7 +113,9 @@ int main(int argc, char** argv) {
   CLI::App* basin_cmd = nullptr;
   std::string imp_xml, imp_layout, imp_out;
   CLI::App* imp_cmd = nullptr;
+  BenchCommands bench;
   ext.add_commands = [&](CLI::App& app) {
+    bench.add(app);
     imp_cmd = app.add_subcommand("toucan-import",
                                  "A unit calibration file from SILIOS' per-unit characteristics XML (bands, FWHMs, "
                                  "crosstalk) on the sensor size and mosaic of a layout calibration");
@@ -106,6 +155,8 @@ int main(int argc, char** argv) {
   };
   ext.run_commands = [&](CLI::App& /*app*/) -> int {
     if (eval_cmd != nullptr && *eval_cmd) return msvs::lab::run_eval(eo);
+    if (bench.bench != nullptr && *bench.bench)
+      if (const int rc = bench.run(); rc >= 0) return rc;
     if (report_cmd != nullptr && *report_cmd) return msvs::lab::run_report(report_dir);
     if (basin_cmd != nullptr && *basin_cmd) return msvs::lab::run_basin(bo);
     if (imp_cmd != nullptr && *imp_cmd) {

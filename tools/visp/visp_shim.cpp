@@ -2,6 +2,7 @@
 // file behind a plain interface (visp_shim.hpp).
 #include "visp_shim.hpp"
 
+#include <visp3/core/vpExponentialMap.h>
 #include <visp3/core/vpHomogeneousMatrix.h>
 #include <visp3/core/vpImage.h>
 #include <visp3/core/vpMath.h>
@@ -149,6 +150,73 @@ VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th, con
   r.r_deg = vpMath::deg(std::sqrt(tu.sumSquare()));
   r.sse = sse;
   r.stopped = sse <= 1e4;
+  for (unsigned i = 0; i < 3; ++i) {
+    r.t[i] = t[i];
+    r.tu_deg[i] = vpMath::deg(tu[i]);
+  }
+  return r;
+}
+
+namespace {
+vpHomogeneousMatrix from_array(const double m[16]) {
+  vpHomogeneousMatrix M;
+  for (unsigned r = 0; r < 4; ++r)
+    for (unsigned c = 0; c < 4; ++c) M[r][c] = m[4 * r + c];
+  return M;
+}
+void to_array(const vpHomogeneousMatrix& M, double m[16]) {
+  for (unsigned r = 0; r < 4; ++r)
+    for (unsigned c = 0; c < 4; ++c) m[4 * r + c] = M[r][c];
+}
+}  // namespace
+
+VispServoResult visp_servo_rendered(const VispRenderedServo& cfg, const double cdMo_a[16], const double cMo0[16],
+                                    const std::function<void(const double cMo[16], unsigned char* out)>& render) {
+  const auto W = static_cast<unsigned>(cfg.width), H = static_cast<unsigned>(cfg.height);
+  vpCameraParameters cam(cfg.px, cfg.py, cfg.u0, cfg.v0);
+  const vpHomogeneousMatrix cdMo = from_array(cdMo_a);
+  vpHomogeneousMatrix cMo = from_array(cMo0);
+  vpImage<unsigned char> Id(H, W, 0), I(H, W, 0);
+  double m[16];
+  to_array(cdMo, m);
+  render(m, Id.bitmap);
+  vpFeatureLuminance sI, sId;
+  sI.init(H, W, 1.0);
+  sI.setCameraParameters(cam);
+  sId.init(H, W, 1.0);
+  sId.setCameraParameters(cam);
+  sId.buildFrom(Id);
+  vpMatrix Lsd;
+  sId.interaction(Lsd);
+  const vpMatrix Hsd = Lsd.AtA();
+  vpMatrix diagHsd(6, 6);
+  diagHsd.eye();
+  for (unsigned i = 0; i < 6; ++i) diagHsd[i][i] = Hsd[i][i];
+  const vpMatrix LsdT = Lsd.t();
+  double mu = 0.01, sse = 1e30;
+  const double lambda = 30, dt = 0.04;
+  vpColVector error;
+  int iter = 0;
+  for (; iter < cfg.max_iters; ++iter) {
+    to_array(cMo, m);
+    render(m, I.bitmap);
+    sI.buildFrom(I);
+    sI.error(sId, error);
+    sse = error.sumSquare();
+    if (sse <= cfg.sse_stop) break;
+    if (iter > 90) mu = 0.0001;
+    const vpColVector v = -lambda * ((mu * diagHsd) + Hsd).inverseByLU() * LsdT * error;
+    cMo = vpExponentialMap::direct(v, dt).inverse() * cMo;  // the camera moves, the plane does not
+  }
+  const vpHomogeneousMatrix cdMc = cdMo * cMo.inverse();
+  const vpTranslationVector t = cdMc.getTranslationVector();
+  const vpThetaUVector tu(cdMc.getRotationMatrix());
+  VispServoResult r;
+  r.iterations = iter;
+  r.t_mm = t.frobeniusNorm() * 1000;
+  r.r_deg = vpMath::deg(std::sqrt(tu.sumSquare()));
+  r.sse = sse;
+  r.stopped = sse <= cfg.sse_stop;
   for (unsigned i = 0; i < 3; ++i) {
     r.t[i] = t[i];
     r.tu_deg[i] = vpMath::deg(tu[i]);

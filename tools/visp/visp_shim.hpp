@@ -1,6 +1,8 @@
 // Plain interface to ViSP 3.5 (compiled as C++17 in visp_shim.cpp).
 #pragma once
 
+#include <functional>
+
 namespace msvs::bench {
 
 struct VispServoResult {
@@ -26,5 +28,20 @@ double visp_time_feature_law(const unsigned char* desired, const unsigned char* 
 // theta-u (15, -5, 20) degrees); with one, cMo = cdMc^-1 cdMo (cdMo: t = (0, 0, 1), the example's).
 VispServoResult visp_run_servo(const unsigned char* texture, int tw, int th, const CdMc* start = nullptr,
                                int max_iters = 400);
+
+// ViSP's photometric servo (vpFeatureLuminance, its example's LM law: L at the desired image,
+// lambda 30, mu 0.01 -> 1e-4 after 90 iterations, dt 0.04) on images another renderer makes: the
+// look-at benchmark's peer on the same renders as msvs. `render(cMo, out)` fills a W x H 8-bit image
+// for the pose cMo (row-major 4x4, the plane's frame in the camera's); the camera moves by ViSP's
+// exponential map of its twist. Stops when the SSE over the image inside a 10-pixel border is at most
+// `sse_stop` (its example's 1e4 over 320x240 scales with the pixel count) or after max_iters.
+struct VispRenderedServo {
+  int width = 0, height = 0;
+  double px = 0, py = 0, u0 = 0, v0 = 0;
+  double sse_stop = 1e4;
+  int max_iters = 1500;
+};
+VispServoResult visp_servo_rendered(const VispRenderedServo& cfg, const double cdMo[16], const double cMo0[16],
+                                    const std::function<void(const double cMo[16], unsigned char* out)>& render);
 
 }  // namespace msvs::bench

@@ -204,6 +204,7 @@ void SimCamera::render(Cube& out, Mask& valid) {
       }
     }
   }
+  if (optics_) optics_(out);
   if (sensor_.enabled()) {
     if (sensitivity_.size() != static_cast<std::size_t>(nb)) sensitivity_ = band_sensitivity(out.band_info());
     add_sensor_noise(out, sensor_, sensitivity_, rng_);

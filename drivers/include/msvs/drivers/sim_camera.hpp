@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -81,6 +82,9 @@ class SimCamera {
   // sensor does (n = 1: point sampling, as ViSP's vpImageSimulator).
   void set_supersampling(int n) { ss_ = n < 1 ? 1 : n; }
   void set_background(Background b) { background_ = b; }
+  // What happens to the light between the scene and the sensor, applied to every render before the
+  // sensor's noise (an occluder in the view, a defocus: drivers/perturbation.hpp); empty: nothing.
+  void set_optics(std::function<void(Cube&)> f) { optics_ = std::move(f); }
   [[nodiscard]] Background background() const { return background_; }
 
   // Render every band at the current pose into `out` (sized once, reused) and the validity mask
@@ -102,6 +106,7 @@ class SimCamera {
   int bits_ = 0;
   int ss_ = 1;
   Background background_ = Background::kWall;
+  std::function<void(Cube&)> optics_;
 };
 
 // The wall's reflectance at (X, Y) on the plane Z = 0 (object metres): deterministic value noise.

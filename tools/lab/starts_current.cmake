@@ -1,0 +1,20 @@
+# cmake -DLAB= -DDIR= -DTMP= -P starts_current.cmake
+# The committed start sets of the look-at benchmark are the generator's (msvs-lab bench starts).
+file(REMOVE_RECURSE ${TMP})
+execute_process(COMMAND ${LAB} bench starts --out ${TMP} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "msvs-lab bench starts: exit code ${rc}\n${out}${err}")
+endif()
+foreach(set 120 180)
+  execute_process(COMMAND ${CMAKE_COMMAND} -E compare_files ${DIR}/starts-${set}.csv ${TMP}/starts-${set}.csv
+                  RESULT_VARIABLE diff)
+  if(NOT diff EQUAL 0)
+    message(FATAL_ERROR "${DIR}/starts-${set}.csv is not the generator's (msvs-lab bench starts --out ${DIR})")
+  endif()
+  file(STRINGS ${DIR}/starts-${set}.csv lines)
+  list(LENGTH lines n)
+  if(NOT n EQUAL 501)
+    message(FATAL_ERROR "starts-${set}.csv: ${n} lines, expected a header and 500 starts")
+  endif()
+endforeach()
+message("ok: the committed start sets are the generator's\n${out}")
