@@ -628,6 +628,9 @@ struct GlobalRegistrar::Impl {
     AlignResult res;
   };
   std::vector<Hyp> hyps, cand;
+  KeypointDetector kp;
+  KeypointSet kp_ref, kp_cur;
+  std::vector<KeypointMatch> kp_matches;
 
   // Log-polar resampling of the high-pass emphasised magnitude spectrum of a working image (rows:
   // angle over [0, pi), columns: log radius), transformed, into f.
@@ -703,6 +706,12 @@ Status GlobalRegistrar::set_reference(ConstImageView ref, const Mask* valid) {
   m.ref_lp_f.resize(nn);
   m.cur_lp_f.resize(nn);
   m.log_polar_spectrum(m.fm.ref, m.ref_lp_f);
+  m.kp_ref.points.clear();
+  m.kp_ref.descriptors.clear();
+  if (cfg_.keypoints && std::min(ref.width, ref.height) >= cfg_.keypoint.min_side) {
+    m.kp.configure(cfg_.keypoint);
+    if (auto st = m.kp.detect(ref, valid, m.kp_ref); !st) return st;
+  }
   return ok_status();
 }
 
@@ -812,6 +821,24 @@ Status GlobalRegistrar::register_image(ConstImageView cur, const Mask* valid, Re
     if (auto st = refine(first, verify_level); !st) return st;
     out.hypotheses += static_cast<int>(keep);
     out.searched = true;
+  }
+  // 3. Where neither verifies (a strongly oblique or partly overlapping view): the homography of
+  // the matched keypoints, refined as the others.
+  if (!accepted() && cfg_.keypoints && !m.kp_ref.points.empty()) {
+    if (auto st = m.kp.detect(cur, valid, m.kp_cur); !st) return st;
+    match_keypoints(m.kp_ref, m.kp_cur, cfg_.keypoint, m.kp_matches);
+    const HomographyEstimate e = estimate_homography(m.kp_ref, m.kp_cur, m.kp_matches, cfg_.keypoint);
+    out.keypoint_stage = true;
+    out.keypoint_matches = e.matches;
+    out.keypoint_inliers = e.inliers;
+    if (e.ok) {
+      Impl::Hyp h;
+      h.H = e.H;
+      const std::size_t first = m.hyps.size();
+      m.hyps.push_back(h);
+      if (auto st = refine(first, verify_level); !st) return st;
+      ++out.hypotheses;
+    }
   }
   for (std::size_t k = 0; k < m.hyps.size(); ++k)
     out.tried.push_back({rad2deg(m.hyps[k].rot), m.hyps[k].scale, m.hyps[k].res.ok ? m.hyps[k].res.zncc : -2,

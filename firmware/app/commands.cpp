@@ -428,6 +428,9 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                   "Focal length in pixels (square pixels, principal point at the centre; default: the scenario's)");
   sim->add_option("--plane-distance", c.options.plane_distance,
                   "The desired camera's distance to the plane's centre (m; default scenario)");
+  sim->add_flag("--keypoints", c.options.keypoints,
+                "Global registration: the homography of matched keypoints where the similarity hypotheses fail "
+                "(oblique, partly overlapping views)");
   sim->add_option("--perturb", c.options.perturb,
                   "The look-at benchmark's perturbed condition drawn from this seed: the run's light, occluders, "
                   "defocus and the paper's noise (docs/bench-lookat.md)");

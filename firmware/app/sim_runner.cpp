@@ -322,6 +322,7 @@ Result<std::unique_ptr<PhaseController>> make_phases(const SimOptions& o, const 
   if (o.track_min_zncc >= 0) pc.min_track_zncc = o.track_min_zncc;
   if (o.max_image_motion_px > 0) pc.max_image_motion_px = o.max_image_motion_px;
   if (o.pbvs_gain > 0) pc.gain = o.pbvs_gain;
+  pc.registration.keypoints = o.keypoints;
   auto phases = std::make_unique<PhaseController>();
   if (auto st = phases->configure(pc); !st) return st.error();
   if (auto st = phases->set_reference(ci, &ref_valid); !st) return st.error();

@@ -77,6 +77,8 @@ struct SimOptions {
   // from a seed (drivers/perturbation.hpp: the run's light, occluders, defocus, the paper's noise).
   double focal_px = 0;
   double plane_distance = 0;
+  // The registration's keypoint stage (control/keypoints.hpp) where the similarity stages fail.
+  bool keypoints = false;
   std::optional<std::uint64_t> perturb;
 };
 

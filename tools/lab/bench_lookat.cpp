@@ -79,7 +79,7 @@ std::string command(const LookatCase& c, int max_iters, bool quick) {
   if (c.pipeline == "visp")  // ViSP's run repeats through the bench: the one run of this id
     return "msvs-lab bench lookat" + std::string(quick ? " --quick" : "") + " --only " + std::to_string(c.id) +
            " --out out/lookat-one";
-  std::string s = "msvs sim --size 234x234 --focal-px 570 --plane-distance 0.6 --plane-extent 5 --scene " +
+  std::string s = "msvs sim --size 234x234 --focal-px 570 --plane-distance 0.6 --plane-extent 5 --keypoints --scene " +
                   c.start.family + " --fusion " + c.method + " --init \"" + init_text(c.start) + "\"";
   if (c.condition == "perturbed") s += " --perturb " + std::to_string(perturb_seed(c.start));
   if (c.pipeline == "dvs") s += " --phases dvs";
@@ -95,6 +95,7 @@ SimOptions sim_options(const LookatCase& c, const LookatOptions& o) {
   s.focal_px = kLookatFocal;
   s.plane_distance = kLookatDistance;
   s.plane_extent = kPlaneExtent;
+  s.keypoints = true;
   s.init = c.start.init;
   s.max_iters = o.max_iters;
   s.tol_mm = kTolMm;

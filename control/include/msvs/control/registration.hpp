@@ -13,7 +13,9 @@
 //   technique for translation, rotation, and scale-invariant image registration", IEEE TIP 1996;
 //   the magnitude spectrum is symmetric, so each rotation theta is also tried as theta + 180 deg),
 //   the translation of each by phase correlation, each hypothesis refined by the aligner and kept
-//   only when its ZNCC passes a threshold.
+//   only when its ZNCC passes a threshold; where none passes, an exhaustive similarity search, and
+//   then the homography of matched keypoints (keypoints.hpp: strongly oblique or partly
+//   overlapping views, where no similarity is near enough for direct alignment to converge).
 // - pose_from_homography / homography_from_pose: with the plane n^T X = d known in the desired
 //   camera frame, H = K (R + t n^T / d) K^-1 for (R, t) = cMcd, so the pose follows without the
 //   ambiguity of a general decomposition.
@@ -26,6 +28,7 @@
 #include <vector>
 
 #include "msvs/control/dvs.hpp"  // PlaneDepth
+#include "msvs/control/keypoints.hpp"
 #include "msvs/hal/camera_model.hpp"
 #include "msvs/hal/image.hpp"
 #include "msvs/hal/pose.hpp"
@@ -116,13 +119,20 @@ struct RegistrationConfig {
   double search_step_deg = 10;
   int search_scales = 7;
   int search_keep = 4;
+  // The last stage, where neither a Fourier-Mellin hypothesis nor the search verifies: the
+  // homography of matched keypoints, refined and verified as the others (off by default until the
+  // evaluation covers it: msvs sim --keypoints, the look-at benchmark).
+  bool keypoints = false;
+  KeypointConfig keypoint;
 };
 
 struct RegistrationResult {
   AlignResult best;
   bool accepted = false;
-  int hypotheses = 0;                  // tried
-  bool searched = false;               // the exhaustive search ran (no Fourier-Mellin hypothesis verified)
+  int hypotheses = 0;           // tried
+  bool searched = false;        // the exhaustive search ran (no Fourier-Mellin hypothesis verified)
+  bool keypoint_stage = false;  // the keypoint stage ran (neither verified)
+  int keypoint_matches = 0, keypoint_inliers = 0;
   double rotation_deg = 0, scale = 1;  // of the winning Fourier-Mellin hypothesis (before refinement)
   // Every hypothesis tried: its start (rotation, scale) and the ZNCC it reached (for the log).
   struct Tried {
