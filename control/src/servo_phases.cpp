@@ -1,5 +1,8 @@
 #include "msvs/control/servo_phases.hpp"
 
+#include <Eigen/Geometry>
+#include <numbers>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -52,6 +55,31 @@ void PhaseController::reset() {
   fall_back_ = false;
   dvs_rising_ = dvs_iterations_ = 0;
   dvs_min_ = 0;
+  search_arc_deg_ = 0;
+  search_R_.setIdentity();
+  search_started_ = false;
+}
+
+bool PhaseController::search_twist(double dt, Vec6& twist) {
+  // The spiral r = ring / (2 pi) phi in (pan, tilt) degrees; phi advanced so that the arc grows by
+  // search_step_deg (ds = sqrt(r^2 + (dr/dphi)^2) dphi).
+  const double k = cfg_.search_ring_deg / (2 * std::numbers::pi);
+  double phi = search_arc_deg_;  // the spiral's angle parameter (radians)
+  const double r0 = k * phi;
+  phi += cfg_.search_step_deg / std::max(std::hypot(r0, k), 1e-9);
+  search_arc_deg_ = phi;
+  const double r = k * phi;
+  if (r > cfg_.search_max_deg) return false;
+  const double pan = deg2rad(r * std::cos(phi)), tilt = deg2rad(r * std::sin(phi));
+  const Eigen::Matrix3d target = (Eigen::AngleAxisd(pan, Eigen::Vector3d::UnitY()) *
+                                  Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()))
+                                     .toRotationMatrix();
+  // The camera frame's rotation that takes it from where the search has turned it to the target.
+  const Eigen::Vector3d w = theta_u(search_R_.transpose() * target);
+  twist.setZero();
+  twist.tail<3>() = w / dt;
+  search_R_ = target;
+  return true;
 }
 
 bool PhaseController::inside_basin(const Pose& cMcd) const {
@@ -125,10 +153,23 @@ Status PhaseController::step(ConstImageView cur, const Mask* valid, double dt, P
     auto pose = reg_res_.accepted ? pose_from_homography(reg_res_.best.H, cfg_.cam, cfg_.plane)
                                   : Result<Pose>(bad_input("no pose"));
     if (!pose) {
-      // Refused: hold still (the view may clear: a passing occlusion), give up after a few.
+      // Refused: search where configured, else hold still (the view may clear: a passing
+      // occlusion) and give up after a few.
       out.has_twist = true;
-      out.lost = ++register_failures_ >= cfg_.max_register_failures;
       if (!out.switched) out.why = "registration refused";
+      ++register_failures_;
+      if (cfg_.search_max_deg > 0) {
+        if (!search_started_) {
+          search_started_ = true;
+          search_arc_deg_ = 0;
+          search_R_.setIdentity();
+        }
+        out.searching = search_twist(dt, out.twist);
+        out.lost = !out.searching;
+        if (out.searching) propagate(out.twist, dt);
+      } else {
+        out.lost = register_failures_ >= cfg_.max_register_failures;
+      }
       return ok_status();
     }
     register_failures_ = 0;

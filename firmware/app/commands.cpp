@@ -431,6 +431,10 @@ void add_sim_command(CLI::App& app, SimCli& c) {
   sim->add_flag("--keypoints", c.options.keypoints,
                 "Global registration: the homography of matched keypoints where the similarity hypotheses fail "
                 "(oblique, partly overlapping views)");
+  sim->add_option("--search-deg", c.options.search_deg,
+                  "Where the registration refuses the view, turn the camera along a spiral of pan and tilt up to "
+                  "this angle, registering every frame (0: hold still)")
+      ->check(CLI::Range(0.0, 90.0));
   sim->add_option("--perturb", c.options.perturb,
                   "The look-at benchmark's perturbed condition drawn from this seed: the run's light, occluders, "
                   "defocus and the paper's noise (docs/bench-lookat.md)");

@@ -323,6 +323,7 @@ Result<std::unique_ptr<PhaseController>> make_phases(const SimOptions& o, const 
   if (o.max_image_motion_px > 0) pc.max_image_motion_px = o.max_image_motion_px;
   if (o.pbvs_gain > 0) pc.gain = o.pbvs_gain;
   pc.registration.keypoints = o.keypoints;
+  if (o.search_deg > 0) pc.search_max_deg = o.search_deg;
   auto phases = std::make_unique<PhaseController>();
   if (auto st = phases->configure(pc); !st) return st.error();
   if (auto st = phases->set_reference(ci, &ref_valid); !st) return st.error();
@@ -599,8 +600,12 @@ bool SimRun::stop_here(int k, const PhaseStep& ps, const SimIteration& it, const
   const bool replay = camera_->replay();
   if (ps.lost) {
     r.stop_kind = StopKind::kLost;
-    r.stop_reason = "lost: the reference was not found (registration refused " +
-                    std::to_string(phases_->config().max_register_failures) + " times)";
+    const PhaseConfig& pc = phases_->config();
+    r.stop_reason = pc.search_max_deg > 0
+                        ? "lost: the reference was not found (the search turned up to " +
+                              std::to_string(static_cast<int>(pc.search_max_deg)) + " degrees)"
+                        : "lost: the reference was not found (registration refused " +
+                              std::to_string(pc.max_register_failures) + " times)";
     return true;
   }
   // The photometric law alone (no phase controller to fall back on) climbing away from the

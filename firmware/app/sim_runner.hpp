@@ -79,6 +79,9 @@ struct SimOptions {
   double plane_distance = 0;
   // The registration's keypoint stage (control/keypoints.hpp) where the similarity stages fail.
   bool keypoints = false;
+  // Where the registration refuses the start, the camera searches along a spiral of pan and tilt
+  // up to this angle (control/servo_phases.hpp); 0: no search.
+  double search_deg = 0;
   std::optional<std::uint64_t> perturb;
 };
 

@@ -14,6 +14,17 @@ if(OpenCV_FOUND)
                                    -P ${CMAKE_CURRENT_SOURCE_DIR}/eval_check.cmake)
   set_tests_properties(eval_quick PROPERTIES LABELS eval TIMEOUT 1200 PASS_REGULAR_EXPRESSION
                                              "ok: 16/16 clean runs converged, [0-9]+/8 of lb's noisy runs at the noise floor, [0-9]+ figures, report regenerated")
+  # The committed evaluation (docs/eval-256) regenerated from its results.json byte for byte.
+  add_test(NAME eval_256_report_current
+           COMMAND ${CMAKE_COMMAND} -DLAB=$<TARGET_FILE:msvs-lab> -DDIR=${PROJECT_SOURCE_DIR}/docs/eval-256
+                   -DTMP=${CMAKE_BINARY_DIR}/eval-256-report -P ${CMAKE_CURRENT_SOURCE_DIR}/report_current.cmake)
+  set_tests_properties(eval_256_report_current PROPERTIES LABELS structure)
+  # The README's results block is what docs/eval-256/results.json gives (scripts/results_summary.py).
+  find_package(Python3 COMPONENTS Interpreter)
+  add_test(NAME readme_results_current
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/results_summary.py
+                   ${PROJECT_SOURCE_DIR}/docs/eval-256/results.json --check ${PROJECT_SOURCE_DIR}/README.md)
+  set_tests_properties(readme_results_current PROPERTIES LABELS structure)
   # The look-at benchmark's committed start sets are the generator's.
   add_test(NAME lookat_starts_current
            COMMAND ${CMAKE_COMMAND} -DLAB=$<TARGET_FILE:msvs-lab> -DDIR=${PROJECT_SOURCE_DIR}/docs/bench-lookat

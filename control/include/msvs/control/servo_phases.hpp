@@ -45,6 +45,13 @@ struct PhaseConfig {
   double rise_ratio = 1.5;
   int rise_iterations = 8;
   int max_register_failures = 5;  // in a row, then the run is lost
+  // Search: where the registration refuses the view, the camera turns about its own centre along
+  // an Archimedean spiral of pan and tilt (rings `search_ring_deg` apart, advancing
+  // `search_step_deg` of arc per iteration), registering every frame, until the reference is found
+  // or the spiral reaches search_max_deg (then lost). 0: no search, hold still.
+  double search_max_deg = 0;
+  double search_ring_deg = 8;
+  double search_step_deg = 3;
 };
 
 struct PhaseStep {
@@ -56,7 +63,8 @@ struct PhaseStep {
   double zncc = -1;                          // of the registration / tracked alignment
   Pose cMcd = Pose::Identity();              // the pose estimate the phase used
   bool estimate_valid = false;
-  bool lost = false;  // registration failed max_register_failures times
+  bool lost = false;  // registration failed max_register_failures times (or the search ended)
+  bool searching = false;  // REGISTER's search turned the camera this iteration
 };
 
 class PhaseController {
@@ -91,6 +99,12 @@ class PhaseController {
   double dvs_min_ = 0;
   int dvs_rising_ = 0, dvs_iterations_ = 0;
   bool fall_back_ = false;
+  // The search's progress along its spiral and the rotation it has commanded (from its start).
+  double search_arc_deg_ = 0;
+  Eigen::Matrix3d search_R_ = Eigen::Matrix3d::Identity();
+  bool search_started_ = false;
+  // The search's twist for this iteration; false when the spiral has ended.
+  bool search_twist(double dt, Vec6& twist);
 };
 
 }  // namespace msvs
