@@ -435,6 +435,10 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                   "Where the registration refuses the view, turn the camera along a spiral of pan and tilt up to "
                   "this angle, registering every frame (0: hold still)")
       ->check(CLI::Range(0.0, 90.0));
+  sim->add_option("--chromatic", c.options.chromatic,
+                  "Adapt the bands' ratios to the reference's before fusion (a change of the light's colour): on | "
+                  "off (default off; on under --perturb)")
+      ->check(CLI::IsMember({"on", "off"}));
   sim->add_option("--perturb", c.options.perturb,
                   "The look-at benchmark's perturbed condition drawn from this seed: the run's light, occluders, "
                   "defocus and the paper's noise (docs/bench-lookat.md)");

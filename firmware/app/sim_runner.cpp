@@ -416,6 +416,7 @@ class SimRun {
     f_ = std::move(sf.value());
     if (auto st = dvs_.configure(s_.dvs); !st) return st;
     if (o_.perturb) pert_ = draw_perturbation(*o_.perturb, s_.target.texture.band_info());
+    chromatic_ = o_.chromatic == "on" || (o_.chromatic.empty() && o_.perturb.has_value());
     cam_.set_noise(o_.perturb ? pert_.noise : NoiseSpec{o_.noise_mean, o_.noise_var, o_.seed});
     cam_.set_illumination(illum_ref_);  // the reference's light; the run's after set_reference()
     cam_.set_sensor(sensor_);
@@ -491,6 +492,8 @@ class SimRun {
   float blur_;
   Illumination illum_ref_, illum_run_;  // the light of the reference capture and of the run
   Perturbation pert_;                   // --perturb
+  bool chromatic_ = false;              // --chromatic: the bands' ratios adapted to the reference's
+  ChromaticAdaptation chroma_;
   std::vector<float> optics_tmp_;
   SensorModel sensor_;
   int support_ = 0;
@@ -508,6 +511,7 @@ Status SimRun::set_reference() {
   if (auto got = camera_->acquire(cube_, valid_); !got || !*got)
     return got ? Status(bad_input("sim: the replay holds no frame")) : Status(got.error());
   Fusion& fu = *f_.fusion;
+  if (chromatic_) chroma_.set_reference(cube_);
   if (auto st = fu.fit_reference(cube_, &valid_); !st) return st;
   if (auto st = fu.fuse(cube_, fused_); !st) return st;
   // Pixels whose blur + derivative support reaches outside the plane leave the law.
@@ -675,6 +679,7 @@ Result<bool> SimRun::iterate(int k, SimResult& r, const SimProgress& progress) {
   }
   it.render_ms = ms_since(t0);
   t0 = SteadyClock::now();
+  if (chromatic_) chroma_.apply(cube_);
   if (auto st = f_.fusion->fuse(cube_, fused_); !st) return st.error();
   it.fusion_ms = ms_since(t0);
   t0 = SteadyClock::now();

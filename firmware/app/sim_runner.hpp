@@ -83,6 +83,8 @@ struct SimOptions {
   // up to this angle (control/servo_phases.hpp); 0: no search.
   double search_deg = 0;
   std::optional<std::uint64_t> perturb;
+  // Chromatic adaptation of the cube before fusion (fusion.hpp): "on", "off", "" (on under --perturb).
+  std::string chromatic;
 };
 
 struct SimIteration {

@@ -9,6 +9,43 @@
 namespace msvs {
 
 namespace {
+void band_moments(const Cube& c, std::vector<double>& mean, std::vector<double>& sd) {
+  mean.assign(static_cast<std::size_t>(c.bands()), 0.0);
+  sd.assign(static_cast<std::size_t>(c.bands()), 0.0);
+  const double n = static_cast<double>(std::max<std::size_t>(1, c.plane_size()));
+  for (int b = 0; b < c.bands(); ++b) {
+    double s = 0, s2 = 0;
+    for (const float v : c.band(b)) {
+      s += static_cast<double>(v);
+      s2 += static_cast<double>(v) * static_cast<double>(v);
+    }
+    const auto k = static_cast<std::size_t>(b);
+    mean[k] = s / n;
+    sd[k] = std::sqrt(std::max(0.0, s2 / n - mean[k] * mean[k]));
+  }
+}
+}  // namespace
+
+void ChromaticAdaptation::set_reference(const Cube& reference) { band_moments(reference, ref_mean_, ref_sd_); }
+
+bool ChromaticAdaptation::apply(Cube& cube) {
+  if (ref_mean_.empty() || static_cast<std::size_t>(cube.bands()) != ref_mean_.size()) return false;
+  std::vector<double> m, sd;
+  band_moments(cube, m, sd);
+  for (std::size_t b = 0; b < m.size(); ++b)
+    if (!(sd[b] > 1e-6) || !(ref_sd_[b] > 1e-6)) return false;
+  gains_.resize(m.size());
+  offsets_.resize(m.size());
+  for (std::size_t b = 0; b < m.size(); ++b) {
+    const double a = ref_sd_[b] / sd[b];
+    gains_[b] = static_cast<float>(a);
+    offsets_[b] = static_cast<float>(ref_mean_[b] - a * m[b]);
+    for (float& v : cube.band(static_cast<int>(b))) v = gains_[b] * v + offsets_[b];
+  }
+  return true;
+}
+
+namespace {
 bool is_valid(const Mask* m, std::size_t i) { return m == nullptr || m->data()[i] != 0; }
 
 Status check_size(const Cube& c) {

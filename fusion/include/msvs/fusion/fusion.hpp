@@ -27,6 +27,26 @@ class Fusion {
   virtual void set_parallel(ParallelFor* /*pool*/) {}
 };
 
+// Chromatic adaptation before fusion. A change of the light's colour scales each band by its own
+// factor (von Kries' coefficient rule), and a sensor's offset (the paper's noise has a mean) is
+// added to every band alike, so each band of the current cube is mapped by its own gain and offset
+// onto the reference band's mean and standard deviation over the view: a_b = s*_b / s_b,
+// c_b = m*_b - a_b m_b. A fusion that is not linear in the bands (the encoder, Pixel Selection)
+// then sees the bands in the reference's proportions.
+class ChromaticAdaptation {
+ public:
+  void set_reference(const Cube& reference);
+  [[nodiscard]] bool ready() const { return !ref_mean_.empty(); }
+  // Maps `cube`'s bands in place; false (unchanged) when its bands differ from the reference's or
+  // a band is flat.
+  bool apply(Cube& cube);
+  [[nodiscard]] const std::vector<float>& gains() const { return gains_; }
+
+ private:
+  std::vector<double> ref_mean_, ref_sd_;
+  std::vector<float> gains_, offsets_;
+};
+
 // Equal-weight grey: the mean of the bands.
 class MeanFusion final : public Fusion {
  public:
