@@ -71,9 +71,9 @@ bool PhaseController::search_twist(double dt, Vec6& twist) {
   const double r = k * phi;
   if (r > cfg_.search_max_deg) return false;
   const double pan = deg2rad(r * std::cos(phi)), tilt = deg2rad(r * std::sin(phi));
-  const Eigen::Matrix3d target = (Eigen::AngleAxisd(pan, Eigen::Vector3d::UnitY()) *
-                                  Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()))
-                                     .toRotationMatrix();
+  const Eigen::Matrix3d target =
+      (Eigen::AngleAxisd(pan, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
   // The camera frame's rotation that takes it from where the search has turned it to the target.
   const Eigen::Vector3d w = theta_u(search_R_.transpose() * target);
   twist.setZero();

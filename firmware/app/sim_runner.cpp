@@ -605,11 +605,10 @@ bool SimRun::stop_here(int k, const PhaseStep& ps, const SimIteration& it, const
   if (ps.lost) {
     r.stop_kind = StopKind::kLost;
     const PhaseConfig& pc = phases_->config();
-    r.stop_reason = pc.search_max_deg > 0
-                        ? "lost: the reference was not found (the search turned up to " +
-                              std::to_string(static_cast<int>(pc.search_max_deg)) + " degrees)"
-                        : "lost: the reference was not found (registration refused " +
-                              std::to_string(pc.max_register_failures) + " times)";
+    r.stop_reason = pc.search_max_deg > 0 ? "lost: the reference was not found (the search turned up to " +
+                                                std::to_string(static_cast<int>(pc.search_max_deg)) + " degrees)"
+                                          : "lost: the reference was not found (registration refused " +
+                                                std::to_string(pc.max_register_failures) + " times)";
     return true;
   }
   // The photometric law alone (no phase controller to fall back on) climbing away from the

@@ -39,7 +39,7 @@ constexpr double kLooseTolMm = 10, kLooseTolDeg = 1;  // also reported
 // Where the registration refuses a start (the reference out of its view), the camera searches up
 // to this pan / tilt: the looked-at points lie within 0.32 m of the centre, 28 degrees at 0.6 m.
 constexpr double kSearchDeg = 40;
-constexpr int kQuickStride = 21;                      // coprime with the 4 families: the slice covers each
+constexpr int kQuickStride = 21;  // coprime with the 4 families: the slice covers each
 
 struct LookatCase {
   int id = 0;
@@ -82,8 +82,10 @@ std::string command(const LookatCase& c, int max_iters, bool quick) {
   if (c.pipeline == "visp")  // ViSP's run repeats through the bench: the one run of this id
     return "msvs-lab bench lookat" + std::string(quick ? " --quick" : "") + " --only " + std::to_string(c.id) +
            " --out out/lookat-one";
-  std::string s = "msvs sim --size 234x234 --focal-px 570 --plane-distance 0.6 --plane-extent 5 --keypoints --search-deg 40 --scene " +
-                  c.start.family + " --fusion " + c.method + " --init \"" + init_text(c.start) + "\"";
+  std::string s =
+      "msvs sim --size 234x234 --focal-px 570 --plane-distance 0.6 --plane-extent 5 --keypoints --search-deg 40 "
+      "--scene " +
+      c.start.family + " --fusion " + c.method + " --init \"" + init_text(c.start) + "\"";
   if (c.condition == "perturbed") s += " --perturb " + std::to_string(perturb_seed(c.start));
   if (c.pipeline == "dvs") s += " --phases dvs";
   s += " --max-iters " + std::to_string(max_iters) + " --tol-mm 1 --tol-deg 0.1";

@@ -319,5 +319,30 @@ TEST(FilterSupport, GrowsWithTheBlur) {
   EXPECT_GE(filter_support(3.0F), filter_support(1.0F) + 5);
 }
 
+TEST(ChromaticAdaptation, UndoesAPerBandGainAndOffset) {
+  Cube ref(4, 32, 32);
+  for (int b = 0; b < 4; ++b)
+    for (int y = 0; y < 32; ++y)
+      for (int x = 0; x < 32; ++x)
+        ref.at(b, y, x) = 0.3F + 0.2F * std::sin(0.3F * static_cast<float>(x + b) + 0.2F * static_cast<float>(y));
+  ChromaticAdaptation ca;
+  EXPECT_FALSE(ca.apply(ref));  // no reference yet: unchanged
+  ca.set_reference(ref);
+  Cube cur = ref;
+  const float g[4] = {0.5F, 0.9F, 1.3F, 2.0F};
+  for (int b = 0; b < 4; ++b)
+    for (float& v : cur.band(b)) v = g[b] * v + 0.05F;
+  ASSERT_TRUE(ca.apply(cur));
+  for (std::size_t i = 0; i < cur.size(); ++i) EXPECT_NEAR(cur.data()[i], ref.data()[i], 1e-5F);
+  for (int b = 0; b < 4; ++b) EXPECT_NEAR(ca.gains()[static_cast<std::size_t>(b)], 1 / g[b], 1e-4F);
+  Cube other(3, 32, 32);  // other bands: refused, unchanged
+  std::fill(other.data(), other.data() + other.size(), 0.5F);
+  EXPECT_FALSE(ca.apply(other));
+  EXPECT_EQ(other.data()[0], 0.5F);
+  Cube flat(4, 32, 32);  // a flat band: refused
+  std::fill(flat.data(), flat.data() + flat.size(), 0.5F);
+  EXPECT_FALSE(ca.apply(flat));
+}
+
 }  // namespace
 }  // namespace msvs

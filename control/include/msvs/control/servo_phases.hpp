@@ -63,7 +63,7 @@ struct PhaseStep {
   double zncc = -1;                          // of the registration / tracked alignment
   Pose cMcd = Pose::Identity();              // the pose estimate the phase used
   bool estimate_valid = false;
-  bool lost = false;  // registration failed max_register_failures times (or the search ended)
+  bool lost = false;       // registration failed max_register_failures times (or the search ended)
   bool searching = false;  // REGISTER's search turned the camera this iteration
 };
 
