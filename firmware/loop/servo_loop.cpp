@@ -443,7 +443,22 @@ bool ServoLoop::converged_now() {
   }
   // The windowed mean inside the thresholds, and no oscillation through them (mean magnitude).
   const double rad = 3.14159265358979 / 180.0;
-  return goals_.settled(need, cfg_.loop_converge_t_m, cfg_.loop_converge_r_deg * rad);
+  if (!goals_.settled(need, cfg_.loop_converge_t_m, cfg_.loop_converge_r_deg * rad)) return false;
+  if (!cfg_.servo_dock) return true;
+  // The law's own estimate is a one-step linearisation, right inside its basin and not outside it
+  // (from 0.5 m back it can read a goal at once): the planar tracker, aligned from the goal, must
+  // confirm it. Unconfirmed: the frame is registered again globally and the base docks from the
+  // registered pose whatever its distance (the tracker aligned from the goal is no estimate of a
+  // far pose).
+  TrackResult r;
+  if (fixed_point_alignment(r).ok() && std::hypot(r.pose.x, r.pose.y) <= 3 * cfg_.loop_converge_t_m &&
+      std::abs(r.pose.yaw) <= 3 * cfg_.loop_converge_r_deg * rad)
+    return true;
+  log(1, prev_stamp_, "the law's estimate is at the goal, the tracker does not confirm it: registering again");
+  registered_ = false;
+  dock_after_register_ = true;
+  goals_.clear();
+  return false;
 }
 
 const Mask* ServoLoop::tracker_mask() const {
@@ -664,7 +679,8 @@ bool ServoLoop::register_start(ConstImageView ci) {
   // Far is judged on the distance along the goal's axis, which the registration's scale measures
   // well; the split of an image offset into lateral offset and yaw is weakly observable from afar
   // (at 1.5 m a 0.3 m offset and 12 degrees of yaw look alike), so it is not trusted for the choice.
-  const bool far = searching_ || std::abs(p.x) > cfg_.servo_register_dock_m;
+  const bool far = searching_ || dock_after_register_ || std::abs(p.x) > cfg_.servo_register_dock_m;
+  dock_after_register_ = false;
   log(2, prev_stamp_, "registered the start: x %.1f mm y %.1f mm yaw %.2f deg (ZNCC %.3f)%s", 1000 * p.x, 1000 * p.y,
       p.yaw * 57.29577951308232, reg_res_.best.zncc, far ? ": docking at once" : "");
   if (!far) return true;

@@ -277,6 +277,7 @@ class ServoLoop {
   StoredReference captured_;
   bool captured_pending_ = false;
   int ref_count_ = 0;
+  bool dock_after_register_ = false;  // a convergence the tracker did not confirm: dock from the registration
   // The first two captures of the reference (control image and gradients): their noise, measured
   // against the reference, sets the reduced law's noise floor (BaseServo::set_gradient_noise).
   Image noise_img_[2], noise_gu_[2], noise_gv_[2];
