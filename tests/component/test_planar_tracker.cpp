@@ -26,7 +26,8 @@ struct Scene {
   Mask mask;
   Image fused, smooth, tmp, gu, gv;
   explicit Scene(int n, double noise_var = 0, double noise_mean = 0, const std::string& method = "mean",
-                 int reference_frames = 1) {
+                 int reference_frames = 1, std::uint64_t seed = 1) {
+    wc.seed = seed;
     fusion = std::move(compose_fusion(method, "", "auto").value());
     const double f = 0.5 * n / std::tan(20.0 * M_PI / 180);
     wc.cam = {f, f, (n - 1) / 2.0, (n - 1) / 2.0, n, n};
@@ -78,6 +79,32 @@ TEST(PlanarTracker, ResolvesTheLateralOffsetThatTheReducedLawLeaves) {
   EXPECT_NEAR(r.pose.x, valley.x, 0.003);
   EXPECT_NEAR(r.pose.y, valley.y, 0.003);
   EXPECT_NEAR(r.pose.yaw, valley.yaw, 0.003);
+}
+
+// The weak lateral/yaw mode, measured: on clean renders of four vehicle textures (learned fusion,
+// 128 px), started from the truth, the alignment settles a few millimetres off along that mode once
+// the base is turned (docs/robot-service.md quotes the printed maximum). Bounded so that a worse
+// tracker fails here.
+TEST(PlanarTracker, TheWeakModeBiasWhileTurnedIsMillimetres) {
+  double worst_y = 0, worst_yaw = 0;
+  for (int seed = 1; seed <= 4; ++seed) {
+    Scene s(128, 0, 0, "lb", 1, static_cast<std::uint64_t>(seed));
+    for (double x : {-0.15, -0.08, 0.0})
+      for (double yaw_deg : {-6.0, 0.0, 6.0}) {
+        const BasePose2 t{x, 0.0, yaw_deg * M_PI / 180};
+        const TrackResult r = s.track(t, {t.x, t.y + 0.03, t.yaw});
+        worst_y = std::max(worst_y, std::abs(r.pose.y - t.y));
+        worst_yaw = std::max(worst_yaw, std::abs(r.pose.yaw - t.yaw) * 180 / M_PI);
+        if (x == 0.0 && yaw_deg == 0.0) {  // at the goal itself: exact
+          EXPECT_NEAR(r.pose.y, 0, 1e-3) << seed;
+          EXPECT_NEAR(r.pose.yaw, 0, 0.02 * M_PI / 180) << seed;
+        }
+      }
+  }
+  std::printf("weak-mode bias, turned up to 6 degrees: worst lateral %.1f mm, worst yaw %.2f deg\n", 1000 * worst_y,
+              worst_yaw);
+  EXPECT_LT(worst_y, 0.015);
+  EXPECT_LT(worst_yaw, 0.6);
 }
 
 TEST(PlanarTracker, FollowsABackOffWarmStarted) {
