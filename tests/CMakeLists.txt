@@ -65,6 +65,14 @@ if(TARGET msvs-lab AND SLURMCTLD AND NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE 
                                                PASS_REGULAR_EXPRESSION "PASS: [0-9]+ runs merged from 4 Slurm shards")
 endif()
 
+# The look-at benchmark's quick slice, checked by value (tests/lab/lookat_quick.sh): lb, clean, 24
+# starts of the +-120 set; about 2 minutes on 2 cores.
+if(TARGET msvs-lab AND NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
+  add_test(NAME lookat_quick COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lab/lookat_quick.sh $<TARGET_FILE:msvs-lab>
+                                     ${CMAKE_CURRENT_BINARY_DIR}/lookat-quick)
+  set_tests_properties(lookat_quick PROPERTIES LABELS lab TIMEOUT 900 PASS_REGULAR_EXPRESSION "PASS: look-at quick slice")
+endif()
+
 # The safety path under full load: fusion on every core and stress-ng on every CPU for 60 s
 # (tests/stress/run_stress.sh). Serial: it loads the whole machine on purpose.
 if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
