@@ -105,6 +105,8 @@ Status Dvs::configure(const DvsConfig& cfg) {
   if (cfg.border < 3) return bad_input("dvs: border must be at least 3 (the derivative filter's radius)");
   if (!(cfg.plane.distance > 0)) return bad_input("dvs: plane distance must be > 0");
   if (!(cfg.cam.px > 0 && cfg.cam.py > 0)) return bad_input("dvs: focal lengths must be > 0");
+  if (cfg.robust && cfg.interaction == InteractionAt::kDesired)
+    return bad_input("dvs: robust weights need the interaction at the current image or the mean, not the desired");
   cfg_ = cfg;
   W_ = cfg.cam.width;
   H_ = cfg.cam.height;
@@ -121,6 +123,7 @@ Status Dvs::configure(const DvsConfig& cfg) {
   block_.setZero(std::max(kBlock, W_), 8);
   Lstar_.clear();
   if (cfg.interaction == InteractionAt::kDesired) Lstar_.assign(6 * n, 0.0F);
+  abs_err_.assign(cfg.robust ? n : 0, 0.0F);
   comp_.configure(cfg.photometric, cfg.photometric_window, W_, H_);
   has_ref_ = false;
   return ok_status();
@@ -307,6 +310,25 @@ double photometric_sse_255(ConstImageView current, ConstImageView desired, const
   return s;
 }
 
+float Dvs::robust_scale(ConstImageView current, const Mask* valid) {
+  std::size_t k = 0;
+  const int b = cfg_.border;
+  for (int y = b; y < H_ - b; ++y) {
+    const auto row0 = static_cast<std::size_t>(y * W_);
+    const float* cur = current.row(y);
+    for (int u = b; u < W_ - b; ++u) {
+      const std::size_t i = row0 + static_cast<std::size_t>(u);
+      if (rvalid_[i] == 0 || (valid != nullptr && valid->data()[i] == 0)) continue;
+      abs_err_[k++] = std::abs(cur[u] - ref_[i]);
+    }
+  }
+  if (k == 0) return 0.0F;
+  const auto mid = abs_err_.begin() + static_cast<std::ptrdiff_t>(k / 2);
+  std::nth_element(abs_err_.begin(), mid, abs_err_.begin() + static_cast<std::ptrdiff_t>(k));
+  // A floor keeps an exact match (a clean image at the goal) from weighing every pixel out.
+  return 4.685F * 1.4826F * std::max(*mid, 1e-4F);
+}
+
 Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, const Mask* valid, int iteration,
                  double dt, DvsStep& out) {
   if (!has_ref_) return bad_input("dvs: no reference image");
@@ -384,6 +406,8 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
     };
     float* base = block_.data();
     used = 0;
+    const float c = cfg_.robust ? robust_scale(current, valid) : 0.0F;
+    std::size_t inliers = 0;
     v8f vused = {};  // exact: at most kBlock x rows < 2^24 per lane
     for (int y = b; y < H_ - b; ++y) {
       if (pos + cols > kBlock) flush();
@@ -424,6 +448,15 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
         mgv[u] = wc * cgv[u] + wr * rgv[u];
         used += static_cast<std::size_t>(m);
       }
+      if (c > 0)
+        for (int k = 0; k < cols; ++k) {
+          // sqrt of Tukey's weight on both L and e: the Gram block sums w L^T L and w L^T e.
+          const float t = ebr[k] / c;
+          const float sw = t * t < 1.0F ? 1.0F - t * t : 0.0F;
+          inliers += sw > 0.0F && mk[k] > 0.0F ? 1U : 0U;
+          mk[k] *= sw;
+          ebr[k] *= sw;
+        }
       row_interaction(y, b, cols, mgu, mgv, L, mk);
       pos += cols;
     }
@@ -432,6 +465,8 @@ Status Dvs::step(ConstImageView current, ConstImageView gu, ConstImageView gv, c
     for (int a2 = 0; a2 < 6; ++a2) g[a2] = G(a2, 6);
     sse = G(6, 6);
     for (int k = 0; k < 8; ++k) used += static_cast<std::size_t>(vused[k]);
+    out.robust_scale = c;
+    out.inlier_fraction = c > 0 && used > 0 ? static_cast<double>(inliers) / static_cast<double>(used) : 1.0;
   }
   const double mu = iteration < cfg_.mu_switch_iteration ? cfg_.mu_initial : cfg_.mu_final;
   Mat6 A = H;

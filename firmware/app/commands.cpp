@@ -439,6 +439,10 @@ void add_sim_command(CLI::App& app, SimCli& c) {
                   "Adapt the bands' ratios to the reference's before fusion (a change of the light's colour): on | "
                   "off (default off; on under --perturb)")
       ->check(CLI::IsMember({"on", "off"}));
+  sim->add_option("--robust", c.options.robust,
+                  "Robust weights in the DVS law (Tukey's biweight on each pixel's error): what the reference does "
+                  "not show (occluders) leaves the law: on | off (default off; on under --perturb)")
+      ->check(CLI::IsMember({"on", "off"}));
   sim->add_option("--perturb", c.options.perturb,
                   "The look-at benchmark's perturbed condition drawn from this seed: the run's light, occluders, "
                   "defocus and the paper's noise (docs/bench-lookat.md)");

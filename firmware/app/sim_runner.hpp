@@ -85,6 +85,8 @@ struct SimOptions {
   std::optional<std::uint64_t> perturb;
   // Chromatic adaptation of the cube before fusion (fusion.hpp): "on", "off", "" (on under --perturb).
   std::string chromatic;
+  // Robust weights in the DVS law (dvs.hpp): "on", "off", "" (on under --perturb).
+  std::string robust;
 };
 
 struct SimIteration {

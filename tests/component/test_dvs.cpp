@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "msvs/control/adaptive_gain.hpp"
 #include "msvs/control/dvs.hpp"
@@ -241,6 +242,59 @@ TEST(GradientNoise, PredictsTheSpreadOfTheStepsAtTheGoal) {
       EXPECT_NEAR(std::sqrt(R(i, i)), std::sqrt(C(i, i)), 0.25 * std::sqrt(C(i, i)))
           << "DoF " << i << (at == InteractionAt::kMean ? " (mean L)" : " (L at desired)");
   }
+}
+
+// An occluder the reference does not show (a bright rectangle over 12 % of the view) at the goal
+// itself: least squares reads it as motion; Tukey's weights leave it out, and the step falls back
+// to what the rest of the view says (no motion). Away from the goal the robust step still points
+// the same way as the plain one. The robust law refuses the desired-image interaction.
+TEST(RobustDvs, AnOccluderAtTheGoalLeavesTheLaw) {
+  const PlanarTarget target = smooth_target();
+  const Intrinsics cam{300, 300, 80, 60, 160, 120};
+  SimCamera sc(cam, &target);
+  sc.set_pose(make_pose({0, 0, 0.9}, {0, 0, 0}));
+  const Image ref = render_grey(sc);
+  Image occluded = ref;
+  for (int y = 30; y < 72; ++y)
+    for (int x = 90; x < 140; ++x) occluded(y, x) = 0.95F;
+  sc.set_pose(make_pose({0.01, -0.005, 0.9}, {0, 0, 2 * M_PI / 180}));
+  const Image moved = render_grey(sc);
+  auto step = [&](bool robust, const Image& cur) {
+    DvsConfig cfg;
+    cfg.cam = cam;
+    cfg.interaction = InteractionAt::kMean;
+    cfg.plane = {{0, 0, 1}, 0.9};
+    cfg.robust = robust;
+    Dvs dvs;
+    EXPECT_TRUE(dvs.configure(cfg).ok());
+    Image gu, gv, cu, cv;
+    gradients(ref.view(), gu, gv);
+    EXPECT_TRUE(dvs.set_reference(ref.view(), gu.view(), gv.view(), nullptr).ok());
+    gradients(cur.view(), cu, cv);
+    DvsStep st;
+    EXPECT_TRUE(dvs.step(cur.view(), cu.view(), cv.view(), nullptr, 0, 0.04, st).ok());
+    return st;
+  };
+  const DvsStep plain = step(false, occluded), robust = step(true, occluded);
+  std::printf("occluder at the goal: plain |t| %.2f mm |r| %.3f deg, robust |t| %.2f mm |r| %.3f deg, inliers %.2f\n",
+              1000 * plain.delta.head<3>().norm(), plain.delta.tail<3>().norm() * 180 / M_PI,
+              1000 * robust.delta.head<3>().norm(), robust.delta.tail<3>().norm() * 180 / M_PI, robust.inlier_fraction);
+  EXPECT_GT(plain.delta.head<3>().norm(), 1e-3);                                  // the occluder pulls the plain law
+  EXPECT_LT(robust.delta.head<3>().norm(), 0.05 * plain.delta.head<3>().norm());  // and not the robust one
+  EXPECT_LT(robust.inlier_fraction, 0.92);
+  EXPECT_GT(robust.inlier_fraction, 0.80);
+  EXPECT_GT(robust.robust_scale, 0);
+  EXPECT_EQ(plain.robust_scale, 0);
+  const DvsStep pm = step(false, moved), rm = step(true, moved);
+  EXPECT_GT(pm.delta.normalized().dot(rm.delta.normalized()), 0.9);
+  DvsConfig bad;
+  bad.cam = cam;
+  bad.robust = true;
+  bad.interaction = InteractionAt::kDesired;
+  Dvs d;
+  const Status st = d.configure(bad);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.error().message.find("robust"), std::string::npos);
 }
 
 TEST(AdaptiveGain, MatchesVispFormula) {

@@ -58,6 +58,14 @@ struct DvsConfig {
   std::optional<AdaptiveGain> adaptive;
   Photometric photometric = Photometric::kNone;
   int photometric_window = 16;  // kLocal: the window's half size r in pixels
+  // Robust weights (iteratively reweighted least squares, Tukey's biweight): each pixel's error e
+  // weighs w = (1 - (e / c)^2)^2 for |e| < c, else 0, with c = 4.685 x 1.4826 x the median |e| of the
+  // frame (95 % efficiency on Gaussian errors). What the reference does not contain (an occluder, a
+  // specular patch) leaves the law instead of biasing it; far from the goal every error is large,
+  // the scale with them, and the weights stay near 1. As in robust photometric tracking (Comport,
+  // Marchand and Chaumette, "Statistically robust 2-D visual servoing", IEEE T-RO 2006). Needs the
+  // interaction at the current image or the mean (kDesired's H* is precomputed unweighted).
+  bool robust = false;
 
   // The paper's simulation gains: 0.1 for translation, 0.05 for rotation.
   static Vec6 paper_gains() { return (Vec6() << 0.1, 0.1, 0.1, 0.05, 0.05, 0.05).finished(); }
@@ -75,6 +83,8 @@ struct DvsStep {
   // The compensated image's noise variance relative to the current image's: a^2 (kNormalised), the
   // mean of the gain field's squares (kLocal), 1 without compensation.
   double noise_scale = 1;
+  // robust: Tukey's c (0 without) and the fraction of the used pixels with a non-zero weight.
+  double robust_scale = 0, inlier_fraction = 1;
   // The normal equations of this step (H = L^T L, g = L^T e): a reduced law (control/base_servo)
   // projects them onto the DoF a robot has.
   Mat6 H = Mat6::Zero();
@@ -128,6 +138,8 @@ class Dvs {
   // Rows of L for pixels [u0, u0 + count) of image row y, each multiplied by mask[u] (null: 1).
   void row_interaction(int y, int u0, int count, const float* gu, const float* gv, float* const L[6],
                        const float* mask) const;
+  // Tukey's c for this frame (robust): from the median absolute error over the used pixels.
+  float robust_scale(ConstImageView current, const Mask* valid);
   static constexpr int kBlock = 1024;  // pixels per Gram block
 
   DvsConfig cfg_;
@@ -136,7 +148,8 @@ class Dvs {
   std::vector<float> ref_;    // I*
   std::vector<std::uint8_t> rvalid_;
   std::vector<float> ref_gu_, ref_gv_;
-  std::vector<float> Lstar_;  // kDesired: 6 rows of W per image row, precomputed
+  std::vector<float> Lstar_;    // kDesired: 6 rows of W per image row, precomputed
+  std::vector<float> abs_err_;  // robust: |e| of the frame's used pixels (the median's scratch)
   double Hstar_[21] = {};
   std::vector<float> scratch_;                     // 7 x W: interaction rows and error of one image row
   Eigen::Matrix<float, Eigen::Dynamic, 8> block_;  // [L0..L5 e pad] per pixel of a block
