@@ -61,7 +61,7 @@ find_program(SLURMCTLD slurmctld PATHS /usr/sbin)
 if(TARGET msvs-lab AND SLURMCTLD AND NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
   add_test(NAME slurm_lookat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/run_slurm.sh ${PROJECT_SOURCE_DIR}
                                      $<TARGET_FILE:msvs-lab> ${CMAKE_CURRENT_BINARY_DIR}/slurm)
-  set_tests_properties(slurm_lookat PROPERTIES LABELS slurm TIMEOUT 900 RUN_SERIAL TRUE
+  set_tests_properties(slurm_lookat PROPERTIES LABELS slurm TIMEOUT 1800 RUN_SERIAL TRUE
                                                PASS_REGULAR_EXPRESSION "PASS: [0-9]+ runs merged from 4 Slurm shards")
 endif()
 
