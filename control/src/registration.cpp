@@ -15,9 +15,10 @@ constexpr double kPi = std::numbers::pi;
 // Bilinear sample at (u, v); false when the 2x2 support leaves the image or touches an invalid
 // pixel (mask may be empty: all valid).
 inline bool sample(const Image& im, const Mask& m, double u, double v, float& out) {
-  if (!(u >= 0) || !(v >= 0)) return false;
+  // Bounds checked in double before the conversion: a far-off homography maps a pixel to 1e12 or
+  // infinity, whose conversion to int is undefined (INT_MIN on x86, a read far before the image).
+  if (!(u >= 0) || !(v >= 0) || !(u < im.width() - 1) || !(v < im.height() - 1)) return false;
   const int x0 = static_cast<int>(u), y0 = static_cast<int>(v);
-  if (x0 + 1 >= im.width() || y0 + 1 >= im.height()) return false;
   if (!m.empty()) {
     const std::uint8_t* m0 = m.data() + static_cast<std::ptrdiff_t>(y0) * m.width() + x0;
     const std::uint8_t* m1 = m0 + m.width();
@@ -546,8 +547,8 @@ struct Stage {
         const auto q = static_cast<std::size_t>(i * n + j);
         warped_m[q] = 0;
         warped[q] = 0;
-        const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
-        if (x0 < 0 || y0 < 0 || x0 + 1 >= n || y0 + 1 >= n) continue;
+        if (!(x >= 0 && y >= 0 && x < n - 1 && y < n - 1)) continue;  // in double: no undefined conversion
+        const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
         const auto q0 = static_cast<std::size_t>(y0 * n + x0), nq = static_cast<std::size_t>(n);
         if (!(ref.mask[q0] && ref.mask[q0 + 1] && ref.mask[q0 + nq] && ref.mask[q0 + nq + 1])) continue;
         const auto fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "msvs/control/registration.hpp"
 #include "msvs/drivers/scene.hpp"
@@ -75,6 +76,34 @@ TEST(Registration, EsmAlignsANearbyView) {
               1000 * translation_error(err), rotation_error_deg(err));
   EXPECT_LT(translation_error(err), 0.003);
   EXPECT_LT(rotation_error_deg(err), 0.3);
+}
+
+// A far-off start (a homography that sends most pixels to 1e12, one near the horizon line that
+// sends some to infinity, one with NaN): the aligner refuses it, reading no pixel outside the image.
+// (Before the bounds were checked in double, the conversion of 1e12 to int read far before the
+// image and crashed a benchmark run.)
+TEST(Registration, AWildHomographyIsRefusedNotReadOutOfBounds) {
+  Scene s("vehicle");
+  Image ref, cur;
+  Mask rv, cv;
+  s.view(Pose::Identity(), ref, rv);
+  s.view(make_pose({0.01, 0, 0}, {0, 0, 0}), cur, cv);
+  HomographyAligner al;
+  ASSERT_TRUE(al.configure({}).ok());
+  ASSERT_TRUE(al.set_reference(ref.view(), &rv).ok());
+  ASSERT_TRUE(al.set_current(cur.view(), &cv).ok());
+  Eigen::Matrix3d huge = Eigen::Matrix3d::Identity() * 1e12;
+  huge(2, 2) = 1;
+  Eigen::Matrix3d horizon = Eigen::Matrix3d::Identity();
+  horizon(2, 0) = 1.0;  // hz = x + 1: 0 on the line x = -1 (normalised), tiny near it
+  horizon(2, 2) = 1e-12;
+  Eigen::Matrix3d nan = Eigen::Matrix3d::Identity();
+  nan(0, 2) = std::numeric_limits<double>::quiet_NaN();
+  for (const Eigen::Matrix3d& H : {huge, horizon, nan}) {
+    AlignResult r;
+    const Status st = al.align(H, al.levels() - 1, r);
+    EXPECT_FALSE(st.ok() && r.ok && r.zncc > 0.9);
+  }
 }
 
 struct Start {
