@@ -265,8 +265,11 @@ void report_run(const RunGraph& g, const RunCli& cli, LoopState final_state, con
       << ", \"teleop_expired\": " << t.expired << "}";
   }
   j << ", \"truth_translation_error_m\": " << (te < 0 ? std::string("null") : std::to_string(te))
-    << ", \"truth_rotation_error_deg\": " << (re < 0 ? std::string("null") : std::to_string(re))
-    << ", \"signal\": " << (sig == SIGTERM ? "\"SIGTERM\"" : sig == SIGINT ? "\"SIGINT\"" : "null") << "}\n";
+    << ", \"truth_rotation_error_deg\": " << (re < 0 ? std::string("null") : std::to_string(re)) << ", \"signal\": "
+    << (sig == SIGTERM  ? "\"SIGTERM\""
+        : sig == SIGINT ? "\"SIGINT\""
+                        : "null")
+    << "}\n";
 }
 
 }  // namespace

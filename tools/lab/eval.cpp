@@ -361,8 +361,14 @@ Status run_reproduction(Runner& R, const Plan& p, nlohmann::json& J) {
     if (k.pipeline != "full" && !first.value()[c].converged) continue;
     for (int s = 0; s < p.repro_seeds; ++s) {
       const bool keep = k.init->at(5) == p.rotations.front() && k.pipeline == "full" && s == 0;
-      noisy.push_back({k.family, k.method, kPaperNoiseVar, k.init, noise_seed(R.o.seed, s), k.pipeline,
-                       keep ? k.family + "/" + k.method : "", {}});
+      noisy.push_back({k.family,
+                       k.method,
+                       kPaperNoiseVar,
+                       k.init,
+                       noise_seed(R.o.seed, s),
+                       k.pipeline,
+                       keep ? k.family + "/" + k.method : "",
+                       {}});
       owner.push_back(c);
     }
   }

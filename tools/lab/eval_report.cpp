@@ -199,7 +199,8 @@ void success_tables(std::ostream& md, const Results& R) {
           const auto rows = select(R, [&](const Row& r) {
             return r.pipeline == p && r.method == m && (r.noise_var > 0) == noisy && std::abs(r.rot_deg - rot) < 1e-9;
           });
-          md << " " << (rows.empty() ? std::string("not run") : rate_text(successes(rows), static_cast<int>(rows.size())))
+          md << " "
+             << (rows.empty() ? std::string("not run") : rate_text(successes(rows), static_cast<int>(rows.size())))
              << " |";
         }
         md << "\n";

@@ -1,5 +1,6 @@
-// AgileX protocol V2 codec. Byte layouts: AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md (the manual's tables, checked against the SDK's
-// parser P2). Big-endian fields are assembled with explicit shifts so the code is endian-neutral.
+// AgileX protocol V2 codec. Byte layouts: AgileX's SCOUT MINI user manual and ugv_sdk; docs/robot-link.md (the manual's
+// tables, checked against the SDK's parser P2). Big-endian fields are assembled with explicit shifts so the code is
+// endian-neutral.
 #include "msvs/drivers/agilex_v2.hpp"
 
 #include <algorithm>

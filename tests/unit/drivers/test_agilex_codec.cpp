@@ -1,4 +1,5 @@
-// AgileX V2 codec against the byte examples and layouts of the SCOUT MINI user manual's CAN protocol V2 (docs/robot-link.md).
+// AgileX V2 codec against the byte examples and layouts of the SCOUT MINI user manual's CAN protocol V2
+// (docs/robot-link.md).
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -1,11 +1,11 @@
 // SILIOS TOUCAN pipeline: raw mosaic -> calibrated 10-band cube, its inverse (synthetic mosaic, for
 // tests and the simulated camera), the unit calibration file, and frame health.
 //
-// Facts (SILIOS' TOUCAN documentation; docs/camera.md): 10 bands 430-870 nm whose centres differ per unit by up to 12 nm, a
-// per-unit 10x10 crosstalk matrix stored row by row, sensor channel order not necessarily the
-// wavelength order, 16-bit (or 8-bit) raw words, the vendor driver resets rate and gain on connect.
-// NOT known publicly: the sensor size, the macro-pixel layout, the bit depth. So every one of those
-// comes from the calibration file, never from a constant here.
+// Facts (SILIOS' TOUCAN documentation; docs/camera.md): 10 bands 430-870 nm whose centres differ per unit by up to 12
+// nm, a per-unit 10x10 crosstalk matrix stored row by row, sensor channel order not necessarily the wavelength order,
+// 16-bit (or 8-bit) raw words, the vendor driver resets rate and gain on connect. NOT known publicly: the sensor size,
+// the macro-pixel layout, the bit depth. So every one of those comes from the calibration file, never from a constant
+// here.
 //
 // Calibration file (TOML, format 1; see docs in README "Camera"):
 //   format = 1
