@@ -12,7 +12,7 @@ HOST_PKGS=(
   libopencv-dev libvisp-dev visp-images-data
   crossbuild-essential-arm64 qemu-user-static
   libtorch-dev
-  qemu-system-x86 busybox-static can-utils cpio clang libclang-rt-14-dev
+  qemu-system-x86 busybox-static can-utils cpio clang clang-format libclang-rt-14-dev
   libaravis-dev libusb-1.0-0-dev aravis-tools libxml2-dev
   systemd stress-ng python3 mmdebstrap
   slurmctld slurmd slurm-client munge
