@@ -56,7 +56,7 @@ if(NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
 endif()
 
 # The look-at benchmark as a Slurm job array on a one-node cluster brought up by the test itself
-# (tests/slurm/run_slurm.sh; Debian's slurmctld, slurmd, slurm-client and munge): about 3 minutes.
+# (tests/slurm/run_slurm.sh; Debian's slurmctld, slurmd, slurm-client and munge): 449 s in a CI run on 2 cores.
 find_program(SLURMCTLD slurmctld PATHS /usr/sbin)
 if(TARGET msvs-lab AND SLURMCTLD AND NOT CMAKE_CROSSCOMPILING AND MSVS_SANITIZE STREQUAL "")
   add_test(NAME slurm_lookat COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/run_slurm.sh ${PROJECT_SOURCE_DIR}
