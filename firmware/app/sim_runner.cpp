@@ -764,12 +764,10 @@ Result<SimResult> run_sim(const SimOptions& o, const SimProgress& progress) {
     return bad_input("sim: --photometric-window must be in 1..256 pixels");
   sc.value().dvs.photometric_window = o.photometric_window;
   // Robust weights where the run shows what the reference does not (the perturbed condition's
-  // occluders), unless told; the pure ViSP law keeps its desired-image interaction.
-  if (o.robust == "on" || (o.robust.empty() && o.perturb.has_value())) {
-    if (sc.value().dvs.interaction == InteractionAt::kDesired)
-      return bad_input("sim: --robust needs the esm or paper law (the interaction at the mean image)");
-    sc.value().dvs.robust = true;
-  }
+  // occluders), unless told; by default not for the ViSP law, whose desired-image interaction they
+  // cannot use (asked for explicitly, Dvs::configure refuses that pair by name).
+  const bool mean_law = sc.value().dvs.interaction != InteractionAt::kDesired;
+  sc.value().dvs.robust = o.robust == "on" || (o.robust.empty() && o.perturb.has_value() && mean_law);
   SimRun run(o, sc.value(), il_ref.value(), il_run.value(), sensor.value());
   if (auto st = run.init(); !st) return st.error();
   SimResult r;
